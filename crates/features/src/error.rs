@@ -1,0 +1,64 @@
+//! The features layer's error type.
+
+use sonoservo_geometry::GeometryError;
+
+/// Every way feature computation or curve fitting can be rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FeatureError {
+    /// An error of the geometry layer below.
+    #[error(transparent)]
+    Geometry(#[from] GeometryError),
+    /// A coefficient, point or normal was NaN or infinite.
+    #[error("{what} must be finite")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+    },
+    /// `|a30|` is too small for the normalisation `p_ij = a_ij / a30` (eq. 9).
+    #[error(
+        "a30 = {a30:.3e} is too small to normalise by: it is {ratio:.3e} of the largest term (at least {min:.1e} needed)"
+    )]
+    DegenerateA30 {
+        /// The coefficient a30.
+        a30: f64,
+        /// Its size relative to the largest term, see [`crate::FeatureOptions`].
+        ratio: f64,
+        /// The threshold.
+        min: f64,
+    },
+    /// Fewer points than a cubic fit needs.
+    #[error("a cubic fit needs at least {min} points, got {got}")]
+    TooFewPoints {
+        /// Points given.
+        got: usize,
+        /// Minimum.
+        min: usize,
+    },
+    /// Points and normals of different lengths.
+    #[error("{points} points but {normals} normals")]
+    LengthMismatch {
+        /// Points given.
+        points: usize,
+        /// Normals given.
+        normals: usize,
+    },
+    /// The points do not determine a cubic (coincident, collinear, …).
+    #[error(
+        "the fit is rank-deficient (conditioning {rcond:.2e}): the points do not determine a cubic"
+    )]
+    RankDeficient {
+        /// Smallest over largest diagonal of the triangular factor.
+        rcond: f64,
+    },
+    /// An option is out of its range.
+    #[error("option {name} = {value} is invalid: {reason}")]
+    InvalidOption {
+        /// Option name.
+        name: &'static str,
+        /// Value given.
+        value: f64,
+        /// Valid range.
+        reason: &'static str,
+    },
+}

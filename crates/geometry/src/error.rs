@@ -1,0 +1,82 @@
+//! The geometry layer's error type.
+
+/// Every way a geometric input can be rejected.
+///
+/// Library functions never panic on input: they return one of these.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum GeometryError {
+    /// A number that must be finite was NaN or infinite.
+    #[error("{what} must be finite, got {value}")]
+    NonFinite {
+        /// Which input.
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// The egg parameters do not describe a closed convex egg.
+    #[error("invalid egg (a={a}, b={b}, c={c}, d={d}): {reason}")]
+    InvalidEgg {
+        /// Why the parameters were rejected.
+        reason: &'static str,
+        /// Half-length along the egg axis.
+        a: f64,
+        /// Half-width along oy.
+        b: f64,
+        /// Half-width along oz.
+        c: f64,
+        /// Asymmetry.
+        d: f64,
+    },
+    /// The image plane does not cut the egg (or only grazes it).
+    #[error(
+        "the image plane does not meet the object (section depth {depth:.3e}, at least {min:.1e} needed)"
+    )]
+    PlaneMissesObject {
+        /// Normalised depth of the deepest in-plane point (≤ 0: outside).
+        depth: f64,
+        /// The smallest depth accepted as a section.
+        min: f64,
+    },
+    /// A ray origin given by the caller does not lie inside the section.
+    #[error("the ray origin ({x}, {y}) m is not inside the section")]
+    OriginOutsideSection {
+        /// Image x of the origin, m.
+        x: f64,
+        /// Image y of the origin, m.
+        y: f64,
+    },
+    /// A ray found no crossing of the oval (numerical failure).
+    #[error("ray {index} at angle {angle} rad found no crossing of the section's boundary")]
+    NoBoundaryCrossing {
+        /// Index of the ray.
+        index: usize,
+        /// Its angle in the image plane, rad.
+        angle: f64,
+    },
+    /// Too few rays were requested for a contour.
+    #[error("a contour needs at least {min} rays, got {got}")]
+    TooFewRays {
+        /// Rays requested.
+        got: usize,
+        /// Minimum.
+        min: usize,
+    },
+    /// A pixel scale was zero or non-finite.
+    #[error("pixel scale Sx={sx}, Sy={sy}: both must be finite and non-zero")]
+    InvalidPixelScale {
+        /// Metres per pixel along x.
+        sx: f64,
+        /// Metres per pixel along y.
+        sy: f64,
+    },
+}
+
+/// Returns `Err(NonFinite)` unless `value` is finite.
+pub(crate) fn finite(what: &'static str, value: f64) -> Result<f64, GeometryError> {
+    if value.is_finite() {
+        Ok(value)
+    } else {
+        Err(GeometryError::NonFinite { what, value })
+    }
+}

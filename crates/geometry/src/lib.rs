@@ -1,0 +1,50 @@
+//! # sonoservo-geometry
+//!
+//! The bottom layer of sonoservo: the exact geometry of a 2-D ultrasound probe
+//! cutting an egg-shaped object (Bachta & Krupa, ICRA 2006, eq. 1–7).
+//!
+//! It owns:
+//! - [`Egg`]: the object of eq. 5, validated, with its implicit function,
+//!   gradient and inside test;
+//! - [`pose`]: roll-pitch-yaw and θu rotations, the SE(3) exponential and
+//!   logarithm of a velocity screw (how the probe moves);
+//! - [`Cubic`]: bivariate cubics, the form of the image curve (eq. 6);
+//! - [`section_coefficients`] and [`Section`]: eq. 3 (image plane → object
+//!   frame), the 10 coefficients `a_ij(S, sMo)` in closed form, whether the
+//!   plane meets the egg, and the exact contour found by rays;
+//! - [`PixelMapping`]: eq. 1 between metres and pixels.
+//!
+//! Conventions (see `docs/geometry.md`): SI units; `sMo` is the object frame
+//! in the probe frame (`sP = sRo·oP + sto`); the image is the probe's
+//! `z = 0` plane; a screw is `[v; ω]` in the moving frame. Types at the
+//! boundary are nalgebra's (`Isometry3<f64>`, `Point2<f64>`, `Vector6<f64>`).
+//!
+//! ```
+//! use sonoservo_geometry::{Egg, Section, pose::pose_from_rpy};
+//! use nalgebra::Vector3;
+//! // The paper's desired view (SPEC.md), in metres and radians.
+//! let s_m_o = pose_from_rpy(
+//!     &Vector3::new(-0.010, -0.040, 0.003),
+//!     &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
+//! );
+//! let section = Section::new(&Egg::paper(), &s_m_o)?;
+//! let f = section.cubic();
+//! assert!(f.coeff(3, 0).abs() > 0.0); // a30 ≠ 0: the features exist
+//! # Ok::<(), sonoservo_geometry::GeometryError>(())
+//! ```
+
+mod cubic;
+mod egg;
+mod error;
+mod pixel;
+pub mod pose;
+mod section;
+
+pub use cubic::{Cubic, MONOMIALS, N_COEFFS, index};
+pub use egg::Egg;
+pub use error::GeometryError;
+pub use pixel::PixelMapping;
+pub use section::{
+    Contour, ContourPoint, MIN_RAYS, MIN_SECTION_DEPTH, PlaneMap, Section, plane_to_object,
+    section_coefficients,
+};

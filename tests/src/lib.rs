@@ -1,0 +1,133 @@
+//! Shared support for sonoservo's end-to-end and property tests: the paper's
+//! scenario constants in SI units, proptest strategies for SE(3) poses and
+//! for probe poses whose image plane cuts an egg, and a small seeded PRNG.
+
+use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
+use proptest::prelude::*;
+use sonoservo_features::{FeatureOptions, features_from_cubic};
+use sonoservo_geometry::{Egg, Section, pose::pose_from_rpy};
+
+/// Degrees to radians, component-wise.
+pub fn deg(v: [f64; 3]) -> Vector3<f64> {
+    Vector3::from(v).map(f64::to_radians)
+}
+
+/// Centimetres to metres, component-wise.
+pub fn cm(v: [f64; 3]) -> Vector3<f64> {
+    Vector3::from(v) * 0.01
+}
+
+/// SPEC.md's desired probe pose `sMo* = (RPY(−20°, 30°, −40°), [−1, −4, 0.3] cm)`.
+pub fn desired_pose() -> Isometry3<f64> {
+    pose_from_rpy(&cm([-1.0, -4.0, 0.3]), &deg([-20.0, 30.0, -40.0]))
+}
+
+/// SPEC.md's check value of `s` at [`desired_pose`], in centimetre units.
+pub const DESIRED_FEATURES_CM: [f64; 9] = [
+    -0.818995, 14.331279, 0.175613, 0.124596, -2.997602, 10.817435, 28.161288, -0.729808, 30.293548,
+];
+
+/// A uniformly distributed rotation.
+pub fn rotation() -> impl Strategy<Value = UnitQuaternion<f64>> {
+    proptest::array::uniform4(-1.0f64..1.0)
+        .prop_filter("quaternion away from zero", |q| {
+            q.iter().map(|v| v * v).sum::<f64>() > 1e-2
+        })
+        .prop_filter("inside the unit ball (uniform after normalising)", |q| {
+            q.iter().map(|v| v * v).sum::<f64>() <= 1.0
+        })
+        .prop_map(|q| UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3])))
+}
+
+/// An arbitrary pose with translations up to 10 cm.
+pub fn pose() -> impl Strategy<Value = Isometry3<f64>> {
+    (rotation(), proptest::array::uniform3(-0.1f64..0.1))
+        .prop_map(|(r, t)| Isometry3::from_parts(Translation3::from(Vector3::from(t)), r))
+}
+
+/// A valid egg of tumour size: `a` 1–3 cm, `b`, `c` 1–4 cm, `d` 5–90 % of `a`.
+/// For the exact geometry, which must hold for any valid egg.
+pub fn any_egg() -> impl Strategy<Value = Egg> {
+    (0.01f64..0.03, 0.01f64..0.04, 0.01f64..0.04, 0.05f64..0.9)
+        .prop_map(|(a, b, c, k)| Egg::new(a, b, c, k * a).expect("valid by construction"))
+}
+
+/// A clearly egg-shaped egg: as [`any_egg`] but `d` 20–90 % of `a`.
+///
+/// For fitted features: as `d → 0` the section tends to an ellipse, every
+/// cubic `ellipse × line` fits it, and recovering the features from points
+/// becomes ill-posed (measured: 20 exact points of an egg with `d = 0.05a`
+/// and `c = 3.7a` give 8.6e-6 relative error even by the exact algebraic
+/// fit, from rounding alone). See `docs/features.md`.
+pub fn egg() -> impl Strategy<Value = Egg> {
+    (0.01f64..0.03, 0.01f64..0.04, 0.01f64..0.04, 0.2f64..0.9)
+        .prop_map(|(a, b, c, k)| Egg::new(a, b, c, k * a).expect("valid by construction"))
+}
+
+/// A probe pose `sMo` whose image plane passes through a point well inside
+/// `egg` (depth ≥ 0.05) and whose `a30` is at least `1e-3` of the largest
+/// term (so the features are well defined); the object lies around
+/// `y ≈ −4 cm` in the image, as with a real probe.
+pub fn cutting_pose(egg: Egg) -> impl Strategy<Value = Isometry3<f64>> {
+    (
+        rotation(),
+        proptest::array::uniform3(-0.6f64..0.6),
+        (-0.01f64..0.01, -0.05f64..-0.03),
+    )
+        .prop_map(move |(r, k, (x0, y0))| {
+            // A point inside the egg's box, scaled towards the centre.
+            let o = Point3::new(k[0] * egg.a(), k[1] * egg.b(), k[2] * egg.c());
+            let t = Vector3::new(x0, y0, 0.0) - r * o.coords;
+            Isometry3::from_parts(Translation3::from(t), r)
+        })
+        .prop_filter("plane cuts the egg well and a30 is not tiny", move |m| {
+            let Ok(section) = Section::new(&egg, m) else {
+                return false;
+            };
+            let strict = FeatureOptions {
+                min_a30_ratio: 1e-3,
+                ..FeatureOptions::default()
+            };
+            section.depth() >= 0.05 && features_from_cubic(section.cubic(), &strict).is_ok()
+        })
+}
+
+/// An egg and a pose that cuts it well (see [`cutting_pose`]).
+pub fn egg_and_cutting_pose() -> impl Strategy<Value = (Egg, Isometry3<f64>)> {
+    egg().prop_flat_map(|e| (Just(e), cutting_pose(e)))
+}
+
+/// Any valid egg and a pose that cuts it well.
+pub fn any_egg_and_cutting_pose() -> impl Strategy<Value = (Egg, Isometry3<f64>)> {
+    any_egg().prop_flat_map(|e| (Just(e), cutting_pose(e)))
+}
+
+/// A small, fast, seeded PRNG (xorshift64*), so that statistical tests are
+/// reproducible without depending on another crate's algorithm choices.
+#[derive(Debug, Clone)]
+pub struct Rng(u64);
+
+impl Rng {
+    /// A generator from a seed (any value; 0 is remapped).
+    pub fn new(seed: u64) -> Self {
+        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+
+    /// Uniform in `[0, 1)`.
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// Uniform in `[lo, hi)`.
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.uniform()
+    }
+}

@@ -1,0 +1,177 @@
+//! Project automation: `cargo xtask <command>`.
+//!
+//! - `tidy`: checks the layering of the workspace (a layer crate depends only
+//!   on layers below it) and that every crate inherits the workspace lints.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// The layers, bottom first. A crate may depend only on crates earlier in
+/// this list.
+const LAYERS: [&str; 6] = [
+    "sonoservo-geometry",
+    "sonoservo-features",
+    "sonoservo-interaction",
+    "sonoservo-estimation",
+    "sonoservo-control",
+    "sonoservo-sim",
+];
+
+/// Crates on top of every layer (they may depend on all of them; no layer may
+/// depend on them).
+const TOP: [&str; 2] = ["sonoservo", "sonoservo-cli"];
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    match args.first().map(String::as_str) {
+        Some("tidy") => match tidy(&workspace_root()) {
+            Ok(n) => {
+                println!("tidy: {n} crates, layering and lints OK");
+                ExitCode::SUCCESS
+            }
+            Err(problems) => {
+                for p in problems {
+                    eprintln!("tidy: {p}");
+                }
+                ExitCode::FAILURE
+            }
+        },
+        _ => {
+            eprintln!("usage: cargo xtask tidy");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// Rank of a crate: its layer index, `LAYERS.len()` for the top crates,
+/// `None` for crates outside the map.
+fn rank(name: &str) -> Option<usize> {
+    LAYERS
+        .iter()
+        .position(|l| *l == name)
+        .or_else(|| TOP.contains(&name).then_some(LAYERS.len()))
+}
+
+/// Checks every manifest under `root/crates`; returns the number of crates
+/// checked or the list of problems.
+fn tidy(root: &Path) -> Result<usize, Vec<String>> {
+    let mut problems = Vec::new();
+    let mut count = 0;
+    let dir = root.join("crates");
+    let entries = match std::fs::read_dir(&dir) {
+        Ok(e) => e,
+        Err(e) => return Err(vec![format!("cannot read {}: {e}", dir.display())]),
+    };
+    let mut manifests: Vec<PathBuf> = entries
+        .filter_map(Result::ok)
+        .map(|e| e.path().join("Cargo.toml"))
+        .filter(|p| p.is_file())
+        .collect();
+    manifests.sort();
+    for manifest in manifests {
+        count += 1;
+        if let Err(mut p) = check_manifest(&manifest) {
+            problems.append(&mut p);
+        }
+    }
+    if problems.is_empty() {
+        Ok(count)
+    } else {
+        Err(problems)
+    }
+}
+
+fn check_manifest(path: &Path) -> Result<(), Vec<String>> {
+    let text =
+        std::fs::read_to_string(path).map_err(|e| vec![format!("{}: {e}", path.display())])?;
+    check_manifest_text(&path.display().to_string(), &text)
+}
+
+/// The checks on one manifest's text.
+fn check_manifest_text(origin: &str, text: &str) -> Result<(), Vec<String>> {
+    let doc: toml::Table = text
+        .parse()
+        .map_err(|e| vec![format!("{origin}: invalid TOML: {e}")])?;
+    let name = doc
+        .get("package")
+        .and_then(|p| p.get("name"))
+        .and_then(|n| n.as_str())
+        .ok_or_else(|| vec![format!("{origin}: no package.name")])?
+        .to_string();
+    let mut problems = Vec::new();
+    let Some(own) = rank(&name) else {
+        return Err(vec![format!(
+            "{origin}: crate {name} is not in the layer map of xtask/src/main.rs; place it there"
+        )]);
+    };
+    for table in ["dependencies", "dev-dependencies", "build-dependencies"] {
+        let Some(deps) = doc.get(table).and_then(|d| d.as_table()) else {
+            continue;
+        };
+        for dep in deps.keys() {
+            if dep == "sonoservo-tests" {
+                problems.push(format!(
+                    "{origin}: {name} must not depend on the test support crate"
+                ));
+                continue;
+            }
+            let Some(theirs) = rank(dep) else { continue };
+            if theirs >= own {
+                let kind = if theirs == own { "sideways" } else { "upward" };
+                problems.push(format!(
+                    "{origin}: {kind} edge {name} -> {dep} in [{table}]"
+                ));
+            }
+        }
+    }
+    let inherits_lints = doc
+        .get("lints")
+        .and_then(|l| l.get("workspace"))
+        .and_then(|w| w.as_bool())
+        == Some(true);
+    if !inherits_lints {
+        problems.push(format!(
+            "{origin}: {name} must set `[lints] workspace = true`"
+        ));
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(problems)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_workspace_is_layered() {
+        let n = tidy(&workspace_root()).unwrap_or_else(|p| panic!("{}", p.join("\n")));
+        assert!(n >= 3);
+    }
+
+    #[test]
+    fn upward_and_sideways_edges_are_caught() {
+        let up = "[package]\nname = \"sonoservo-geometry\"\n[dependencies]\nsonoservo-features = \"0.1\"\n[lints]\nworkspace = true\n";
+        let err = check_manifest_text("x", up).unwrap_err();
+        assert!(err[0].contains("upward edge"), "{err:?}");
+        let side = "[package]\nname = \"sonoservo-features\"\n[dev-dependencies]\nsonoservo-features = \"0.1\"\n[lints]\nworkspace = true\n";
+        assert!(check_manifest_text("x", side).unwrap_err()[0].contains("sideways"));
+        let top = "[package]\nname = \"sonoservo-sim\"\n[dependencies]\nsonoservo-cli = \"0.1\"\n[lints]\nworkspace = true\n";
+        assert!(check_manifest_text("x", top).is_err());
+        let ok = "[package]\nname = \"sonoservo-sim\"\n[dependencies]\nsonoservo-geometry = \"0.1\"\nnalgebra = \"0.35\"\n[lints]\nworkspace = true\n";
+        assert!(check_manifest_text("x", ok).is_ok());
+        let unknown = "[package]\nname = \"sonoservo-mystery\"\n[lints]\nworkspace = true\n";
+        assert!(check_manifest_text("x", unknown).is_err());
+        let nolints = "[package]\nname = \"sonoservo-sim\"\n";
+        assert!(check_manifest_text("x", nolints).is_err());
+    }
+}
