@@ -211,6 +211,19 @@ pub fn gradient_one_fit(
 /// Gradient-one fit of an ordered closed contour (points by increasing angle
 /// around the object, either direction), with the normals estimated from
 /// neighbouring points by [`contour_normal`]. Allocates nothing.
+///
+/// ```
+/// use sonoservo_features::{GradientOneOptions, features, gradient_one_fit_ordered};
+/// use sonoservo_geometry::{Egg, Section, pose::pose_from_rpy};
+/// use nalgebra::Vector3;
+/// let s_m_o = pose_from_rpy(&Vector3::new(-0.01, -0.04, 0.003), &Vector3::new(-0.35, 0.52, -0.7));
+/// let section = Section::new(&Egg::paper(), &s_m_o)?;
+/// let pts: Vec<_> = section.contour(20, None)?.points.iter().map(|c| c.point).collect();
+/// let fit = gradient_one_fit_ordered(&pts, &GradientOneOptions::default())?;
+/// let (s, truth) = (features(&fit.cubic)?, features(section.cubic())?);
+/// assert!((s - truth).norm() < 1e-6 * truth.norm());
+/// # Ok::<(), sonoservo_features::FeatureError>(())
+/// ```
 pub fn gradient_one_fit_ordered(
     points: &[Point2<f64>],
     opts: &GradientOneOptions,
@@ -278,8 +291,18 @@ fn gradient_one_with(
 }
 
 /// The plain algebraic fit: `min Σ F'(p'_k)²` subject to `‖a'‖ = 1` in
-/// normalised coordinates (the smallest right singular vector). The
-/// classical baseline that Gradient-one improves on.
+/// normalised coordinates (the smallest right singular vector): the
+/// classical baseline.
+///
+/// ```
+/// use sonoservo_features::algebraic_fit;
+/// use nalgebra::Point2;
+/// // Points of the cubic y = x³ − x (a line through none of them would not do).
+/// let pts: Vec<_> = (0..12).map(|k| { let x = -1.2 + 0.2 * k as f64; Point2::new(x, x * x * x - x) }).collect();
+/// let fit = algebraic_fit(&pts)?;
+/// assert!(fit.algebraic_rms < 1e-12);
+/// # Ok::<(), sonoservo_features::FeatureError>(())
+/// ```
 pub fn algebraic_fit(points: &[Point2<f64>]) -> Result<FitReport, FeatureError> {
     let (centre, scale) = normalisation(points)?;
     let inv = 1.0 / scale;
@@ -349,6 +372,19 @@ pub fn contour_normal(
 }
 
 /// Unit outward normals of an ordered closed contour, into `out`.
+///
+/// ```
+/// use sonoservo_features::estimate_normals;
+/// use nalgebra::{Point2, Vector2};
+/// let square_ish: Vec<_> = (0..8).map(|k| {
+///     let t = std::f64::consts::TAU * k as f64 / 8.0;
+///     Point2::new(t.cos(), t.sin())
+/// }).collect();
+/// let mut n = vec![Vector2::zeros(); 8];
+/// estimate_normals(&square_ish, &mut n)?;
+/// assert!((n[0] - Vector2::x()).norm() < 1e-12);
+/// # Ok::<(), sonoservo_features::FeatureError>(())
+/// ```
 pub fn estimate_normals(
     points: &[Point2<f64>],
     out: &mut [Vector2<f64>],

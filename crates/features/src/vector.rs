@@ -85,6 +85,15 @@ pub fn features(cubic: &Cubic) -> Result<Features, FeatureError> {
 
 /// The features `p_ij = a_ij / a30` of a cubic (eq. 9); an error if a
 /// coefficient is not finite or `|a30|` is too small (see [`FeatureOptions`]).
+///
+/// ```
+/// use sonoservo_features::{FeatureError, FeatureOptions, features_from_cubic};
+/// use sonoservo_geometry::Cubic;
+/// // F = y³ + x² − 1: no x³ term, so no features.
+/// let f = Cubic::new([-1.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
+/// let err = features_from_cubic(&f, &FeatureOptions::default()).unwrap_err();
+/// assert!(matches!(err, FeatureError::DegenerateA30 { .. }));
+/// ```
 pub fn features_from_cubic(cubic: &Cubic, opts: &FeatureOptions) -> Result<Features, FeatureError> {
     if !cubic.is_finite() {
         return Err(FeatureError::NonFinite {

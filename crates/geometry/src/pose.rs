@@ -55,6 +55,13 @@ pub fn rpy_from_rotation(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 ///
 /// Computed from the quaternion, which stays accurate near θ = 0 and θ = π
 /// where formulas through the rotation matrix's trace lose digits.
+///
+/// ```
+/// use sonoservo_geometry::pose::{rotation_from_theta_u, theta_u};
+/// use nalgebra::Vector3;
+/// let tu = Vector3::new(0.0, 0.0, 3.0);
+/// assert!((theta_u(&rotation_from_theta_u(&tu)) - tu).norm() < 1e-14);
+/// ```
 pub fn theta_u(q: &UnitQuaternion<f64>) -> Vector3<f64> {
     let mut w = q.w;
     let mut v = q.imag();
@@ -88,6 +95,14 @@ pub fn rotation_from_theta_u(theta_u: &Vector3<f64>) -> UnitQuaternion<f64> {
 }
 
 /// A pose from a translation and roll-pitch-yaw angles (m, rad).
+///
+/// ```
+/// use sonoservo_geometry::pose::pose_from_rpy;
+/// use nalgebra::{Point3, Vector3};
+/// let m = pose_from_rpy(&Vector3::new(0.01, 0.0, 0.0), &Vector3::new(0.0, 0.0, std::f64::consts::FRAC_PI_2));
+/// // Rotate x onto y, then translate.
+/// assert!((m * Point3::new(1.0, 0.0, 0.0) - Point3::new(0.01, 1.0, 0.0)).norm() < 1e-15);
+/// ```
 pub fn pose_from_rpy(translation: &Vector3<f64>, rpy: &Vector3<f64>) -> Isometry3<f64> {
     Isometry3::from_parts(Translation3::from(*translation), rotation_from_rpy(rpy))
 }

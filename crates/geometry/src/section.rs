@@ -87,6 +87,18 @@ pub fn plane_to_object(
 /// In closed form, with `ox = Lx`, `oy = Ly`, `oz = Lz` the affine maps of
 /// eq. 3: `F = Lx²/a² + (Ly²/b² + Lz²/c²)·(1 + (d² + 2d·Lx)/a²) − 1`.
 /// In particular `a30 = (2d/a²)·u_x·(u_y²/b² + u_z²/c²)`.
+///
+/// ```
+/// use sonoservo_geometry::{Egg, PlaneMap, section_coefficients, pose::pose_from_rpy};
+/// use nalgebra::{Point2, Vector3};
+/// let egg = Egg::paper();
+/// let s_m_o = pose_from_rpy(&Vector3::new(0.0, -0.04, 0.0), &Vector3::new(0.3, -0.2, 0.5));
+/// let f = section_coefficients(&egg, &s_m_o)?;
+/// let p = Point2::new(0.01, -0.035);
+/// let exact = egg.value(&PlaneMap::new(&s_m_o)?.to_object(&p));
+/// assert!((f.eval(p.x, p.y) - exact).abs() < 1e-12);
+/// # Ok::<(), sonoservo_geometry::GeometryError>(())
+/// ```
 pub fn section_coefficients(egg: &Egg, s_m_o: &Isometry3<f64>) -> Result<Cubic, GeometryError> {
     let map = PlaneMap::new(s_m_o)?;
     Ok(coefficients_of_map(egg, &map))

@@ -1,0 +1,62 @@
+//! Hostile inputs to the geometry and features layers: every one returns a
+//! value or a typed error, never a panic.
+
+use nalgebra::{Isometry3, Point2, Quaternion, Translation3, UnitQuaternion, Vector2};
+use proptest::prelude::*;
+use sonoservo_features::{
+    FeatureOptions, GradientOneOptions, algebraic_fit, estimate_normals, features_from_cubic,
+    gradient_one_fit, gradient_one_fit_ordered,
+};
+use sonoservo_geometry::{Cubic, Egg, PixelMapping, Section, section_coefficients};
+
+/// Any f64, with the special values well represented.
+fn any_f64() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        Just(f64::NAN),
+        Just(f64::INFINITY),
+        Just(f64::NEG_INFINITY),
+        Just(0.0),
+        Just(-0.0),
+        Just(f64::MIN_POSITIVE),
+        Just(f64::MAX),
+        -1e3f64..1e3,
+        -0.1f64..0.1,
+        proptest::num::f64::ANY,
+    ]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2000))]
+
+    #[test]
+    fn eggs_sections_and_contours(a in any_f64(), b in any_f64(), c in any_f64(), d in any_f64(),
+                                   q in proptest::array::uniform4(any_f64()),
+                                   t in proptest::array::uniform3(any_f64()),
+                                   ox in any_f64(), oy in any_f64(), n in 0usize..40) {
+        let egg = Egg::new(a, b, c, d).unwrap_or_else(|_| Egg::paper());
+        let rot = UnitQuaternion::new_unchecked(Quaternion::new(q[0], q[1], q[2], q[3]));
+        let m = Isometry3::from_parts(Translation3::new(t[0], t[1], t[2]), rot);
+        let _ = section_coefficients(&egg, &m);
+        if let Ok(s) = Section::new(&egg, &m) {
+            let _ = s.contour(n, None);
+            let _ = s.contour(n, Some(Point2::new(ox, oy)));
+        }
+        let _ = PixelMapping::new(a, b, c, d).map(|p| p.to_metric(&p.to_pixel(&Point2::new(ox, oy))));
+    }
+
+    #[test]
+    fn features_and_fits(coeffs in proptest::array::uniform10(any_f64()),
+                         pts in proptest::collection::vec((any_f64(), any_f64()), 0..30),
+                         mu in any_f64(), ridge in any_f64(), l in any_f64(), r in any_f64()) {
+        let _ = features_from_cubic(&Cubic::new(coeffs), &FeatureOptions { min_a30_ratio: r, reference_length: l });
+        let pts: Vec<_> = pts.into_iter().map(|(x, y)| Point2::new(x, y)).collect();
+        let opts = GradientOneOptions { mu, ridge, ..Default::default() };
+        let _ = gradient_one_fit_ordered(&pts, &opts);
+        let _ = gradient_one_fit_ordered(&pts, &GradientOneOptions::default());
+        let normals = vec![Vector2::new(1.0, 0.0); pts.len()];
+        let _ = gradient_one_fit(&pts, &normals, &GradientOneOptions::default());
+        let _ = algebraic_fit(&pts);
+        let mut out = vec![Vector2::zeros(); pts.len()];
+        let _ = estimate_normals(&pts, &mut out);
+    }
+}
