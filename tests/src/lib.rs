@@ -4,8 +4,26 @@
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
+use proptest::test_runner::{Config as ProptestConfig, RngSeed};
 use sonoservo_features::{FeatureOptions, features_from_cubic};
 use sonoservo_geometry::{Egg, Section, pose::pose_from_rpy};
+
+/// The suite's proptest configuration: `cases` cases drawn from a fixed
+/// seed, so that CI is deterministic; set `SONOSERVO_PROPTEST_SEED` to
+/// explore other seeds. Failures are not written to files: the seed
+/// reproduces them.
+pub fn config(cases: u32) -> ProptestConfig {
+    let seed = std::env::var("SONOSERVO_PROPTEST_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20_060_515);
+    ProptestConfig {
+        cases,
+        rng_seed: RngSeed::Fixed(seed),
+        failure_persistence: None,
+        ..ProptestConfig::default()
+    }
+}
 
 /// Degrees to radians, component-wise.
 pub fn deg(v: [f64; 3]) -> Vector3<f64> {

@@ -27,7 +27,7 @@ fn rel(a: &Features, b: &Features) -> f64 {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    #![proptest_config(sonoservo_tests::config(256))]
 
     /// Gradient-one on 20 exact contour points recovers s to 1e-6 relative,
     /// with exact normals and with normals estimated from the ordered points.

@@ -10,7 +10,7 @@ use sonoservo_geometry::{
 use sonoservo_tests::{any_egg, any_egg_and_cutting_pose, pose};
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(512))]
+    #![proptest_config(sonoservo_tests::config(512))]
 
     /// F evaluated from the a_ij equals the egg's implicit function on the plane.
     #[test]

@@ -26,7 +26,7 @@ fn any_f64() -> impl Strategy<Value = f64> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(2000))]
+    #![proptest_config(sonoservo_tests::config(2000))]
 
     #[test]
     fn eggs_sections_and_contours(a in any_f64(), b in any_f64(), c in any_f64(), d in any_f64(),

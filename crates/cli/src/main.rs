@@ -1,11 +1,17 @@
 //! `sonoservo`: the command line of the sonoservo workspace.
 //!
-//! With no arguments it shows the paper's built-in views (SPEC.md): for the
-//! desired probe pose and each task's initial pose, whether the image plane
-//! cuts the egg, how deeply, and the 9 features of the section, in the
-//! paper's centimetre units. The closed-loop runs grow here issue by issue.
+//! - `sonoservo` / `sonoservo views`: the paper's built-in views (SPEC.md):
+//!   for the desired probe pose and each task's initial pose, whether the
+//!   image plane cuts the egg, how deeply, and the 9 features.
+//! - `sonoservo inspect`: one egg and probe pose in full: coefficients,
+//!   features, `L_s` and its conditioning, as a table or JSON.
+//!
+//! Lengths on the command line and in the tables are in the paper's
+//! centimetres, angles in degrees; the library works in SI.
 
 use std::process::ExitCode;
+
+mod inspect;
 
 use nalgebra::{Isometry3, Vector3};
 use sonoservo_features::{FEATURE_NAMES, convert_length_unit, features};
@@ -15,12 +21,22 @@ use sonoservo_geometry::{
 };
 
 const USAGE: &str = "\
-usage: sonoservo [views]
+usage: sonoservo [COMMAND] [OPTIONS]
 
-  views   (default) the paper's desired and initial views: section depth and
-          features s = a_ij/a30 (cm units)
+commands:
+  views     (default) the paper's desired and initial views: section depth
+            and features s = a_ij/a30
+  inspect   one view in full: coefficients, features, L_s, singular values
+            --egg A,B,C,D            egg parameters, cm (default: the paper's 2,3,2.5,0.7)
+            --pose TX,TY,TZ,R,P,Y    sMo: translation in cm, roll-pitch-yaw in degrees
+                                     (default: the desired pose -1,-4,0.3,-20,30,-40)
+            --json                   JSON instead of a table
+
   -h, --help     this text
   -V, --version  the version
+
+Lengths are in cm and angles in degrees (the paper's units); features and
+L_s are shown for cm, cm/s and rad/s.
 ";
 
 /// A named probe pose `sMo` of the paper's scenarios.
@@ -29,19 +45,24 @@ struct View {
     s_m_o: Isometry3<f64>,
 }
 
-fn cm(v: [f64; 3]) -> Vector3<f64> {
+pub(crate) fn cm(v: [f64; 3]) -> Vector3<f64> {
     Vector3::from(v) * 0.01
 }
 
-fn deg(v: [f64; 3]) -> Vector3<f64> {
+pub(crate) fn deg(v: [f64; 3]) -> Vector3<f64> {
     Vector3::from(v).map(f64::to_radians)
+}
+
+/// SPEC.md's desired pose `sMo*`.
+pub(crate) fn desired_pose() -> Isometry3<f64> {
+    pose_from_rpy(&cm([-1.0, -4.0, 0.3]), &deg([-20.0, 30.0, -40.0]))
 }
 
 /// SPEC.md's desired pose and the tasks' initial poses. With the
 /// displacement `D` the desired probe pose in the initial probe frame,
 /// `bMs* = bMs0·D`, so the initial view is `sMo0 = D·sMo*`.
 fn paper_views() -> Vec<View> {
-    let desired = pose_from_rpy(&cm([-1.0, -4.0, 0.3]), &deg([-20.0, 30.0, -40.0]));
+    let desired = desired_pose();
     let d1 = pose_from_rpy(&cm([2.0, 0.3, 0.2]), &deg([10.0, 20.0, -5.0]));
     let d2 = pose_from_rpy(&cm([1.6, -0.5, -0.4]), &deg([10.0, 20.0, 15.0]));
     vec![
@@ -101,27 +122,28 @@ fn show_views() -> Result<(), String> {
         }
         println!();
     }
+    println!();
+    println!("(sonoservo inspect --help for one view in full)");
     Ok(())
 }
 
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let result = match args
-        .iter()
-        .map(String::as_str)
-        .collect::<Vec<_>>()
-        .as_slice()
-    {
-        [] | ["views"] => show_views(),
-        ["-h" | "--help"] => {
+    let result = match args.first().map(String::as_str) {
+        None | Some("views") if args.len() <= 1 => show_views(),
+        Some("inspect") => inspect::run(&args[1..]),
+        Some("-h" | "--help") => {
             print!("{USAGE}");
             Ok(())
         }
-        ["-V" | "--version"] => {
+        Some("-V" | "--version") => {
             println!("sonoservo {}", env!("CARGO_PKG_VERSION"));
             Ok(())
         }
-        other => Err(format!("unknown arguments {other:?}\n{USAGE}")),
+        _ => Err(format!(
+            "unknown arguments {:?} (sonoservo --help lists the commands)",
+            args
+        )),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -148,11 +148,10 @@ impl Cubic {
 
     /// `self · other`, for factors whose degrees add up to at most 3.
     ///
-    /// Products of higher degree do not fit the type; callers in this crate
-    /// only multiply factors whose degrees are known to add up to ≤ 3, and a
-    /// debug assertion checks it.
+    /// Terms of higher degree do not fit the type and are dropped; callers
+    /// in this crate only multiply factors whose degrees add up to ≤ 3 by
+    /// construction (the public [`Cubic::checked_mul`] checks it).
     pub(crate) fn mul_low(&self, other: &Self) -> Self {
-        debug_assert!(self.degree() + other.degree() <= 3);
         let mut out = Self::zero();
         for (ka, &(ia, ja)) in MONOMIALS.iter().enumerate() {
             let ca = self.coeffs[ka];
@@ -165,6 +164,43 @@ impl Cubic {
                     continue;
                 }
                 out.coeffs[index(ia + ib, ja + jb)] += ca * cb;
+            }
+        }
+        out
+    }
+
+    /// `self · other`, or `None` if the product's degree exceeds 3.
+    pub fn checked_mul(&self, other: &Self) -> Option<Self> {
+        (self.degree() + other.degree() <= 3).then(|| self.mul_low(other))
+    }
+
+    /// `x · self`, or `None` if `self` has terms of degree 3.
+    pub fn mul_x(&self) -> Option<Self> {
+        self.checked_mul(&Self::affine(1.0, 0.0, 0.0))
+    }
+
+    /// `y · self`, or `None` if `self` has terms of degree 3.
+    pub fn mul_y(&self) -> Option<Self> {
+        self.checked_mul(&Self::affine(0.0, 1.0, 0.0))
+    }
+
+    /// `∂F/∂x` as a polynomial.
+    pub fn dx(&self) -> Self {
+        let mut out = Self::zero();
+        for (k, &(i, j)) in MONOMIALS.iter().enumerate() {
+            if i > 0 {
+                out.coeffs[index(i - 1, j)] += i as f64 * self.coeffs[k];
+            }
+        }
+        out
+    }
+
+    /// `∂F/∂y` as a polynomial.
+    pub fn dy(&self) -> Self {
+        let mut out = Self::zero();
+        for (k, &(i, j)) in MONOMIALS.iter().enumerate() {
+            if j > 0 {
+                out.coeffs[index(i, j - 1)] += j as f64 * self.coeffs[k];
             }
         }
         out
@@ -257,6 +293,27 @@ mod tests {
                 max_relative = 1e-13
             );
         }
+    }
+
+    #[test]
+    fn derivatives_and_shifts() {
+        let f = Cubic::new([0.3, -1.0, 2.0, 0.5, -0.7, 1.1, 2.0, -0.4, 0.9, -1.3]);
+        let (x, y) = (0.37, -0.81);
+        assert_relative_eq!(f.dx().eval(x, y), f.gradient(x, y).x, max_relative = 1e-14);
+        assert_relative_eq!(f.dy().eval(x, y), f.gradient(x, y).y, max_relative = 1e-14);
+        let q = f.dx();
+        assert_relative_eq!(
+            q.mul_x().unwrap().eval(x, y),
+            x * q.eval(x, y),
+            max_relative = 1e-14
+        );
+        assert_relative_eq!(
+            q.mul_y().unwrap().eval(x, y),
+            y * q.eval(x, y),
+            max_relative = 1e-14
+        );
+        assert!(f.mul_x().is_none());
+        assert!(f.checked_mul(&q).is_none());
     }
 
     #[test]

@@ -76,6 +76,16 @@ impl Egg {
                 "d must be smaller than a (else the egg is not convex)",
             ));
         }
+        // The implicit function divides by the squares.
+        let squares_ok = [a, b, c].iter().all(|v| {
+            let s = v * v;
+            s.is_normal() && (1.0 / s).is_normal()
+        });
+        if !squares_ok {
+            return Err(invalid(
+                "a, b and c must lie between about 1e-150 and 1e150 (their squares are used)",
+            ));
+        }
         Ok(Self { a, b, c, d })
     }
 
@@ -179,6 +189,8 @@ mod tests {
             (1.0, 1.0, 1.0, -0.1),
             (1.0, 1.0, 1.0, 1.0),
             (1.0, 1.0, 1.0, 2.0),
+            (f64::MAX, 1e-300, 1e-300, 1.0),
+            (1e200, 1.0, 1.0, 1.0),
         ] {
             assert!(
                 matches!(Egg::new(a, b, c, d), Err(GeometryError::InvalidEgg { .. })),

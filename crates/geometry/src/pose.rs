@@ -130,6 +130,24 @@ fn v_coefficients(theta: f64) -> (f64, f64) {
     }
 }
 
+/// The left Jacobian of SO(3) at `φ = θu`: `J = I + B·[φ]× + C·[φ]×²`, so
+/// that `R(φ + δ) ≈ exp([J·δ]×)·R(φ)` for small `δ`.
+///
+/// ```
+/// use sonoservo_geometry::pose::{rotation_from_theta_u, so3_left_jacobian};
+/// use nalgebra::Vector3;
+/// let phi = Vector3::new(0.3, -0.5, 0.8);
+/// let delta = Vector3::new(1e-7, 2e-7, -1e-7);
+/// let lhs = rotation_from_theta_u(&(phi + delta));
+/// let rhs = rotation_from_theta_u(&(so3_left_jacobian(&phi) * delta)) * rotation_from_theta_u(&phi);
+/// assert!(lhs.angle_to(&rhs) < 1e-13);
+/// ```
+pub fn so3_left_jacobian(phi: &Vector3<f64>) -> Matrix3<f64> {
+    let (b, c) = v_coefficients(phi.norm());
+    let k = skew(phi);
+    Matrix3::identity() + k * b + k * k * c
+}
+
 /// The SE(3) exponential of a screw `ξ = [v; ω]` (m, rad):
 /// `exp(ξ) = (exp([ω]×), V·v)` with `V = I + B·[ω]× + C·[ω]×²`.
 ///
@@ -278,7 +296,12 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(512))]
+        #![proptest_config(ProptestConfig {
+            cases: 512,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(7),
+            failure_persistence: None,
+            ..ProptestConfig::default()
+        })]
         #[test]
         fn log_of_exp_is_identity(xi in screw()) {
             let back = se3_log(&se3_exp(&xi));

@@ -37,17 +37,56 @@ impl PlaneMap {
         check_pose(s_m_o)?;
         let rt = s_m_o.rotation.inverse().to_rotation_matrix();
         let m = rt.matrix();
-        Ok(Self {
+        let map = Self {
             u: m.column(0).into_owned(),
             w: m.column(1).into_owned(),
             q: -(m * s_m_o.translation.vector),
-        })
+        };
+        // A quaternion that is far from unit (or huge) can overflow here.
+        for v in map.u.iter().chain(map.w.iter()).chain(map.q.iter()) {
+            finite("image plane in the object frame", *v)?;
+        }
+        Ok(map)
     }
 
     /// `oP` of image point `(x, y)` (eq. 3).
     #[inline]
     pub fn to_object(&self, p: &Point2<f64>) -> Point3<f64> {
         Point3::from(self.u * p.x + self.w * p.y + self.q)
+    }
+}
+
+impl PlaneMap {
+    /// The image plane's normal (probe z axis) in the object frame, `u × w`.
+    #[inline]
+    pub fn normal(&self) -> Vector3<f64> {
+        self.u.cross(&self.w)
+    }
+
+    /// The section cubic of `egg` by this plane (see [`section_coefficients`]).
+    pub fn coefficients(&self, egg: &Egg) -> Cubic {
+        coefficients_of_map(egg, self)
+    }
+
+    /// The egg's gradient `∇f(oP(x, y))` along the plane, as three
+    /// polynomials in the image coordinates (each of degree ≤ 2).
+    pub fn gradient_polynomials(&self, egg: &Egg) -> [Cubic; 3] {
+        let (a2, b2, c2) = (egg.a() * egg.a(), egg.b() * egg.b(), egg.c() * egg.c());
+        let m = self;
+        let lx = Cubic::affine(m.u.x, m.w.x, m.q.x);
+        let ly = Cubic::affine(m.u.y, m.w.y, m.q.y);
+        let lz = Cubic::affine(m.u.z, m.w.z, m.q.z);
+        let q = ly
+            .mul_low(&ly)
+            .scale(1.0 / b2)
+            .add(&lz.mul_low(&lz).scale(1.0 / c2));
+        let d = egg.d();
+        let k = Cubic::constant(1.0 + d * d / a2).add(&lx.scale(2.0 * d / a2));
+        [
+            lx.scale(2.0 / a2).add(&q.scale(2.0 * d / a2)),
+            ly.mul_low(&k).scale(2.0 / b2),
+            lz.mul_low(&k).scale(2.0 / c2),
+        ]
     }
 }
 
@@ -477,7 +516,15 @@ fn deepest_point(egg: &Egg, m: &PlaneMap) -> (Point2<f64>, f64) {
     let mut x1 = hi - r * (hi - lo);
     let mut x2 = lo + r * (hi - lo);
     let (mut f1, mut f2) = (phi(x1), phi(x2));
-    for _ in 0..120 {
+    // σ is a length in the plane. The depth is a maximum, so its error is
+    // quadratic in the argmax's: a bracket of 1e-9·a gives it to ~1e-18.
+    // (About 45 steps for a plane at an angle; more when the plane is nearly
+    // perpendicular to the egg axis and the σ range is huge.)
+    let tol = 1e-9 * egg.a();
+    for _ in 0..200 {
+        if hi - lo <= tol {
+            break;
+        }
         if f1 <= f2 {
             hi = x2;
             x2 = x1;
@@ -490,9 +537,6 @@ fn deepest_point(egg: &Egg, m: &PlaneMap) -> (Point2<f64>, f64) {
             f1 = f2;
             x2 = lo + r * (hi - lo);
             f2 = phi(x2);
-        }
-        if hi - lo <= 1e-15 * (egg.a() / gn) {
-            break;
         }
     }
     let sigma = 0.5 * (lo + hi);
@@ -593,6 +637,13 @@ mod tests {
             max_relative = 1e-12
         );
         assert_eq!(s.cubic().coeff(3, 0), 0.0);
+        // Tilted by 1e-9 rad: ox is nearly constant on the plane, the search
+        // range is huge, and the answer must not change.
+        let tilt = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(1e-9, 0.0, 0.0));
+        let tilted = Isometry3::from_parts(s_m_o.translation, tilt * s_m_o.rotation);
+        let t = Section::new(&egg, &tilted).unwrap();
+        assert_relative_eq!(t.depth(), s.depth(), max_relative = 1e-6);
+        assert!(t.contains(&t.interior_point()));
     }
 
     #[test]
@@ -635,5 +686,33 @@ mod tests {
             section_coefficients(&Egg::paper(), &m),
             Err(GeometryError::NonFinite { .. })
         ));
+    }
+
+    #[test]
+    fn gradient_polynomials_match_the_egg_gradient() {
+        let egg = Egg::paper();
+        let map = PlaneMap::new(&desired()).unwrap();
+        let g = map.gradient_polynomials(&egg);
+        let f = coefficients_of_map(&egg, &map);
+        for (x, y) in [(0.0, 0.0), (0.01, -0.03), (-0.02, -0.05)] {
+            let p = Point2::new(x, y);
+            let exact = egg.gradient(&map.to_object(&p));
+            for i in 0..3 {
+                assert_relative_eq!(
+                    g[i].eval(x, y),
+                    exact[i],
+                    max_relative = 1e-12,
+                    epsilon = 1e-12
+                );
+            }
+            // Along the plane, ∇f·u = ∂F/∂x.
+            assert_relative_eq!(
+                f.gradient(x, y).x,
+                exact.dot(&map.u),
+                max_relative = 1e-11,
+                epsilon = 1e-10
+            );
+        }
+        assert_relative_eq!(map.normal().norm(), 1.0, epsilon = 1e-15);
     }
 }

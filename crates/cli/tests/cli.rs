@@ -1,0 +1,67 @@
+//! The `sonoservo` binary end to end: outputs, JSON, and errors as one line.
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code
+
+use std::process::Command;
+
+fn run(args: &[&str]) -> (bool, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_sonoservo"))
+        .args(args)
+        .output()
+        .expect("the binary runs");
+    (
+        out.status.success(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn default_job_shows_the_paper_views() {
+    let (ok, out, err) = run(&[]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("desired") && out.contains("task 1 start") && out.contains("task 2/3 start")
+    );
+    // The SPEC's check value of a03 at the desired pose.
+    assert!(out.contains("-0.8190"), "{out}");
+}
+
+#[test]
+fn inspect_table_and_json() {
+    let (ok, out, err) = run(&["inspect"]);
+    assert!(ok, "{err}");
+    assert!(out.contains("condition number (cm)"));
+    let (ok, out, err) = run(&["inspect", "--json", "--pose", "-1,-4,0.3,-20,30,-40"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("valid JSON");
+    let a03 = v["features"]["cm"][0].as_f64().unwrap();
+    assert!((a03 - -0.818995).abs() < 1e-6);
+    assert_eq!(v["interaction"]["cm"].as_array().unwrap().len(), 9);
+    let sv = v["conditioning"]["cm"]["singular_values"]
+        .as_array()
+        .unwrap();
+    assert_eq!(sv.len(), 6);
+}
+
+#[test]
+fn bad_input_is_one_clear_line_and_a_failure() {
+    for args in [
+        &["inspect", "--pose", "0,0,0,0,0,0"][..],
+        &["inspect", "--pose", "0,0,5,0,0,0"],
+        &["inspect", "--egg", "1,2,3"],
+        &["inspect", "--egg", "2,3,2.5,3"],
+        &["inspect", "--egg", "2,3,nan,0.7"],
+        &["inspect", "--pose"],
+        &["inspect", "--frobnicate"],
+        &["nonsense"],
+    ] {
+        let (ok, _, err) = run(args);
+        assert!(!ok, "{args:?} should fail");
+        assert_eq!(err.trim_end().lines().count(), 1, "{args:?}: {err}");
+        assert!(err.starts_with("error: "), "{err}");
+        assert!(
+            !err.contains("panicked") && !err.contains("backtrace"),
+            "{err}"
+        );
+    }
+}

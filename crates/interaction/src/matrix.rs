@@ -1,0 +1,263 @@
+//! The raw 10×6 coefficient-rate matrix and the 9×6 interaction matrix `L_s`.
+
+use nalgebra::{Isometry3, SMatrix, SVector, Vector6};
+use serde::{Deserialize, Serialize};
+use sonoservo_features::{FEATURE_MONOMIALS, FeatureOptions, Features, features_from_cubic};
+use sonoservo_geometry::{Cubic, Egg, MONOMIALS, N_COEFFS, PlaneMap, Section, index};
+
+use crate::InteractionError;
+
+/// `L_s`: `ds/dt = L_s·v`, rows in feature order, columns `[vx vy vz ωx ωy ωz]`.
+pub type InteractionMatrix = SMatrix<f64, 9, 6>;
+
+/// The raw coefficients' rates: `da/dt = A·v`, rows in [`MONOMIALS`] order.
+pub type RawInteractionMatrix = SMatrix<f64, N_COEFFS, 6>;
+
+/// `x·p` for a polynomial of degree ≤ 2 (the callers' polynomials are
+/// derivatives of a cubic or the egg's gradient, degree ≤ 2 by construction).
+#[inline]
+fn times_x(p: &Cubic) -> Cubic {
+    let mut out = Cubic::zero();
+    for (k, &(i, j)) in MONOMIALS.iter().enumerate().take(6) {
+        out.coeffs[index(i + 1, j)] = p.coeffs[k];
+    }
+    out
+}
+
+/// `y·p` for a polynomial of degree ≤ 2.
+#[inline]
+fn times_y(p: &Cubic) -> Cubic {
+    let mut out = Cubic::zero();
+    for (k, &(i, j)) in MONOMIALS.iter().enumerate().take(6) {
+        out.coeffs[index(i, j + 1)] = p.coeffs[k];
+    }
+    out
+}
+
+/// The section cubic `F` and the matrix `A` of its coefficients' rates under
+/// the probe screw `v` (eq. 12 applied to eq. 6–7):
+///
+/// `dF/dt (x, y) = ∇f(oP)·(x·u̇ + y·ẇ + q̇)` with `u̇ = ω_o × u`, `ẇ = ω_o × w`,
+/// `q̇ = v_o` (object-frame screw), which expands to
+/// `vx·F_x + vy·F_y + vz·G_n + ωx·y·G_n − ωy·x·G_n + ωz·(x·F_y − y·F_x)`,
+/// `G_n = ∇f·n` the egg gradient along the image normal `n = u × w`.
+///
+/// Infallible for a finite plane map; see [`Interaction::new`] for the checks.
+pub fn raw_interaction(egg: &Egg, map: &PlaneMap) -> (Cubic, RawInteractionMatrix) {
+    let f = map.coefficients(egg);
+    let g = map.gradient_polynomials(egg);
+    let n = map.normal();
+    let gn = g[0].scale(n.x).add(&g[1].scale(n.y)).add(&g[2].scale(n.z));
+    let (fx, fy) = (f.dx(), f.dy());
+    let cols = [
+        fx,
+        fy,
+        gn,
+        times_y(&gn),
+        times_x(&gn).scale(-1.0),
+        times_x(&fy).add(&times_y(&fx).scale(-1.0)),
+    ];
+    let a = RawInteractionMatrix::from_fn(|r, c| cols[c].coeffs[r]);
+    (f, a)
+}
+
+/// The features and interaction matrix at one probe pose.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Interaction {
+    /// The section cubic's coefficients `a_ij` (eq. 7).
+    pub coefficients: Cubic,
+    /// `da/dt = raw·v`.
+    pub raw: RawInteractionMatrix,
+    /// The features `s` (eq. 9).
+    pub features: Features,
+    /// `L_s` (eq. 13).
+    pub matrix: InteractionMatrix,
+}
+
+impl Interaction {
+    /// Features and `L_s` at `sMo`, with the geometry's checks (finite pose,
+    /// plane cutting the egg) and the features' (`a30` not too small).
+    pub fn new(egg: &Egg, s_m_o: &Isometry3<f64>) -> Result<Self, InteractionError> {
+        Self::of_section(&Section::new(egg, s_m_o)?, &FeatureOptions::default())
+    }
+
+    /// Features and `L_s` of a section already known to exist.
+    pub fn of_section(section: &Section, opts: &FeatureOptions) -> Result<Self, InteractionError> {
+        Self::of_plane(section.egg(), section.plane_map(), opts)
+    }
+
+    /// Features and `L_s` for a plane map, checking only `a30` (the caller
+    /// vouches that the plane cuts the egg). The cheapest entry point.
+    pub fn of_plane(
+        egg: &Egg,
+        map: &PlaneMap,
+        opts: &FeatureOptions,
+    ) -> Result<Self, InteractionError> {
+        let (coefficients, raw) = raw_interaction(egg, map);
+        let features = features_from_cubic(&coefficients, opts)?;
+        let a30 = coefficients.coeff(3, 0);
+        let d30 = raw.row(index(3, 0));
+        let matrix = InteractionMatrix::from_fn(|r, c| {
+            let (i, j) = FEATURE_MONOMIALS[r];
+            (raw[(index(i, j), c)] - features[r] * d30[c]) / a30
+        });
+        if matrix.iter().any(|v| !v.is_finite()) {
+            return Err(InteractionError::NonFinite {
+                what: "interaction matrix",
+            });
+        }
+        Ok(Self {
+            coefficients,
+            raw,
+            features,
+            matrix,
+        })
+    }
+
+    /// Singular values and condition number of `L_s`.
+    pub fn conditioning(&self) -> Conditioning {
+        Conditioning::of(&self.matrix)
+    }
+}
+
+/// The conditioning of an interaction matrix.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Conditioning {
+    /// Singular values, largest first.
+    pub singular_values: Vector6<f64>,
+    /// Largest over smallest singular value (∞ if rank-deficient).
+    pub condition_number: f64,
+}
+
+impl Conditioning {
+    /// The conditioning of a 9×6 matrix.
+    pub fn of(l: &InteractionMatrix) -> Self {
+        let mut sv: SVector<f64, 6> = l.svd_unordered(false, false).singular_values;
+        sv.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
+        let condition_number = if sv[5] > 0.0 {
+            sv[0] / sv[5]
+        } else {
+            f64::INFINITY
+        };
+        Self {
+            singular_values: sv,
+            condition_number,
+        }
+    }
+}
+
+/// `L_s` for features and screws in another length unit: with `x = k·x'`
+/// (`k` metres per unit, 0.01 for cm), features scale as `k^(i+j−3)`
+/// (see `sonoservo_features::convert_length_unit`) and translational
+/// velocities as `1/k`, so `L' = S·L·T`, `T = diag(k, k, k, 1, 1, 1)`.
+pub fn convert_length_unit(l: &InteractionMatrix, k: f64) -> InteractionMatrix {
+    InteractionMatrix::from_fn(|r, c| {
+        let (i, j) = FEATURE_MONOMIALS[r];
+        let row = k.powi(i as i32 + j as i32 - 3);
+        let col = if c < 3 { k } else { 1.0 };
+        l[(r, c)] * row * col
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use sonoservo_geometry::pose::pose_from_rpy;
+
+    fn desired() -> Isometry3<f64> {
+        pose_from_rpy(
+            &Vector3::new(-0.010, -0.040, 0.003),
+            &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
+        )
+    }
+
+    #[test]
+    fn structural_zeros() {
+        let i = Interaction::new(&Egg::paper(), &desired()).unwrap();
+        // Raw: translations only reach coefficients of degree ≤ 2.
+        for deg3 in [(3, 0), (2, 1), (1, 2), (0, 3)] {
+            for c in 0..3 {
+                assert_eq!(i.raw[(index(deg3.0, deg3.1), c)], 0.0);
+            }
+        }
+        // Raw: F(0, 0) does not change under rotations about the probe origin.
+        for c in 3..6 {
+            assert_eq!(i.raw[(index(0, 0), c)], 0.0);
+        }
+        // Normalised: rows a03, a21, a12 have no translational part.
+        for r in [0, 2, 3] {
+            for c in 0..3 {
+                assert_eq!(i.matrix[(r, c)], 0.0);
+            }
+        }
+        // ωx's column is y·G_n: no pure-x monomial, and no x³, so the
+        // normalised rows a20, a10, a00 do not feel ωx.
+        for r in [1, 5, 8] {
+            assert_eq!(i.matrix[(r, 3)], 0.0);
+        }
+        // Every other row does depend on the translation.
+        for r in [1, 4, 5, 6, 7, 8] {
+            assert!(i.matrix.fixed_view::<1, 3>(r, 0).norm() > 0.0);
+        }
+        // Full rank at the desired pose.
+        let c = i.conditioning();
+        assert!(c.singular_values[5] > 0.0 && c.condition_number.is_finite());
+        assert!(c.singular_values[0] >= c.singular_values[5]);
+    }
+
+    #[test]
+    fn translation_along_the_image_x_axis_shifts_the_curve() {
+        // Moving the probe by vx shifts the image content by −vx along x:
+        // dF/dt = F_x·vx, the vx column is the coefficients of F_x.
+        let egg = Egg::paper();
+        let map = PlaneMap::new(&desired()).unwrap();
+        let (f, a) = raw_interaction(&egg, &map);
+        let fx = f.dx();
+        for r in 0..N_COEFFS {
+            assert_eq!(a[(r, 0)], fx.coeffs[r]);
+        }
+    }
+
+    #[test]
+    fn degenerate_poses_are_errors() {
+        use sonoservo_features::FeatureError;
+        use sonoservo_geometry::GeometryError;
+        let egg = Egg::paper();
+        // Image x axis along the egg axis: u = ±e_x, so a30 = 0.
+        let aligned = pose_from_rpy(&Vector3::new(0.0, 0.0, 0.0), &Vector3::zeros());
+        assert!(matches!(
+            Interaction::new(&egg, &aligned),
+            Err(InteractionError::Features(
+                FeatureError::DegenerateA30 { .. }
+            ))
+        ));
+        // Tangent plane.
+        let tangent = pose_from_rpy(&Vector3::new(-0.007, 0.0, -0.025), &Vector3::zeros());
+        assert!(matches!(
+            Interaction::new(&egg, &tangent),
+            Err(InteractionError::Geometry(
+                GeometryError::PlaneMissesObject { .. }
+            ))
+        ));
+        let mut nan = desired();
+        nan.translation.vector.y = f64::NAN;
+        assert!(matches!(
+            Interaction::new(&egg, &nan),
+            Err(InteractionError::Geometry(GeometryError::NonFinite { .. }))
+        ));
+    }
+
+    #[test]
+    fn unit_conversion_is_consistent_with_features() {
+        let egg = Egg::paper();
+        let i = Interaction::new(&egg, &desired()).unwrap();
+        let l_cm = convert_length_unit(&i.matrix, 0.01);
+        // A screw of 1 cm/s along x is 0.01 m/s.
+        let v_si = Vector6::new(0.01, 0.0, 0.0, 0.0, 0.1, 0.0);
+        let v_cm = Vector6::new(1.0, 0.0, 0.0, 0.0, 0.1, 0.0);
+        let ds_si = sonoservo_features::convert_length_unit(&(i.matrix * v_si), 0.01);
+        let ds_cm = l_cm * v_cm;
+        assert!((ds_si - ds_cm).norm() < 1e-10 * ds_cm.norm());
+    }
+}

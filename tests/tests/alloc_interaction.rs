@@ -1,0 +1,66 @@
+//! The interaction layer's hot path allocates nothing on the heap.
+//!
+//! One test per binary: the counting allocator is global to the process.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use nalgebra::Vector3;
+use sonoservo_features::{FeatureOptions, GradientOneOptions, gradient_one_fit_ordered};
+use sonoservo_geometry::{ContourPoint, Egg, PlaneMap, Section, pose::pose_from_rpy};
+use sonoservo_interaction::{Interaction, parameter_jacobian, params_from_pose};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator; only counts.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn section_contour_fit_and_interaction_do_not_allocate() {
+    let egg = Egg::paper();
+    let s_m_o = pose_from_rpy(
+        &Vector3::new(-0.010, -0.040, 0.003),
+        &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
+    );
+    let o_m_b = pose_from_rpy(
+        &Vector3::new(-0.01, -0.01, -0.01),
+        &Vector3::new(-0.17, -0.17, -0.17),
+    );
+    let s_m_b = s_m_o * o_m_b;
+    let x = params_from_pose(&o_m_b.inverse());
+    let opts = FeatureOptions::default();
+    let fit = GradientOneOptions::default();
+    let mut contour = [ContourPoint::default(); 20];
+    let mut points = [nalgebra::Point2::origin(); 20];
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let mut checksum = 0.0;
+    for _ in 0..1000 {
+        let section = Section::new(&egg, &s_m_o).unwrap();
+        section.contour_into(None, &mut contour).unwrap();
+        for (p, c) in points.iter_mut().zip(contour.iter()) {
+            *p = c.point;
+        }
+        let f = gradient_one_fit_ordered(&points, &fit).unwrap();
+        let i = Interaction::of_plane(&egg, &PlaneMap::new(&s_m_o).unwrap(), &opts).unwrap();
+        let (_, j) = parameter_jacobian(&egg, &s_m_b, &x, &opts).unwrap();
+        checksum += i.matrix[(0, 3)] + j[(1, 1)] + f.rcond;
+    }
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert!(checksum.is_finite());
+    assert_eq!(after - before, 0, "heap allocations in 1000 iterations");
+}
