@@ -2,6 +2,10 @@
 //! scenario constants in SI units, proptest strategies for SE(3) poses and
 //! for probe poses whose image plane cuts an egg, and a small seeded PRNG.
 
+pub mod ad;
+pub mod nist;
+pub mod problems;
+
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
 use proptest::test_runner::{Config as ProptestConfig, RngSeed};
@@ -38,6 +42,21 @@ pub fn cm(v: [f64; 3]) -> Vector3<f64> {
 /// SPEC.md's desired probe pose `sMo* = (RPY(−20°, 30°, −40°), [−1, −4, 0.3] cm)`.
 pub fn desired_pose() -> Isometry3<f64> {
     pose_from_rpy(&cm([-1.0, -4.0, 0.3]), &deg([-20.0, 30.0, -40.0]))
+}
+
+/// SPEC.md's `oMb = (RPY(−10°, −10°, −10°), [−1, −1, −1] cm)` (all tasks).
+pub fn o_m_b() -> Isometry3<f64> {
+    pose_from_rpy(&cm([-1.0, -1.0, -1.0]), &deg([-10.0, -10.0, -10.0]))
+}
+
+/// SPEC.md's task-2 initial estimate `oMb = (RPY(5°, 10°, 20°), [−0.5, −0.5, −0.5] cm)`.
+pub fn o_m_b_initial_estimate() -> Isometry3<f64> {
+    pose_from_rpy(&cm([-0.5, -0.5, -0.5]), &deg([5.0, 10.0, 20.0]))
+}
+
+/// The task-2 displacement `D` (desired probe pose in the initial probe frame).
+pub fn task2_displacement() -> Isometry3<f64> {
+    pose_from_rpy(&cm([1.6, -0.5, -0.4]), &deg([10.0, 20.0, 15.0]))
 }
 
 /// SPEC.md's check value of `s` at [`desired_pose`], in centimetre units.

@@ -1,0 +1,106 @@
+//! # sonoservo-estimation
+//!
+//! Nonlinear least squares, and the on-line estimate of the unknown object
+//! pose of Bachta & Krupa (ICRA 2006, eq. 14–18).
+//!
+//! It owns:
+//! - [`minimize`] / [`minimize_in`]: Levenberg–Marquardt with Nielsen's
+//!   damping update, on any [`LeastSquaresProblem`] of fixed (`Const`, no
+//!   heap) or dynamic (`Dyn`) size, with [`LmOptions`], a [`LmReport`] and
+//!   its [`Termination`] reason; steps by QR, not normal equations;
+//!   [`check_jacobian_fd`] checks a user's Jacobian against central differences;
+//! - [`estimate_pose`] and [`OnlineEstimator`]: `bMo` as
+//!   `x = [bto, θu(bRo)]` from features measured at known `sMb`, over a
+//!   sliding window, warm-started, with a [`PoseEstimate`] that says how far
+//!   to trust it (residual, conditioning, covariance, [`Posedness`]).
+//!
+//! The solver is validated on the Moré–Garbow–Hillstrom problems and the NIST
+//! StRD nonlinear regression sets (`tests/tests/lm_*.rs`); the math is in
+//! `docs/estimation.md`.
+
+mod lm;
+mod pose;
+
+pub use lm::{
+    Damping, JacobianCheck, LeastSquaresProblem, LmDims, LmOptions, LmReport, Termination,
+    Undefined, Workspace, check_jacobian_fd, minimize, minimize_in,
+};
+pub use pose::{
+    EstimatorOptions, OnlineEstimator, PoseEstimate, Posedness, View, estimate_pose,
+    estimate_pose_in, views_from,
+};
+
+use sonoservo_interaction::InteractionError;
+
+/// Every way estimation can be rejected.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EstimationError {
+    /// An option is out of range.
+    #[error("option {name} = {value} is invalid: {reason}")]
+    InvalidOption {
+        /// The option.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// Why.
+        reason: &'static str,
+    },
+    /// The problem has no parameters or no residuals.
+    #[error("the problem has no parameters or no residuals")]
+    EmptyProblem,
+    /// The starting point or workspace does not match the problem's dimensions.
+    #[error("dimensions do not match the problem ({parameters} parameters, {residuals} residuals)")]
+    DimensionMismatch {
+        /// Parameters given.
+        parameters: usize,
+        /// Residuals of the problem.
+        residuals: usize,
+    },
+    /// A starting parameter is not finite.
+    #[error("starting parameter {index} is not finite")]
+    NonFiniteParameter {
+        /// Its index.
+        index: usize,
+    },
+    /// The problem cannot be evaluated at the starting point.
+    #[error("the residuals or Jacobian are undefined at the starting point")]
+    UndefinedAtStart,
+    /// The Jacobian is undefined at an accepted point.
+    #[error("the Jacobian is undefined at a point where the residuals are defined")]
+    UndefinedJacobian,
+    /// A residual is NaN or infinite.
+    #[error("residual {index} is not finite")]
+    NonFiniteResidual {
+        /// Its index.
+        index: usize,
+    },
+    /// A Jacobian entry is NaN or infinite.
+    #[error("Jacobian entry ({row}, {column}) is not finite")]
+    NonFiniteJacobian {
+        /// Row.
+        row: usize,
+        /// Column.
+        column: usize,
+    },
+    /// Robot poses and feature vectors of different counts.
+    #[error("{poses} robot poses but {features} feature vectors")]
+    WindowMismatch {
+        /// Poses given.
+        poses: usize,
+        /// Feature vectors given.
+        features: usize,
+    },
+    /// No views to estimate from.
+    #[error("the estimation window is empty")]
+    EmptyWindow,
+    /// A view has a non-finite pose or feature.
+    #[error("view {index} has a non-finite pose or feature")]
+    NonFiniteView {
+        /// Its index.
+        index: usize,
+    },
+    /// From the interaction layer.
+    #[error(transparent)]
+    Interaction(#[from] InteractionError),
+}

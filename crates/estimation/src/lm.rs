@@ -1,0 +1,711 @@
+//! Levenberg–Marquardt with Nielsen's damping update (H. B. Nielsen,
+//! *Damping parameter in Marquardt's method*, IMM-REP-1999-05).
+//!
+//! Each step solves `min ‖J·h + r‖² + μ‖D·h‖²` by QR (Givens rotations of
+//! `[R; √μ·D]`, with `J = Q·R`), never by the normal equations, so
+//! ill-conditioned problems keep their digits. Sizes are nalgebra
+//! dimensions: `Const<K>` for fixed sizes (everything on the stack, no heap
+//! allocation with a [`Workspace`]), `Dyn` for sizes known at run time.
+
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, Dim, OMatrix, OVector};
+use serde::{Deserialize, Serialize};
+
+use crate::EstimationError;
+
+/// The residuals or Jacobian cannot be evaluated at this point (e.g. the
+/// model is undefined there). The solver rejects such a trial step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Undefined;
+
+/// The allocations the solver needs for parameters `N` and residuals `M`.
+pub trait LmDims<N: Dim, M: Dim>:
+    Allocator<N> + Allocator<M> + Allocator<M, N> + Allocator<N, N>
+{
+}
+impl<N: Dim, M: Dim, T> LmDims<N, M> for T where
+    T: Allocator<N> + Allocator<M> + Allocator<M, N> + Allocator<N, N>
+{
+}
+
+/// A nonlinear least-squares problem `min ½‖r(x)‖²`.
+///
+/// ```
+/// use nalgebra::{Const, OMatrix, OVector, Vector2};
+/// use sonoservo_estimation::{LeastSquaresProblem, LmOptions, Undefined, minimize};
+/// /// Rosenbrock: r = (10(x₂ − x₁²), 1 − x₁).
+/// struct Rosenbrock;
+/// impl LeastSquaresProblem for Rosenbrock {
+///     type N = Const<2>;
+///     type M = Const<2>;
+///     fn dims(&self) -> (Const<2>, Const<2>) { (Const, Const) }
+///     fn residuals(&mut self, x: &Vector2<f64>, r: &mut Vector2<f64>) -> Result<(), Undefined> {
+///         *r = Vector2::new(10.0 * (x[1] - x[0] * x[0]), 1.0 - x[0]);
+///         Ok(())
+///     }
+///     fn jacobian(&mut self, x: &Vector2<f64>, j: &mut OMatrix<f64, Const<2>, Const<2>>) -> Result<(), Undefined> {
+///         *j = nalgebra::Matrix2::new(-20.0 * x[0], 10.0, -1.0, 0.0);
+///         Ok(())
+///     }
+/// }
+/// let report = minimize(&mut Rosenbrock, Vector2::new(-1.2, 1.0), &LmOptions::default())?;
+/// assert!((report.x - Vector2::new(1.0, 1.0)).norm() < 1e-10);
+/// # Ok::<(), sonoservo_estimation::EstimationError>(())
+/// ```
+pub trait LeastSquaresProblem {
+    /// Number of parameters.
+    type N: Dim;
+    /// Number of residuals.
+    type M: Dim;
+    /// The dimensions (`Const` sizes ignore the value; `Dyn` carry it).
+    fn dims(&self) -> (Self::N, Self::M);
+    /// Writes `r(x)`.
+    fn residuals(
+        &mut self,
+        x: &OVector<f64, Self::N>,
+        r: &mut OVector<f64, Self::M>,
+    ) -> Result<(), Undefined>
+    where
+        DefaultAllocator: Allocator<Self::N> + Allocator<Self::M>;
+    /// Writes the Jacobian `∂r/∂x` (M×N).
+    fn jacobian(
+        &mut self,
+        x: &OVector<f64, Self::N>,
+        j: &mut OMatrix<f64, Self::M, Self::N>,
+    ) -> Result<(), Undefined>
+    where
+        DefaultAllocator: Allocator<Self::N> + Allocator<Self::M, Self::N>;
+}
+
+/// How the damping term penalises the step.
+///
+/// Measured on the NIST StRD sets (`docs/estimation.md`): `Marquardt`
+/// reaches the certified values from all 38 starts, `Identity` from 37 (it
+/// settles in MGH17's local minimum from start 1) and usually needs more
+/// iterations; the default is therefore `Marquardt`. The pose estimator
+/// uses `Identity`, the paper's choice, which needs fewer iterations there.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Damping {
+    /// `μ·‖h‖²` with `μ₀ = τ·max diag(JᵀJ)`: Nielsen's and the paper's form.
+    Identity,
+    /// `μ·‖D·h‖²`, `D = diag` of the running maximum of `J`'s column norms
+    /// (Marquardt's scaling as in MINPACK), `μ₀ = τ`: invariant to the
+    /// parameters' units, better on badly scaled problems.
+    #[default]
+    Marquardt,
+}
+
+/// Options of the solver.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LmOptions {
+    /// τ of the initial damping. Default 1e-3.
+    pub tau: f64,
+    /// Most iterations (accepted or rejected trial steps). Default 200.
+    pub max_iterations: usize,
+    /// Stop when every column of `J` is nearly orthogonal to `r`:
+    /// `max_j |J_jᵀr| / (‖J_j‖·‖r‖) ≤ gradient_tolerance`. Default 1e-12.
+    pub gradient_tolerance: f64,
+    /// Stop when every `|h_i| ≤ step_tolerance·(|x_i| + step_tolerance)`. Default 1e-12.
+    pub step_tolerance: f64,
+    /// Stop when an accepted step's actual and predicted relative reductions
+    /// of the cost are both ≤ `cost_tolerance`. Default 1e-14.
+    pub cost_tolerance: f64,
+    /// Stop when the cost `½‖r‖²` is ≤ this. Default 0 (exact zero only).
+    pub absolute_cost: f64,
+    /// The damping term's form.
+    pub damping: Damping,
+}
+
+impl Default for LmOptions {
+    fn default() -> Self {
+        Self {
+            tau: 1e-3,
+            max_iterations: 200,
+            gradient_tolerance: 1e-12,
+            step_tolerance: 1e-12,
+            cost_tolerance: 1e-14,
+            absolute_cost: 0.0,
+            damping: Damping::Marquardt,
+        }
+    }
+}
+
+impl LmOptions {
+    /// Checks that every option is in range.
+    pub fn validate(&self) -> Result<(), EstimationError> {
+        let check = |name: &'static str, v: f64, ok: bool| {
+            if v.is_finite() && ok {
+                Ok(())
+            } else {
+                Err(EstimationError::InvalidOption {
+                    name,
+                    value: v,
+                    reason: "must be finite and in range",
+                })
+            }
+        };
+        check("tau", self.tau, self.tau > 0.0)?;
+        check(
+            "gradient_tolerance",
+            self.gradient_tolerance,
+            self.gradient_tolerance >= 0.0,
+        )?;
+        check(
+            "step_tolerance",
+            self.step_tolerance,
+            self.step_tolerance >= 0.0,
+        )?;
+        check(
+            "cost_tolerance",
+            self.cost_tolerance,
+            self.cost_tolerance >= 0.0,
+        )?;
+        check(
+            "absolute_cost",
+            self.absolute_cost,
+            self.absolute_cost >= 0.0,
+        )?;
+        if self.max_iterations == 0 {
+            return Err(EstimationError::InvalidOption {
+                name: "max_iterations",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Why the solver stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Termination {
+    /// The residual is orthogonal to the Jacobian's columns (gradient test).
+    Gradient,
+    /// The step became negligible against the parameters (step test).
+    Step,
+    /// The cost stopped decreasing in relative terms (cost test).
+    Cost,
+    /// The cost reached [`LmOptions::absolute_cost`].
+    SmallCost,
+    /// The iteration limit was reached before any test passed.
+    IterationLimit,
+    /// The damping grew without bound: no step reduces the cost.
+    Stalled,
+}
+
+impl Termination {
+    /// Whether a convergence test was met.
+    pub fn converged(&self) -> bool {
+        !matches!(self, Self::IterationLimit | Self::Stalled)
+    }
+}
+
+/// The outcome of [`minimize`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LmReport<N: Dim>
+where
+    DefaultAllocator: Allocator<N> + Allocator<N, N>,
+{
+    /// The final parameters.
+    pub x: OVector<f64, N>,
+    /// The final cost `½‖r(x)‖²`.
+    pub cost: f64,
+    /// The starting cost.
+    pub initial_cost: f64,
+    /// Iterations (trial steps, accepted or rejected).
+    pub iterations: usize,
+    /// Residual evaluations.
+    pub residual_evaluations: usize,
+    /// Jacobian evaluations.
+    pub jacobian_evaluations: usize,
+    /// Why it stopped.
+    pub termination: Termination,
+    /// The final damping μ.
+    pub damping: f64,
+    /// The triangular factor `R` of `J = Q·R` at `x`: `JᵀJ = RᵀR`, for
+    /// covariances and conditioning.
+    pub r_factor: OMatrix<f64, N, N>,
+}
+
+/// Buffers for one problem size, so that repeated solves allocate nothing.
+#[derive(Debug, Clone)]
+pub struct Workspace<N: Dim, M: Dim>
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    r: OVector<f64, M>,
+    r_trial: OVector<f64, M>,
+    j: OMatrix<f64, M, N>,
+    rf: OMatrix<f64, N, N>,
+    z: OVector<f64, N>,
+    w: OMatrix<f64, N, N>,
+    wz: OVector<f64, N>,
+    row: OVector<f64, N>,
+    d: OVector<f64, N>,
+    h: OVector<f64, N>,
+    x_trial: OVector<f64, N>,
+    g: OVector<f64, N>,
+    qb: OVector<f64, M>,
+    cn: OVector<f64, N>,
+}
+
+impl<N: Dim, M: Dim> Workspace<N, M>
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    /// Buffers for `n` parameters and `m` residuals.
+    pub fn new(n: N, m: M) -> Self {
+        let v = || OVector::<f64, N>::zeros_generic(n, nalgebra::U1);
+        let nn = || OMatrix::<f64, N, N>::zeros_generic(n, n);
+        Self {
+            r: OVector::zeros_generic(m, nalgebra::U1),
+            r_trial: OVector::zeros_generic(m, nalgebra::U1),
+            j: OMatrix::zeros_generic(m, n),
+            rf: nn(),
+            z: v(),
+            w: nn(),
+            wz: v(),
+            row: v(),
+            d: v(),
+            h: v(),
+            x_trial: v(),
+            g: v(),
+            qb: OVector::zeros_generic(m, nalgebra::U1),
+            cn: v(),
+        }
+    }
+
+    fn fits(&self, n: N, m: M) -> bool {
+        self.j.nrows() == m.value() && self.j.ncols() == n.value()
+    }
+}
+
+/// Rotates the row `(row, rhs)` into the triangular system `(r, z)`.
+fn givens_push<N: Dim>(
+    r: &mut OMatrix<f64, N, N>,
+    z: &mut OVector<f64, N>,
+    row: &mut OVector<f64, N>,
+    mut rhs: f64,
+    from: usize,
+) where
+    DefaultAllocator: Allocator<N> + Allocator<N, N>,
+{
+    let n = row.len();
+    for k in from..n {
+        let x = row[k];
+        if x == 0.0 {
+            continue;
+        }
+        let rk = r[(k, k)];
+        let h = fast_hypot(rk, x);
+        let (c, s) = (rk / h, x / h);
+        r[(k, k)] = h;
+        row[k] = 0.0;
+        for j in k + 1..n {
+            let (a, b) = (r[(k, j)], row[j]);
+            r[(k, j)] = c * a + s * b;
+            row[j] = -s * a + c * b;
+        }
+        let a = z[k];
+        z[k] = c * a + s * rhs;
+        rhs = -s * a + c * rhs;
+    }
+}
+
+/// QR of `J` against `r` by Householder reflections, in place in `ws.j`:
+/// `‖J·h + r‖² = ‖R·h + z‖² + const`. (Householder needs one square root
+/// per column where Givens needs one per entry: 3× faster on the pose
+/// problem's 18×6.)
+fn factor<N: Dim, M: Dim>(ws: &mut Workspace<N, M>)
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    let (m, n) = ws.j.shape();
+    ws.qb.copy_from(&ws.r);
+    let a = ws.j.as_mut_slice();
+    let b = ws.qb.as_mut_slice();
+    ws.rf.fill(0.0);
+    for k in 0..n.min(m) {
+        let (head, tail) = a.split_at_mut((k + 1) * m);
+        let col = &mut head[k * m + k..(k + 1) * m];
+        let scale = col.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+        if scale == 0.0 {
+            continue;
+        }
+        let norm = scale * col.iter().map(|v| (v / scale).powi(2)).sum::<f64>().sqrt();
+        let alpha = if col[0] > 0.0 { -norm } else { norm };
+        col[0] -= alpha;
+        // ‖v‖² = 2·(‖x‖² − x₀·α) = 2·norm·(norm + |x₀|).
+        let vnorm2 = col.iter().map(|v| v * v).sum::<f64>();
+        if vnorm2 > 0.0 {
+            for j in 0..n - k - 1 {
+                let cj = &mut tail[j * m + k..(j + 1) * m];
+                let f = 2.0 * col.iter().zip(cj.iter()).map(|(v, c)| v * c).sum::<f64>() / vnorm2;
+                for (c, v) in cj.iter_mut().zip(col.iter()) {
+                    *c -= f * v;
+                }
+            }
+            let bk = &mut b[k..m];
+            let f = 2.0 * col.iter().zip(bk.iter()).map(|(v, c)| v * c).sum::<f64>() / vnorm2;
+            for (c, v) in bk.iter_mut().zip(col.iter()) {
+                *c -= f * v;
+            }
+        }
+        ws.rf[(k, k)] = alpha;
+        for j in k + 1..n {
+            ws.rf[(k, j)] = tail[(j - k - 1) * m + k];
+        }
+    }
+    ws.z.fill(0.0);
+    for (z, bk) in ws.z.iter_mut().zip(b.iter()) {
+        *z = *bk;
+    }
+    // g = Jᵀr = Rᵀz, and J's column norms ‖J_c‖ = ‖R_c‖.
+    for c in 0..n {
+        let (mut g, mut nn) = (0.0, 0.0);
+        for k in 0..=c {
+            g += ws.rf[(k, c)] * ws.z[k];
+            nn += ws.rf[(k, c)] * ws.rf[(k, c)];
+        }
+        ws.g[c] = g;
+        ws.cn[c] = nn.sqrt();
+    }
+}
+
+/// Solves `min ‖R·h + z‖² + μ‖D·h‖²` into `ws.h`; false if not finite.
+fn damped_step<N: Dim, M: Dim>(ws: &mut Workspace<N, M>, mu: f64) -> bool
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    ws.w.copy_from(&ws.rf);
+    ws.wz.copy_from(&ws.z);
+    let n = ws.h.len();
+    let s = mu.sqrt();
+    for i in 0..n {
+        ws.row.fill(0.0);
+        ws.row[i] = s * ws.d[i];
+        givens_push(&mut ws.w, &mut ws.wz, &mut ws.row, 0.0, i);
+    }
+    for k in (0..n).rev() {
+        let mut v = -ws.wz[k];
+        for j in k + 1..n {
+            v -= ws.w[(k, j)] * ws.h[j];
+        }
+        ws.h[k] = v / ws.w[(k, k)];
+    }
+    ws.h.iter().all(|v| v.is_finite())
+}
+
+fn check_residuals<M: Dim>(r: &OVector<f64, M>) -> Result<(), EstimationError>
+where
+    DefaultAllocator: Allocator<M>,
+{
+    match r.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(EstimationError::NonFiniteResidual { index }),
+        None => Ok(()),
+    }
+}
+
+fn check_jacobian<N: Dim, M: Dim>(j: &OMatrix<f64, M, N>) -> Result<(), EstimationError>
+where
+    DefaultAllocator: Allocator<M, N>,
+{
+    for c in 0..j.ncols() {
+        for r in 0..j.nrows() {
+            if !j[(r, c)].is_finite() {
+                return Err(EstimationError::NonFiniteJacobian { row: r, column: c });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Minimises `½‖r(x)‖²` from `x0`, allocating its own buffers.
+pub fn minimize<P: LeastSquaresProblem>(
+    problem: &mut P,
+    x0: OVector<f64, P::N>,
+    opts: &LmOptions,
+) -> Result<LmReport<P::N>, EstimationError>
+where
+    DefaultAllocator: LmDims<P::N, P::M>,
+{
+    let (n, m) = problem.dims();
+    let mut ws = Workspace::new(n, m);
+    minimize_in(problem, x0, opts, &mut ws)
+}
+
+/// Minimises `½‖r(x)‖²` from `x0` in the caller's buffers: no heap
+/// allocation for fixed sizes, none after the workspace's for dynamic ones.
+pub fn minimize_in<P: LeastSquaresProblem>(
+    problem: &mut P,
+    x0: OVector<f64, P::N>,
+    opts: &LmOptions,
+    ws: &mut Workspace<P::N, P::M>,
+) -> Result<LmReport<P::N>, EstimationError>
+where
+    DefaultAllocator: LmDims<P::N, P::M>,
+{
+    opts.validate()?;
+    let (n, m) = problem.dims();
+    if !ws.fits(n, m) || x0.len() != n.value() {
+        return Err(EstimationError::DimensionMismatch {
+            parameters: x0.len(),
+            residuals: m.value(),
+        });
+    }
+    if m.value() == 0 || n.value() == 0 {
+        return Err(EstimationError::EmptyProblem);
+    }
+    if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
+        return Err(EstimationError::NonFiniteParameter { index: i });
+    }
+    let mut x = x0;
+    problem
+        .residuals(&x, &mut ws.r)
+        .map_err(|_| EstimationError::UndefinedAtStart)?;
+    check_residuals(&ws.r)?;
+    problem
+        .jacobian(&x, &mut ws.j)
+        .map_err(|_| EstimationError::UndefinedAtStart)?;
+    check_jacobian(&ws.j)?;
+    let (mut nres, mut njac) = (1, 1);
+    let mut cost = 0.5 * ws.r.norm_squared();
+    let initial_cost = cost;
+    factor(ws);
+    let nn = n.value();
+    let col_norm = |ws: &Workspace<P::N, P::M>, c: usize| ws.cn[c];
+    for c in 0..nn {
+        ws.d[c] = match opts.damping {
+            Damping::Identity => 1.0,
+            Damping::Marquardt => {
+                let v = col_norm(ws, c);
+                if v > 0.0 { v } else { 1.0 }
+            }
+        };
+    }
+    let mut mu = opts.tau
+        * (0..nn)
+            .map(|c| (col_norm(ws, c) / ws.d[c]).powi(2))
+            .fold(0.0, f64::max);
+    if !(mu > 0.0) {
+        mu = opts.tau;
+    }
+    let mut nu = 2.0;
+    let mut iterations = 0;
+    let termination = loop {
+        if cost <= opts.absolute_cost {
+            break Termination::SmallCost;
+        }
+        // Gradient test, scale-free: the cosine between r and each column.
+        let rnorm = (2.0 * cost).sqrt();
+        let cosine = (0..nn)
+            .map(|c| {
+                let cn = col_norm(ws, c);
+                if cn > 0.0 {
+                    ws.g[c].abs() / (cn * rnorm)
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max);
+        if cosine <= opts.gradient_tolerance {
+            break Termination::Gradient;
+        }
+        if iterations >= opts.max_iterations {
+            break Termination::IterationLimit;
+        }
+        iterations += 1;
+        if !damped_step(ws, mu) {
+            break Termination::Stalled;
+        }
+        // Component by component, so that a large parameter does not hide a
+        // small one that is still moving (Nielsen's ‖h‖ ≤ ε(‖x‖ + ε) stops
+        // Misra1c from NIST's start 2 after two steps).
+        let negligible = (0..nn)
+            .all(|c| ws.h[c].abs() <= opts.step_tolerance * (x[c].abs() + opts.step_tolerance));
+        if negligible {
+            break Termination::Step;
+        }
+        ws.x_trial.copy_from(&x);
+        ws.x_trial += &ws.h;
+        nres += 1;
+        let trial_ok = problem.residuals(&ws.x_trial, &mut ws.r_trial).is_ok()
+            && ws.r_trial.iter().all(|v| v.is_finite());
+        // Predicted reduction L(0) − L(h) = ½·hᵀ(μD²h − g).
+        let predicted = 0.5
+            * (0..nn)
+                .map(|c| ws.h[c] * (mu * ws.d[c] * ws.d[c] * ws.h[c] - ws.g[c]))
+                .sum::<f64>();
+        let trial_cost = if trial_ok {
+            0.5 * ws.r_trial.norm_squared()
+        } else {
+            f64::INFINITY
+        };
+        let actual = cost - trial_cost;
+        let rho = if predicted > 0.0 {
+            actual / predicted
+        } else {
+            -1.0
+        };
+        if trial_ok && rho > 0.0 {
+            let old = cost;
+            std::mem::swap(&mut x, &mut ws.x_trial);
+            std::mem::swap(&mut ws.r, &mut ws.r_trial);
+            cost = trial_cost;
+            njac += 1;
+            problem
+                .jacobian(&x, &mut ws.j)
+                .map_err(|_| EstimationError::UndefinedJacobian)?;
+            check_jacobian(&ws.j)?;
+            factor(ws);
+            if opts.damping == Damping::Marquardt {
+                for c in 0..nn {
+                    ws.d[c] = ws.d[c].max(col_norm(ws, c));
+                }
+            }
+            mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+            nu = 2.0;
+            if actual <= opts.cost_tolerance * old && predicted <= opts.cost_tolerance * old {
+                break Termination::Cost;
+            }
+        } else {
+            mu *= nu;
+            nu *= 2.0;
+            if !(mu.is_finite() && nu.is_finite()) {
+                break Termination::Stalled;
+            }
+        }
+    };
+    Ok(LmReport {
+        x,
+        cost,
+        initial_cost,
+        iterations,
+        residual_evaluations: nres,
+        jacobian_evaluations: njac,
+        termination,
+        damping: mu,
+        r_factor: ws.rf.clone(),
+    })
+}
+
+/// The worst disagreement between a problem's Jacobian and central
+/// differences of its residuals.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct JacobianCheck {
+    /// Largest `|J − J_fd|` over the entries.
+    pub max_abs_error: f64,
+    /// Largest column error relative to the column's norm.
+    pub max_column_error: f64,
+    /// The row and column of the largest absolute error.
+    pub worst: (usize, usize),
+}
+
+/// Compares `problem`'s Jacobian at `x` with central differences of step
+/// `h·max(1, |x_j|)` per parameter: a check for users' hand-written Jacobians.
+pub fn check_jacobian_fd<P: LeastSquaresProblem>(
+    problem: &mut P,
+    x: &OVector<f64, P::N>,
+    h: f64,
+) -> Result<JacobianCheck, EstimationError>
+where
+    DefaultAllocator: LmDims<P::N, P::M>,
+{
+    if !(h.is_finite() && h > 0.0) {
+        return Err(EstimationError::InvalidOption {
+            name: "h",
+            value: h,
+            reason: "must be finite and positive",
+        });
+    }
+    let (n, m) = problem.dims();
+    let mut ws = Workspace::new(n, m);
+    problem
+        .jacobian(x, &mut ws.j)
+        .map_err(|_| EstimationError::UndefinedAtStart)?;
+    check_jacobian(&ws.j)?;
+    let mut out = JacobianCheck {
+        max_abs_error: 0.0,
+        max_column_error: 0.0,
+        worst: (0, 0),
+    };
+    for c in 0..n.value() {
+        let step = h * x[c].abs().max(1.0);
+        ws.x_trial.copy_from(x);
+        ws.x_trial[c] += step;
+        problem
+            .residuals(&ws.x_trial, &mut ws.r)
+            .map_err(|_| EstimationError::UndefinedAtStart)?;
+        ws.x_trial[c] = x[c] - step;
+        problem
+            .residuals(&ws.x_trial, &mut ws.r_trial)
+            .map_err(|_| EstimationError::UndefinedAtStart)?;
+        let (mut err2, mut norm2) = (0.0, 0.0);
+        for r in 0..m.value() {
+            let fd = (ws.r[r] - ws.r_trial[r]) / (2.0 * step);
+            let e = (ws.j[(r, c)] - fd).abs();
+            err2 += e * e;
+            norm2 += ws.j[(r, c)].powi(2).max(fd * fd);
+            if e > out.max_abs_error {
+                out.max_abs_error = e;
+                out.worst = (r, c);
+            }
+        }
+        if norm2 > 0.0 {
+            out.max_column_error = out.max_column_error.max((err2 / norm2).sqrt());
+        }
+    }
+    Ok(out)
+}
+
+/// `√(a² + b²)`: the plain formula where it cannot overflow or underflow
+/// (libm's `hypot` is several times slower and dominated the QR), `hypot`
+/// outside that range.
+#[inline]
+fn fast_hypot(a: f64, b: f64) -> f64 {
+    let (x, y) = (a.abs(), b.abs());
+    let (hi, lo) = if x > y { (x, y) } else { (y, x) };
+    if hi < 1e150 && (lo > 1e-150 || lo == 0.0) {
+        (x * x + y * y).sqrt()
+    } else {
+        x.hypot(y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector, Dyn};
+
+    #[test]
+    fn householder_factor_reproduces_the_normal_equations() {
+        let (m, n) = (11, 4);
+        let mut seed = 3u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let j = DMatrix::from_fn(m, n, |_, _| next());
+        let r = DVector::from_fn(m, |_, _| next());
+        let mut ws = Workspace::new(Dyn(n), Dyn(m));
+        ws.j.copy_from(&j);
+        ws.r.copy_from(&r);
+        factor(&mut ws);
+        let jtj = j.transpose() * &j;
+        let rtr = ws.rf.transpose() * &ws.rf;
+        assert!((jtj - rtr).norm() < 1e-12, "RᵀR ≠ JᵀJ");
+        let jtr = j.transpose() * &r;
+        assert!((jtr - &ws.g).norm() < 1e-12, "g ≠ Jᵀr");
+        // Upper triangular.
+        for a in 0..n {
+            for b in 0..a {
+                assert_eq!(ws.rf[(a, b)], 0.0);
+            }
+        }
+    }
+}

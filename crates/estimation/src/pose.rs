@@ -1,0 +1,440 @@
+//! The paper's pose estimator (eq. 14–18): the constant, unknown `bMo` from
+//! features measured at known robot poses `sMb`.
+
+use nalgebra::{Dyn, Isometry3, Matrix6, OMatrix, OVector, U6, Vector6};
+use serde::{Deserialize, Serialize};
+use sonoservo_features::{FeatureOptions, Features, features_from_cubic};
+use sonoservo_geometry::{Egg, PlaneMap};
+use sonoservo_interaction::{parameter_jacobian, params_from_pose, pose_from_params};
+
+use crate::EstimationError;
+use crate::lm::{
+    Damping, LeastSquaresProblem, LmOptions, LmReport, Termination, Undefined, Workspace,
+    minimize_in,
+};
+
+/// One image of the window: where the robot held the probe, and what it saw.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct View {
+    /// The robot base in the probe frame, from the robot's kinematics.
+    pub s_m_b: Isometry3<f64>,
+    /// The features measured in that image (SI units).
+    pub features: Features,
+}
+
+impl View {
+    fn is_finite(&self) -> bool {
+        self.features.iter().all(|v| v.is_finite())
+            && self.s_m_b.translation.vector.iter().all(|v| v.is_finite())
+            && self.s_m_b.rotation.coords.iter().all(|v| v.is_finite())
+    }
+}
+
+/// Residuals `g = p_measured − m(x)` stacked over the views (eq. 17).
+struct PoseProblem<'a> {
+    egg: &'a Egg,
+    views: &'a [View],
+    opts: FeatureOptions,
+}
+
+impl LeastSquaresProblem for PoseProblem<'_> {
+    type N = U6;
+    type M = Dyn;
+
+    fn dims(&self) -> (U6, Dyn) {
+        (U6, Dyn(9 * self.views.len()))
+    }
+
+    fn residuals(&mut self, x: &Vector6<f64>, r: &mut OVector<f64, Dyn>) -> Result<(), Undefined> {
+        let b_m_o = pose_from_params(x);
+        for (k, v) in self.views.iter().enumerate() {
+            let map = PlaneMap::new(&(v.s_m_b * b_m_o)).map_err(|_| Undefined)?;
+            let m = features_from_cubic(&map.coefficients(self.egg), &self.opts)
+                .map_err(|_| Undefined)?;
+            for i in 0..9 {
+                r[9 * k + i] = v.features[i] - m[i];
+            }
+        }
+        Ok(())
+    }
+
+    fn jacobian(
+        &mut self,
+        x: &Vector6<f64>,
+        j: &mut OMatrix<f64, Dyn, U6>,
+    ) -> Result<(), Undefined> {
+        for (k, v) in self.views.iter().enumerate() {
+            let (_, jk) =
+                parameter_jacobian(self.egg, &v.s_m_b, x, &self.opts).map_err(|_| Undefined)?;
+            for i in 0..9 {
+                for c in 0..6 {
+                    j[(9 * k + i, c)] = -jk[(i, c)];
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How far the window's data determine the pose.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Posedness {
+    /// At least two distinct views and a well-conditioned normal matrix.
+    WellPosed,
+    /// Fewer than two distinct probe poses in the window: one image can be
+    /// explained by more than one pose (SPEC.md), so the estimate may be a
+    /// false minimum however small its residual.
+    SingleView,
+    /// The normal matrix `JᵀJ` is (nearly) singular: some direction of the
+    /// parameters is not seen by the data.
+    IllConditioned,
+}
+
+/// An estimate of `bMo` and how far to trust it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseEstimate {
+    /// The estimate of `bMo`.
+    pub b_m_o: Isometry3<f64>,
+    /// Its parameters `x = [bto (m); θu (rad)]`, `|θ| ≤ π`.
+    pub x: Vector6<f64>,
+    /// `‖g(x)‖`, the residual norm over the window.
+    pub residual_norm: f64,
+    /// The residual norm at the start of this solve.
+    pub initial_residual_norm: f64,
+    /// Solver iterations used.
+    pub iterations: usize,
+    /// Why the solver stopped.
+    pub termination: Termination,
+    /// Views in the window, and how many of them are distinct poses.
+    pub views: usize,
+    /// Distinct probe poses among the views.
+    pub distinct_views: usize,
+    /// Condition number of the normal matrix `JᵀJ`, estimated as
+    /// `(‖R‖_F·‖R⁻¹‖_F)²` from its triangular factor: at least the 2-norm
+    /// condition number and at most 36 times it (∞ if singular).
+    pub normal_condition: f64,
+    /// Approximate covariance `σ²·(JᵀJ)⁻¹`, `σ² = ‖g‖²/(9N − 6)`; `None`
+    /// when there are not more residuals than parameters or `JᵀJ` is singular.
+    pub covariance: Option<Matrix6<f64>>,
+    /// Whether the data determine the pose.
+    pub posedness: Posedness,
+}
+
+/// Options of the pose estimator.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EstimatorOptions {
+    /// Images in the window (the paper: 2, the current and the previous).
+    pub window: usize,
+    /// Solver options; `max_iterations` is the per-call budget (the paper: 10).
+    pub lm: LmOptions,
+    /// Options of the features' `a30` guard in the model.
+    pub features: FeatureOptions,
+    /// Above this condition number of `JᵀJ` the estimate is ill-conditioned.
+    pub max_condition: f64,
+    /// Two probe poses closer than this (m and rad) count as one view.
+    pub distinct_tolerance: f64,
+}
+
+impl Default for EstimatorOptions {
+    fn default() -> Self {
+        Self {
+            window: 2,
+            lm: LmOptions {
+                max_iterations: 10,
+                damping: Damping::Identity,
+                ..LmOptions::default()
+            },
+            features: FeatureOptions::default(),
+            max_condition: 1e12,
+            distinct_tolerance: 1e-9,
+        }
+    }
+}
+
+impl EstimatorOptions {
+    fn validate(&self) -> Result<(), EstimationError> {
+        self.lm.validate()?;
+        if self.window == 0 {
+            return Err(EstimationError::InvalidOption {
+                name: "window",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        for (name, v) in [
+            ("max_condition", self.max_condition),
+            ("distinct_tolerance", self.distinct_tolerance),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(EstimationError::InvalidOption {
+                    name,
+                    value: v,
+                    reason: "must be finite and positive",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Number of pairwise-distinct probe poses.
+fn distinct_views(views: &[View], tol: f64) -> usize {
+    let mut count = 0;
+    for (i, v) in views.iter().enumerate() {
+        let seen = views[..i].iter().any(|u| {
+            let d = u.s_m_b.inverse() * v.s_m_b;
+            d.translation.vector.norm() <= tol && d.rotation.angle() <= tol
+        });
+        if !seen {
+            count += 1;
+        }
+    }
+    count
+}
+
+fn quality(report: &LmReport<U6>, views: &[View], opts: &EstimatorOptions) -> PoseEstimate {
+    let x = params_from_pose(&pose_from_params(&report.x));
+    let r: Matrix6<f64> = report.r_factor;
+    // JᵀJ = RᵀR. R⁻¹ by triangular solves (cheap), then the Frobenius-norm
+    // condition κ_F(R) = ‖R‖_F·‖R⁻¹‖_F, which bounds the 2-norm one within a
+    // factor √6·√6; an SVD would cost more than the rest of a warm update.
+    let r_inv = r
+        .solve_upper_triangular(&Matrix6::identity())
+        .filter(|m| m.iter().all(|v| v.is_finite()));
+    let normal_condition = match &r_inv {
+        Some(inv) => (r.norm() * inv.norm()).powi(2),
+        None => f64::INFINITY,
+    };
+    let m = 9 * views.len();
+    let covariance = match &r_inv {
+        Some(inv) if m > 6 && normal_condition.is_finite() => {
+            let sigma2 = 2.0 * report.cost / (m - 6) as f64;
+            Some(inv * inv.transpose() * sigma2)
+        }
+        _ => None,
+    };
+    let distinct = distinct_views(views, opts.distinct_tolerance);
+    let posedness = if distinct < 2 {
+        Posedness::SingleView
+    } else if !(normal_condition <= opts.max_condition) {
+        Posedness::IllConditioned
+    } else {
+        Posedness::WellPosed
+    };
+    PoseEstimate {
+        b_m_o: pose_from_params(&x),
+        x,
+        residual_norm: (2.0 * report.cost).sqrt(),
+        initial_residual_norm: (2.0 * report.initial_cost).sqrt(),
+        iterations: report.iterations,
+        termination: report.termination,
+        views: views.len(),
+        distinct_views: distinct,
+        normal_condition,
+        covariance,
+        posedness,
+    }
+}
+
+fn solve(
+    egg: &Egg,
+    views: &[View],
+    x0: &Vector6<f64>,
+    opts: &EstimatorOptions,
+    ws: &mut Workspace<U6, Dyn>,
+) -> Result<PoseEstimate, EstimationError> {
+    let mut problem = PoseProblem {
+        egg,
+        views,
+        opts: opts.features,
+    };
+    let report = minimize_in(&mut problem, *x0, &opts.lm, ws)?;
+    Ok(quality(&report, views, opts))
+}
+
+fn check_views(views: &[View]) -> Result<(), EstimationError> {
+    if views.is_empty() {
+        return Err(EstimationError::EmptyWindow);
+    }
+    if let Some(i) = views.iter().position(|v| !v.is_finite()) {
+        return Err(EstimationError::NonFiniteView { index: i });
+    }
+    Ok(())
+}
+
+/// Estimates `bMo` from all `views` at once (batch mode), starting at `b_m_o0`.
+///
+/// ```
+/// use sonoservo_estimation::{EstimatorOptions, View, estimate_pose};
+/// use sonoservo_features::features;
+/// use sonoservo_geometry::{Egg, section_coefficients, pose::pose_from_rpy};
+/// use nalgebra::Vector3;
+/// let egg = Egg::paper();
+/// let deg = |r: f64, p: f64, y: f64| Vector3::new(r, p, y).map(f64::to_radians);
+/// let o_m_b = pose_from_rpy(&Vector3::new(-0.01, -0.01, -0.01), &deg(-10.0, -10.0, -10.0));
+/// let desired = pose_from_rpy(&Vector3::new(-0.010, -0.040, 0.003), &deg(-20.0, 30.0, -40.0));
+/// let start = pose_from_rpy(&Vector3::new(0.016, -0.005, -0.004), &deg(10.0, 20.0, 15.0)) * desired;
+/// // Two views (probe poses sMo), with sMb = sMo·oMb from the robot.
+/// let views: Vec<View> = [desired, start].iter().map(|s_m_o| View {
+///     s_m_b: s_m_o * o_m_b,
+///     features: features(&section_coefficients(&egg, s_m_o).unwrap()).unwrap(),
+/// }).collect();
+/// let guess = pose_from_rpy(&Vector3::new(-0.005, -0.005, -0.005), &deg(5.0, 10.0, 20.0)).inverse();
+/// let mut opts = EstimatorOptions::default();
+/// opts.lm.max_iterations = 100; // batch mode: no per-step budget
+/// let est = estimate_pose(&egg, &views, &guess, &opts)?;
+/// assert!((est.b_m_o.translation.vector - o_m_b.inverse().translation.vector).norm() < 1e-10);
+/// # Ok::<(), sonoservo_estimation::EstimationError>(())
+/// ```
+pub fn estimate_pose(
+    egg: &Egg,
+    views: &[View],
+    b_m_o0: &Isometry3<f64>,
+    opts: &EstimatorOptions,
+) -> Result<PoseEstimate, EstimationError> {
+    opts.validate()?;
+    check_views(views)?;
+    let x0 = params_from_pose(b_m_o0);
+    if x0.iter().any(|v| !v.is_finite()) {
+        return Err(EstimationError::NonFiniteParameter { index: 0 });
+    }
+    let mut ws = Workspace::new(U6, Dyn(9 * views.len()));
+    solve(egg, views, &x0, opts, &mut ws)
+}
+
+/// [`estimate_pose`] in the caller's buffers (made by
+/// `Workspace::new(U6, Dyn(9 * views.len()))`): no heap allocation.
+pub fn estimate_pose_in(
+    egg: &Egg,
+    views: &[View],
+    b_m_o0: &Isometry3<f64>,
+    opts: &EstimatorOptions,
+    ws: &mut Workspace<U6, Dyn>,
+) -> Result<PoseEstimate, EstimationError> {
+    opts.validate()?;
+    check_views(views)?;
+    let x0 = params_from_pose(b_m_o0);
+    if x0.iter().any(|v| !v.is_finite()) {
+        return Err(EstimationError::NonFiniteParameter { index: 0 });
+    }
+    solve(egg, views, &x0, opts, ws)
+}
+
+/// Pairs robot poses with the features measured there; an error if the two
+/// lists differ in length or are empty.
+pub fn views_from(
+    s_m_b: &[Isometry3<f64>],
+    features: &[Features],
+) -> Result<Vec<View>, EstimationError> {
+    if s_m_b.len() != features.len() {
+        return Err(EstimationError::WindowMismatch {
+            poses: s_m_b.len(),
+            features: features.len(),
+        });
+    }
+    if s_m_b.is_empty() {
+        return Err(EstimationError::EmptyWindow);
+    }
+    Ok(s_m_b
+        .iter()
+        .zip(features)
+        .map(|(p, f)| View {
+            s_m_b: *p,
+            features: *f,
+        })
+        .collect())
+}
+
+/// The paper's on-line estimator: at each control step the newest image
+/// joins a sliding window (default: current and previous), and at most
+/// `lm.max_iterations` (default 10) Levenberg–Marquardt iterations start
+/// from the previous estimate.
+///
+/// Buffers are allocated when the window first reaches each length; once
+/// the window is full, an update allocates nothing. A failed update keeps
+/// the last good estimate.
+#[derive(Debug, Clone)]
+pub struct OnlineEstimator {
+    egg: Egg,
+    opts: EstimatorOptions,
+    x: Vector6<f64>,
+    views: Vec<View>,
+    next: usize,
+    workspaces: Vec<Option<Workspace<U6, Dyn>>>,
+    last: Option<PoseEstimate>,
+}
+
+impl OnlineEstimator {
+    /// An estimator for `egg` starting from the estimate `b_m_o0`.
+    pub fn new(
+        egg: Egg,
+        b_m_o0: &Isometry3<f64>,
+        opts: EstimatorOptions,
+    ) -> Result<Self, EstimationError> {
+        opts.validate()?;
+        let x = params_from_pose(b_m_o0);
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(EstimationError::NonFiniteParameter { index: 0 });
+        }
+        Ok(Self {
+            egg,
+            x,
+            views: Vec::with_capacity(opts.window),
+            next: 0,
+            workspaces: (0..opts.window).map(|_| None).collect(),
+            last: None,
+            opts,
+        })
+    }
+
+    /// The current estimate of `bMo`.
+    pub fn estimate(&self) -> Isometry3<f64> {
+        pose_from_params(&self.x)
+    }
+
+    /// The current parameters `x`.
+    pub fn params(&self) -> Vector6<f64> {
+        self.x
+    }
+
+    /// The report of the last successful update.
+    pub fn last_report(&self) -> Option<&PoseEstimate> {
+        self.last.as_ref()
+    }
+
+    /// The options.
+    pub fn options(&self) -> &EstimatorOptions {
+        &self.opts
+    }
+
+    /// Adds the newest image and refines the estimate. On error the window
+    /// keeps the image only if it was valid, and the estimate is unchanged.
+    pub fn update(
+        &mut self,
+        s_m_b: &Isometry3<f64>,
+        features: &Features,
+    ) -> Result<PoseEstimate, EstimationError> {
+        let view = View {
+            s_m_b: *s_m_b,
+            features: *features,
+        };
+        if !view.is_finite() {
+            return Err(EstimationError::NonFiniteView { index: 0 });
+        }
+        if self.views.len() < self.opts.window {
+            self.views.push(view);
+        } else {
+            self.views[self.next] = view;
+        }
+        self.next = (self.next + 1) % self.opts.window;
+        let len = self.views.len();
+        let slot = &mut self.workspaces[len - 1];
+        let ws = slot.get_or_insert_with(|| Workspace::new(U6, Dyn(9 * len)));
+        let est = solve(&self.egg, &self.views, &self.x, &self.opts, ws)?;
+        self.x = est.x;
+        self.last = Some(est);
+        Ok(est)
+    }
+}
