@@ -22,6 +22,11 @@ pub struct AdProblem {
 
 impl AdProblem {
     fn eval(&self, x: &DVector<f64>) -> Vec<Dual> {
+        self.eval_slice(x.as_slice())
+    }
+
+    /// Residuals and their derivatives at `x`.
+    pub fn eval_slice(&self, x: &[f64]) -> Vec<Dual> {
         let p: Vec<Dual> = (0..self.n).map(|i| Dual::var(x[i], i)).collect();
         (self.f)(&p)
     }

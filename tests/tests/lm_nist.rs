@@ -7,11 +7,6 @@ use nalgebra::DVector;
 use sonoservo_estimation::{Damping, LmOptions, minimize};
 use sonoservo_tests::nist::{Dataset, NIST_SETS, digits, nist_dir};
 
-/// NIST's certified b1 of Roszman1 is 2.0196866396E-01; the shared file
-/// reads `1.20196866396E-0`, exactly 1 more (the fit's residual sum of
-/// squares agrees with the certified one to 12 digits at b1 = 0.2019686640).
-const ROSZMAN1_B1: f64 = 2.0196866396e-01;
-
 fn load(name: &str) -> Dataset {
     Dataset::load(&nist_dir().join(format!("{name}.dat"))).unwrap_or_else(|e| panic!("{e}"))
 }
@@ -29,7 +24,7 @@ fn the_files_parse_into_their_stated_shapes() {
     assert_eq!(load("Hahn1").data.len(), 236);
     assert_eq!(load("Nelson").data[0].1.len(), 2);
     assert!(load("Nelson").log_response);
-    // The typo we work around: if the file is corrected, drop the workaround.
+    // The typo we correct for: if the file is fixed, drop `certified_correction`.
     assert_eq!(load("Roszman1").certified[0], 1.20196866396);
 }
 
@@ -44,10 +39,8 @@ fn every_set_from_both_starts_matches_the_certified_values() {
         };
         for name in NIST_SETS {
             let d = load(name);
-            let mut certified = d.certified.clone();
-            if name == "Roszman1" {
-                certified[0] = ROSZMAN1_B1;
-            }
+            // Roszman1's b1 is corrected (see `certified_correction`).
+            let certified = d.certified_values();
             for (k, start) in d.starts.iter().enumerate() {
                 let r = minimize(&mut d.problem(), DVector::from_vec(start.clone()), &opts)
                     .unwrap_or_else(|e| panic!("{name} start {}: {e}", k + 1));

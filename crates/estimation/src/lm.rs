@@ -300,7 +300,7 @@ fn givens_push<N: Dim>(
             continue;
         }
         let rk = r[(k, k)];
-        let h = fast_hypot(rk, x);
+        let h = sonoservo_geometry::fast_hypot(rk, x);
         let (c, s) = (rk / h, x / h);
         r[(k, k)] = h;
         row[k] = 0.0;
@@ -659,20 +659,6 @@ where
         }
     }
     Ok(out)
-}
-
-/// `√(a² + b²)`: the plain formula where it cannot overflow or underflow
-/// (libm's `hypot` is several times slower and dominated the QR), `hypot`
-/// outside that range.
-#[inline]
-fn fast_hypot(a: f64, b: f64) -> f64 {
-    let (x, y) = (a.abs(), b.abs());
-    let (hi, lo) = if x > y { (x, y) } else { (y, x) };
-    if hi < 1e150 && (lo > 1e-150 || lo == 0.0) {
-        (x * x + y * y).sqrt()
-    } else {
-        x.hypot(y)
-    }
 }
 
 #[cfg(test)]

@@ -40,7 +40,7 @@ impl RowQr {
                 continue;
             }
             let rk = self.r[k][k];
-            let h = fast_hypot(rk, x);
+            let h = sonoservo_geometry::fast_hypot(rk, x);
             let (c, s) = (rk / h, x / h);
             self.r[k][k] = h;
             row[k] = 0.0;
@@ -105,20 +105,6 @@ impl RowQr {
     /// Residual sum of squares of the least-squares solution.
     pub(crate) fn rss(&self) -> f64 {
         self.rss
-    }
-}
-
-/// `√(a² + b²)`: the plain formula where it cannot overflow or underflow
-/// (libm's `hypot` is several times slower and dominated the QR), `hypot`
-/// outside that range.
-#[inline]
-fn fast_hypot(a: f64, b: f64) -> f64 {
-    let (x, y) = (a.abs(), b.abs());
-    let (hi, lo) = if x > y { (x, y) } else { (y, x) };
-    if hi < 1e150 && (lo > 1e-150 || lo == 0.0) {
-        (x * x + y * y).sqrt()
-    } else {
-        x.hypot(y)
     }
 }
 

@@ -48,3 +48,22 @@ pub use section::{
     Contour, ContourPoint, MIN_RAYS, MIN_SECTION_DEPTH, PlaneMap, Section, plane_to_object,
     section_coefficients,
 };
+
+/// `√(a² + b²)` for Givens rotations: the plain formula where it cannot
+/// overflow or underflow, libm's `hypot` outside that range. `hypot` is
+/// several times slower and took 29 % of a pose estimation's profile.
+///
+/// ```
+/// assert_eq!(sonoservo_geometry::fast_hypot(3.0, -4.0), 5.0);
+/// assert!((sonoservo_geometry::fast_hypot(3e200, 4e200) / 5e200 - 1.0).abs() < 1e-15);
+/// ```
+#[inline]
+pub fn fast_hypot(a: f64, b: f64) -> f64 {
+    let (x, y) = (a.abs(), b.abs());
+    let (hi, lo) = if x > y { (x, y) } else { (y, x) };
+    if hi < 1e150 && (lo > 1e-150 || lo == 0.0) {
+        (x * x + y * y).sqrt()
+    } else {
+        x.hypot(y)
+    }
+}
