@@ -1,6 +1,9 @@
 //! `sonoservo`: the command line of the sonoservo workspace.
 //!
-//! - `sonoservo` / `sonoservo views`: the paper's built-in views (SPEC.md):
+//! - `sonoservo` / `sonoservo run [FILE...] [--out DIR]`: runs scenarios
+//!   (default: the paper's built-in tasks 1–3) and writes CSV logs, SVG plots
+//!   and `report.html` into `DIR` (default `out/`), then prints a summary.
+//! - `sonoservo views`: the paper's built-in views (SPEC.md):
 //!   for the desired probe pose and each task's initial pose, whether the
 //!   image plane cuts the egg, how deeply, and the 9 features.
 //! - `sonoservo inspect`: one egg and probe pose in full: coefficients,
@@ -12,6 +15,7 @@
 use std::process::ExitCode;
 
 mod inspect;
+mod run;
 
 use nalgebra::{Isometry3, Vector3};
 use sonoservo_features::{FEATURE_NAMES, convert_length_unit, features};
@@ -24,8 +28,11 @@ const USAGE: &str = "\
 usage: sonoservo [COMMAND] [OPTIONS]
 
 commands:
-  views     (default) the paper's desired and initial views: section depth
-            and features s = a_ij/a30
+  run [FILE...] [--out DIR]
+            (default) run scenario files (default: the paper's tasks 1-3,
+            built in) and write logs, plots and report.html into DIR (out/)
+  views     the paper's desired and initial views: section depth and
+            features s = a_ij/a30
   inspect   one view in full: coefficients, features, L_s, singular values
             --egg A,B,C,D            egg parameters, cm (default: the paper's 2,3,2.5,0.7)
             --pose TX,TY,TZ,R,P,Y    sMo: translation in cm, roll-pitch-yaw in degrees
@@ -130,7 +137,9 @@ fn show_views() -> Result<(), String> {
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
-        None | Some("views") if args.len() <= 1 => show_views(),
+        None => run::run(&[]),
+        Some("run") => run::run(&args[1..]),
+        Some("views") if args.len() == 1 => show_views(),
         Some("inspect") => inspect::run(&args[1..]),
         Some("-h" | "--help") => {
             print!("{USAGE}");

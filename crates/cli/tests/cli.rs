@@ -16,8 +16,47 @@ fn run(args: &[&str]) -> (bool, String, String) {
 }
 
 #[test]
-fn default_job_shows_the_paper_views() {
-    let (ok, out, err) = run(&[]);
+fn run_writes_logs_plots_and_a_report() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-cli-test-{}", std::process::id()));
+    let (ok, out, err) = run(&["run", "--out", dir.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    for name in [
+        "task1-classical",
+        "task1-esm",
+        "task2-esm-estimation",
+        "task3-noise",
+    ] {
+        assert!(out.contains(name), "{out}");
+        for file in [
+            "log.csv",
+            "contours.svg",
+            "task_function.svg",
+            "feature_errors.svg",
+            "velocity.svg",
+            "trajectory.svg",
+        ] {
+            assert!(dir.join(name).join(file).is_file(), "{name}/{file}");
+        }
+    }
+    assert!(
+        dir.join("task2-esm-estimation/estimate_translation.svg")
+            .is_file()
+    );
+    let html = std::fs::read_to_string(dir.join("report.html")).unwrap();
+    assert!(html.contains("task1-esm") && html.contains("<table>"));
+    let csv = std::fs::read_to_string(dir.join("task1-esm/log.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("iteration,time_s,s_a03_si"));
+    let columns = header.split(',').count();
+    assert!(lines.all(|l| l.split(',').count() == columns));
+    assert!(out.contains("converged"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn views_shows_the_paper_views() {
+    let (ok, out, err) = run(&["views"]);
     assert!(ok, "{err}");
     assert!(
         out.contains("desired") && out.contains("task 1 start") && out.contains("task 2/3 start")
@@ -54,6 +93,8 @@ fn bad_input_is_one_clear_line_and_a_failure() {
         &["inspect", "--pose"],
         &["inspect", "--frobnicate"],
         &["nonsense"],
+        &["run", "/nonexistent/scenario.toml"],
+        &["run", "--frobnicate"],
     ] {
         let (ok, _, err) = run(args);
         assert!(!ok, "{args:?} should fail");

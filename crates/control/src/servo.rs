@@ -1,0 +1,252 @@
+//! One control step: measured features and robot pose in, twist out.
+
+use nalgebra::{Isometry3, SMatrix, Vector6};
+use serde::{Deserialize, Serialize};
+use sonoservo_estimation::{EstimationError, EstimatorOptions, OnlineEstimator, PoseEstimate};
+use sonoservo_features::{FEATURE_MONOMIALS, FeatureOptions, Features, convert_length_unit};
+use sonoservo_geometry::{Egg, PlaneMap};
+use sonoservo_interaction::{Interaction, InteractionMatrix};
+
+use crate::ControlError;
+use crate::law::{Gain, InteractionChoice, Saturation, combination_matrix, task_function, twist};
+
+/// The view to reach.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Desired {
+    /// `s*`, the desired image's features (SI units).
+    pub features: Features,
+    /// The robot pose `bMs*` at which `s*` is seen: with the estimate of
+    /// `bMo` it gives the desired pose `sMo*` for `L*` (SPEC.md).
+    pub b_m_s: Isometry3<f64>,
+}
+
+/// Options of [`Servo`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoOptions {
+    /// Which interaction matrix the law inverts. Default: `Mean` (ESM, eq. 21).
+    pub interaction: InteractionChoice,
+    /// The gain. Default: constant 0.64 s⁻¹ (SPEC.md).
+    pub gain: Gain,
+    /// Velocity limits. Default: none.
+    pub saturation: Saturation,
+    /// Estimate `bMo` on line (eq. 14–18); if false, the initial `bMo` is
+    /// taken as known and kept.
+    pub estimate_online: bool,
+    /// The on-line estimator's options.
+    pub estimator: EstimatorOptions,
+    /// Options of the features' `a30` guard at the estimated poses.
+    pub features: FeatureOptions,
+    /// `‖e‖` below which the step reports convergence.
+    pub convergence_threshold: f64,
+    /// The length unit (m) in which the law sees the features. The features
+    /// have different units (`p_ij` in m^(3−i−j)), so the pseudo-inverse
+    /// `C = L*⁺`, a least-squares weighting of the 9 rows, depends on it:
+    /// in metres `p00` (m³) would weigh a million times less than in cm.
+    /// Default 0.01, the paper's centimetres. (The twist's units do not
+    /// matter: they cancel in `(C·L)⁻¹·C`.)
+    pub feature_unit: f64,
+}
+
+impl Default for ServoOptions {
+    fn default() -> Self {
+        Self {
+            interaction: InteractionChoice::Mean,
+            gain: Gain::Constant { lambda: 0.64 },
+            saturation: Saturation::default(),
+            estimate_online: true,
+            estimator: EstimatorOptions::default(),
+            features: FeatureOptions::default(),
+            convergence_threshold: 1e-12,
+            feature_unit: 0.01,
+        }
+    }
+}
+
+/// What one step computed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepOutput {
+    /// The twist to command for the next period (after limits).
+    pub twist: Vector6<f64>,
+    /// The law's twist before limits.
+    pub unlimited: Vector6<f64>,
+    /// The factor the limits applied (1 = none).
+    pub saturation_factor: f64,
+    /// The task function `e = C·(s − s*)`, features in
+    /// [`ServoOptions::feature_unit`].
+    pub e: Vector6<f64>,
+    /// The gain used.
+    pub lambda: f64,
+    /// `‖e‖` is below the convergence threshold.
+    pub converged: bool,
+    /// The estimate of `bMo` used for this step.
+    pub b_m_o: Isometry3<f64>,
+    /// The estimator's report, when it ran and succeeded.
+    pub estimate: Option<PoseEstimate>,
+    /// The estimator's error, when it failed: the step then used the last
+    /// good estimate.
+    pub estimation_error: Option<EstimationError>,
+    /// `L̂`, the interaction matrix at the current pose with the estimate
+    /// (rows for features in [`ServoOptions::feature_unit`]).
+    pub l_current: InteractionMatrix,
+    /// Smallest over largest singular value of `L*` (as a conditioning measure).
+    pub desired_relative_sigma: f64,
+}
+
+#[derive(Debug, Clone)]
+enum Pose {
+    Known(Isometry3<f64>),
+    Estimated(Box<OnlineEstimator>),
+}
+
+/// The visual servo: desired features, the (estimated) object pose, and one
+/// control step at a time.
+///
+/// A step that returns an error produces no twist: command zero velocity.
+#[derive(Debug, Clone)]
+pub struct Servo {
+    egg: Egg,
+    desired: Desired,
+    opts: ServoOptions,
+    pose: Pose,
+}
+
+impl Servo {
+    /// A servo towards `desired`, with `b_m_o` the initial estimate (or the
+    /// known pose when `opts.estimate_online` is false).
+    pub fn new(
+        egg: Egg,
+        desired: Desired,
+        b_m_o: &Isometry3<f64>,
+        opts: ServoOptions,
+    ) -> Result<Self, ControlError> {
+        opts.gain.validate()?;
+        opts.saturation.validate()?;
+        if !(opts.convergence_threshold.is_finite() && opts.convergence_threshold >= 0.0) {
+            return Err(ControlError::InvalidOption {
+                name: "convergence_threshold",
+                value: opts.convergence_threshold,
+                reason: "must be finite and non-negative",
+            });
+        }
+        if !(opts.feature_unit.is_finite() && opts.feature_unit > 0.0) {
+            return Err(ControlError::InvalidOption {
+                name: "feature_unit",
+                value: opts.feature_unit,
+                reason: "must be finite and positive",
+            });
+        }
+        if desired.features.iter().any(|v| !v.is_finite()) {
+            return Err(ControlError::NonFinite {
+                what: "desired features",
+            });
+        }
+        let pose = if opts.estimate_online {
+            Pose::Estimated(Box::new(OnlineEstimator::new(egg, b_m_o, opts.estimator)?))
+        } else {
+            Pose::Known(*b_m_o)
+        };
+        Ok(Self {
+            egg,
+            desired,
+            opts,
+            pose,
+        })
+    }
+
+    /// The current estimate (or known value) of `bMo`.
+    pub fn b_m_o(&self) -> Isometry3<f64> {
+        match &self.pose {
+            Pose::Known(m) => *m,
+            Pose::Estimated(e) => e.estimate(),
+        }
+    }
+
+    /// The options.
+    pub fn options(&self) -> &ServoOptions {
+        &self.opts
+    }
+
+    /// The desired view.
+    pub fn desired(&self) -> &Desired {
+        &self.desired
+    }
+
+    /// One control step from the features `s` measured in the newest image,
+    /// taken at the robot pose `sMb` (the base in the probe frame).
+    pub fn step(
+        &mut self,
+        s: &Features,
+        s_m_b: &Isometry3<f64>,
+    ) -> Result<StepOutput, ControlError> {
+        if s.iter().any(|v| !v.is_finite()) {
+            return Err(ControlError::NonFinite {
+                what: "measured features",
+            });
+        }
+        if s_m_b
+            .translation
+            .vector
+            .iter()
+            .chain(s_m_b.rotation.coords.iter())
+            .any(|v| !v.is_finite())
+        {
+            return Err(ControlError::NonFinite {
+                what: "robot pose sMb",
+            });
+        }
+        let (estimate, estimation_error) = match &mut self.pose {
+            Pose::Known(_) => (None, None),
+            Pose::Estimated(est) => match est.update(s_m_b, s) {
+                Ok(r) => (Some(r), None),
+                Err(e) => (None, Some(e)),
+            },
+        };
+        let b_m_o = self.b_m_o();
+        let k = self.opts.feature_unit;
+        let interaction = |s_m_o: &Isometry3<f64>| -> Result<InteractionMatrix, ControlError> {
+            let map =
+                PlaneMap::new(s_m_o).map_err(sonoservo_interaction::InteractionError::from)?;
+            let l = Interaction::of_plane(&self.egg, &map, &self.opts.features)?.matrix;
+            Ok(scale_rows(&l, k))
+        };
+        let l_current = interaction(&(s_m_b * b_m_o))?;
+        let l_desired = interaction(&(self.desired.b_m_s.inverse() * b_m_o))?;
+        let (c, rel): (SMatrix<f64, 6, 9>, f64) = combination_matrix(&l_desired)?;
+        let s_k = convert_length_unit(s, k);
+        let s_star_k = convert_length_unit(&self.desired.features, k);
+        let e = task_function(&c, &s_k, &s_star_k);
+        let lambda = self.opts.gain.value(e.norm());
+        let unlimited = twist(
+            &c,
+            &l_current,
+            &l_desired,
+            self.opts.interaction,
+            lambda,
+            &e,
+        )?;
+        let (twist, saturation_factor) = self.opts.saturation.apply(&unlimited);
+        Ok(StepOutput {
+            twist,
+            unlimited,
+            saturation_factor,
+            converged: e.norm() <= self.opts.convergence_threshold,
+            e,
+            lambda,
+            b_m_o,
+            estimate,
+            estimation_error,
+            l_current,
+            desired_relative_sigma: rel,
+        })
+    }
+}
+
+/// The rows of `L` for features in units of `k` metres (the twist's units
+/// unchanged): row `ij` times `k^(i+j−3)`, as the features themselves.
+fn scale_rows(l: &InteractionMatrix, k: f64) -> InteractionMatrix {
+    InteractionMatrix::from_fn(|r, c| {
+        let (i, j) = FEATURE_MONOMIALS[r];
+        l[(r, c)] * k.powi(i as i32 + j as i32 - 3)
+    })
+}

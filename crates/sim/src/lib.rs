@@ -1,0 +1,57 @@
+//! # sonoservo-sim
+//!
+//! The closed-loop simulator of sonoservo, on top of every other layer.
+//!
+//! It owns:
+//! - [`scenario`]: TOML scenario files with their units stated (the paper's
+//!   cm and degrees), validated with errors that name the file, line and field;
+//!   the paper's tasks 1–3 are built in ([`scenario::builtin`]);
+//! - [`measure`]: measurement models: exact features, and the paper's task 3
+//!   (noisy contour points re-fitted by Gradient-one each image);
+//! - [`runner`]: the loop — measure at the true pose, one servo step, move
+//!   the probe by `bMs ← bMs·exp(dt·v)` — with per-iteration records, a
+//!   stop on convergence, on the iteration limit or on a failure (recorded
+//!   with its reason), and a summary;
+//! - [`report`]: CSV logs, SVG plots in the paper's layout and an HTML report;
+//! - [`Rng`]: the seeded noise source.
+
+pub mod measure;
+pub mod report;
+mod rng;
+pub mod runner;
+pub mod scenario;
+
+pub use rng::Rng;
+pub use runner::{Outcome, Record, Run, Summary, run};
+pub use scenario::Scenario;
+
+/// Every way a simulation can fail to start or to finish.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// A scenario file is malformed or out of range.
+    #[error("{file}: {message}")]
+    Scenario {
+        /// The file.
+        file: String,
+        /// What is wrong (line and field where known).
+        message: String,
+    },
+    /// The scenario is valid TOML but describes an impossible setup.
+    #[error("invalid scenario: {0}")]
+    Invalid(String),
+    /// The image plane no longer cuts the object.
+    #[error("section lost: {0}")]
+    SectionLost(String),
+    /// Features could not be measured.
+    #[error("measurement failed: {0}")]
+    Measurement(String),
+    /// Reading or writing a file failed.
+    #[error("{path}: {message}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The system's message.
+        message: String,
+    },
+}

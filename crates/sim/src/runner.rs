@@ -1,0 +1,272 @@
+//! The closed loop: measure, step the servo, move the probe, record.
+
+use nalgebra::{Isometry3, Vector3, Vector6};
+use serde::{Deserialize, Serialize};
+use sonoservo_control::{Desired, Servo, ServoOptions};
+use sonoservo_estimation::EstimatorOptions;
+use sonoservo_features::{Features, features};
+use sonoservo_geometry::{Egg, pose::se3_exp, section_coefficients};
+use sonoservo_interaction::Conditioning;
+
+use crate::SimError;
+use crate::measure::Measurement;
+use crate::scenario::{MeasurementSpec, Scenario};
+
+/// One control period.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// Step index, from 0.
+    pub iteration: usize,
+    /// Time, s.
+    pub time: f64,
+    /// Measured features (SI).
+    pub s: Features,
+    /// Desired features (SI).
+    pub s_star: Features,
+    /// Task function.
+    pub e: Vector6<f64>,
+    /// Commanded twist (m/s, rad/s).
+    pub v: Vector6<f64>,
+    /// Probe pose `bMs` when the image was taken.
+    pub b_m_s: Isometry3<f64>,
+    /// Estimate of `bMo` used.
+    pub b_m_o_estimate: Isometry3<f64>,
+    /// Its translation error, m.
+    pub estimate_translation_error: f64,
+    /// Its rotation error, rad.
+    pub estimate_rotation_error: f64,
+    /// Probe pose error against the desired pose: translation, m.
+    pub pose_translation_error: f64,
+    /// Probe pose error: rotation, rad.
+    pub pose_rotation_error: f64,
+    /// Condition number of `L̂`.
+    pub l_condition: f64,
+    /// Estimator residual norm (0 when `bMo` is known).
+    pub estimate_residual: f64,
+}
+
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "outcome", content = "detail", rename_all = "snake_case")]
+pub enum Outcome {
+    /// `‖e‖` fell below the threshold.
+    Converged,
+    /// The iteration limit came first.
+    IterationLimit,
+    /// A step failed; the reason.
+    Failed(String),
+}
+
+/// A finished run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Run {
+    /// The scenario.
+    pub scenario: Scenario,
+    /// Per-iteration records.
+    pub records: Vec<Record>,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// The desired probe pose `bMs*`.
+    pub b_m_s_desired: Isometry3<f64>,
+    /// The true `bMo`.
+    pub b_m_o_true: Isometry3<f64>,
+    /// The initial estimate of `bMo` (the truth when it is known).
+    pub b_m_o_initial: Isometry3<f64>,
+}
+
+fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    let d = a.inverse() * b;
+    (
+        (a.translation.vector - b.translation.vector).norm(),
+        d.rotation.angle(),
+    )
+}
+
+/// Runs a scenario to its end, calling `progress(iteration)` now and then.
+pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Run, SimError> {
+    let u = scenario.units;
+    let egg: Egg = scenario
+        .egg()
+        .map_err(|e| SimError::Invalid(e.to_string()))?;
+    let s_m_o_star = scenario.desired.to_isometry(&u);
+    let o_m_b = scenario.object.to_isometry(&u);
+    let b_m_o = o_m_b.inverse();
+    let d = scenario.displacement.to_isometry(&u);
+    let b_m_s_desired = b_m_o * s_m_o_star.inverse();
+    let mut b_m_s = b_m_s_desired * d.inverse();
+    let s_star = features(
+        &section_coefficients(&egg, &s_m_o_star).map_err(|e| SimError::Invalid(e.to_string()))?,
+    )
+    .map_err(|e| SimError::Invalid(format!("desired view: {e}")))?;
+    let estimate0 = match (scenario.estimation.online, scenario.estimation.initial) {
+        (true, Some(p)) => p.to_isometry(&u).inverse(),
+        _ => b_m_o,
+    };
+    let mut opts = ServoOptions {
+        interaction: scenario.control.law.choice(),
+        gain: scenario.gain(),
+        saturation: scenario.saturation(),
+        estimate_online: scenario.estimation.online,
+        convergence_threshold: scenario.control.convergence.0,
+        ..ServoOptions::default()
+    };
+    opts.estimator = EstimatorOptions {
+        window: scenario.estimation.window.get(),
+        ..opts.estimator
+    };
+    opts.estimator.lm.max_iterations = scenario.estimation.max_iterations.get();
+    let mut servo = Servo::new(
+        egg,
+        Desired {
+            features: s_star,
+            b_m_s: b_m_s_desired,
+        },
+        &estimate0,
+        opts,
+    )
+    .map_err(|e| SimError::Invalid(e.to_string()))?;
+    let mut meas = match scenario.measurement {
+        MeasurementSpec::Exact => Measurement::Exact,
+        MeasurementSpec::NoisyContour {
+            rays,
+            noise_px,
+            pixel_size,
+            distribution,
+            seed,
+        } => Measurement::noisy_contour(
+            rays.get(),
+            noise_px * pixel_size.0 * u.length.metres(),
+            distribution,
+            seed,
+        ),
+    };
+    let dt = scenario.control.dt.0;
+    let mut records = Vec::with_capacity(scenario.control.max_iterations.get());
+    let mut outcome = Outcome::IterationLimit;
+    for k in 0..scenario.control.max_iterations.get() {
+        let s_m_b = b_m_s.inverse();
+        let s_m_o = s_m_b * b_m_o;
+        let s = match meas.measure(&egg, &s_m_o) {
+            Ok(s) => s,
+            Err(e) => {
+                outcome = Outcome::Failed(format!("iteration {k}: {e}"));
+                break;
+            }
+        };
+        let out = match servo.step(&s, &s_m_b) {
+            Ok(o) => o,
+            Err(e) => {
+                outcome = Outcome::Failed(format!("iteration {k}: {e}"));
+                break;
+            }
+        };
+        let (et, er) = pose_error(&out.b_m_o, &b_m_o);
+        let (pt, pr) = pose_error(&b_m_s, &b_m_s_desired);
+        let rec = Record {
+            iteration: k,
+            time: k as f64 * dt,
+            s,
+            s_star,
+            e: out.e,
+            v: out.twist,
+            b_m_s,
+            b_m_o_estimate: out.b_m_o,
+            estimate_translation_error: et,
+            estimate_rotation_error: er,
+            pose_translation_error: pt,
+            pose_rotation_error: pr,
+            l_condition: Conditioning::of(&out.l_current).condition_number,
+            estimate_residual: out.estimate.map_or(0.0, |e| e.residual_norm),
+        };
+        on_record(&rec);
+        records.push(rec);
+        if out.converged {
+            outcome = Outcome::Converged;
+            break;
+        }
+        b_m_s *= se3_exp(&(out.twist * dt));
+    }
+    Ok(Run {
+        scenario: scenario.clone(),
+        records,
+        outcome,
+        b_m_s_desired,
+        b_m_o_true: b_m_o,
+        b_m_o_initial: estimate0,
+    })
+}
+
+/// Summary numbers of a run, in the paper's units where it has them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// Scenario name.
+    pub name: String,
+    /// How it ended.
+    pub outcome: Outcome,
+    /// Control steps.
+    pub iterations: usize,
+    /// Final probe position error, cm.
+    pub final_translation_error_cm: f64,
+    /// Final probe orientation error, degrees.
+    pub final_rotation_error_deg: f64,
+    /// Largest translational velocity component over the run, cm/s.
+    pub peak_linear_cm_s: f64,
+    /// Largest rotational velocity component, rad/s.
+    pub peak_angular_rad_s: f64,
+    /// Path length of the probe origin over the straight distance to the goal.
+    pub path_ratio: f64,
+    /// Final estimate error of `bMo`: translation, cm.
+    pub final_estimate_error_cm: f64,
+    /// Final estimate error of `bMo`: rotation, rad.
+    pub final_estimate_error_rad: f64,
+}
+
+impl Run {
+    /// The summary of the run.
+    pub fn summary(&self) -> Summary {
+        let last = self.records.last();
+        let peak_lin = self
+            .records
+            .iter()
+            .map(|r| r.v.fixed_rows::<3>(0).amax())
+            .fold(0.0, f64::max);
+        let peak_ang = self
+            .records
+            .iter()
+            .map(|r| r.v.fixed_rows::<3>(3).amax())
+            .fold(0.0, f64::max);
+        let path: f64 = self
+            .records
+            .windows(2)
+            .map(|w| (w[1].b_m_s.translation.vector - w[0].b_m_s.translation.vector).norm())
+            .sum();
+        let straight = self.records.first().map_or(0.0, |r| {
+            (r.b_m_s.translation.vector - self.b_m_s_desired.translation.vector).norm()
+        });
+        Summary {
+            name: self.scenario.name.clone(),
+            outcome: self.outcome.clone(),
+            iterations: self.records.len(),
+            final_translation_error_cm: last.map_or(f64::NAN, |r| r.pose_translation_error * 100.0),
+            final_rotation_error_deg: last.map_or(f64::NAN, |r| r.pose_rotation_error.to_degrees()),
+            peak_linear_cm_s: peak_lin * 100.0,
+            peak_angular_rad_s: peak_ang,
+            path_ratio: if straight > 0.0 {
+                path / straight
+            } else {
+                f64::NAN
+            },
+            final_estimate_error_cm: last
+                .map_or(f64::NAN, |r| r.estimate_translation_error * 100.0),
+            final_estimate_error_rad: last.map_or(f64::NAN, |r| r.estimate_rotation_error),
+        }
+    }
+
+    /// The probe origin positions over the run (m, base frame).
+    pub fn trajectory(&self) -> Vec<Vector3<f64>> {
+        self.records
+            .iter()
+            .map(|r| r.b_m_s.translation.vector)
+            .collect()
+    }
+}

@@ -1,0 +1,439 @@
+//! Scenario files: TOML, with the units stated in the file.
+
+use std::num::NonZeroUsize;
+use std::path::Path;
+
+use nalgebra::{Isometry3, Vector3};
+use serde::{Deserialize, Serialize};
+use sonoservo_control::{Gain, InteractionChoice, Saturation};
+use sonoservo_geometry::{Egg, pose::pose_from_rpy};
+
+use crate::SimError;
+
+/// A finite, strictly positive number; rejected at parse time (with the
+/// file's line) otherwise.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Positive(pub f64);
+
+impl<'de> Deserialize<'de> for Positive {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let v = f64::deserialize(d)?;
+        if v.is_finite() && v > 0.0 {
+            Ok(Self(v))
+        } else {
+            Err(serde::de::Error::custom(format!(
+                "{v} must be a finite number greater than 0"
+            )))
+        }
+    }
+}
+
+/// Length unit of a scenario file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LengthUnit {
+    /// Centimetres (the paper's).
+    Cm,
+    /// Millimetres.
+    Mm,
+    /// Metres.
+    M,
+}
+
+impl LengthUnit {
+    /// Metres per unit.
+    pub fn metres(self) -> f64 {
+        match self {
+            Self::Cm => 0.01,
+            Self::Mm => 0.001,
+            Self::M => 1.0,
+        }
+    }
+}
+
+/// Angle unit of a scenario file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AngleUnit {
+    /// Degrees (the paper's).
+    Deg,
+    /// Radians.
+    Rad,
+}
+
+impl AngleUnit {
+    /// Radians per unit.
+    pub fn radians(self) -> f64 {
+        match self {
+            Self::Deg => std::f64::consts::PI / 180.0,
+            Self::Rad => 1.0,
+        }
+    }
+}
+
+/// The units every length and angle of the file is in.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Units {
+    /// Lengths (egg, translations, pixel size).
+    pub length: LengthUnit,
+    /// Angles (roll-pitch-yaw).
+    pub angle: AngleUnit,
+}
+
+/// A pose as a translation and roll-pitch-yaw `R = Rz(yaw)·Ry(pitch)·Rx(roll)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSpec {
+    /// Translation, in the file's length unit.
+    pub translation: [f64; 3],
+    /// Roll, pitch, yaw, in the file's angle unit.
+    pub rpy: [f64; 3],
+}
+
+impl PoseSpec {
+    /// The pose in SI units.
+    pub fn to_isometry(&self, u: &Units) -> Isometry3<f64> {
+        pose_from_rpy(
+            &(Vector3::from(self.translation) * u.length.metres()),
+            &(Vector3::from(self.rpy) * u.angle.radians()),
+        )
+    }
+}
+
+/// The egg's parameters in the file's length unit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EggSpec {
+    /// Half-length along the axis.
+    pub a: f64,
+    /// Half-width along oy.
+    pub b: f64,
+    /// Half-width along oz.
+    pub c: f64,
+    /// Asymmetry.
+    pub d: f64,
+}
+
+/// How `bMo` is obtained.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EstimationSpec {
+    /// Estimate `bMo` on line (eq. 14–18); if false it is known exactly.
+    pub online: bool,
+    /// The initial estimate of `oMb` (required when `online`).
+    #[serde(default)]
+    pub initial: Option<PoseSpec>,
+    /// Images in the estimation window.
+    #[serde(default = "two")]
+    pub window: NonZeroUsize,
+    /// Levenberg–Marquardt iterations per control step.
+    #[serde(default = "ten")]
+    pub max_iterations: NonZeroUsize,
+}
+
+fn two() -> NonZeroUsize {
+    NonZeroUsize::MIN.saturating_add(1)
+}
+fn ten() -> NonZeroUsize {
+    NonZeroUsize::MIN.saturating_add(9)
+}
+
+/// The control law as named in files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Law {
+    /// Eq. 20: `L̂` at the current pose.
+    Classical,
+    /// Eq. 21: the mean of `L̂` and `L*`.
+    Esm,
+    /// `L*` only.
+    Desired,
+}
+
+impl Law {
+    /// The interaction choice of the law.
+    pub fn choice(self) -> InteractionChoice {
+        match self {
+            Law::Classical => InteractionChoice::Current,
+            Law::Esm => InteractionChoice::Mean,
+            Law::Desired => InteractionChoice::Desired,
+        }
+    }
+}
+
+/// The controller.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControlSpec {
+    /// The law.
+    pub law: Law,
+    /// Constant gain λ, 1/s (or use `adaptive_gain`).
+    #[serde(default)]
+    pub gain: Option<Positive>,
+    /// ViSP's adaptive gain instead of a constant one.
+    #[serde(default)]
+    pub adaptive_gain: Option<AdaptiveGainSpec>,
+    /// Control period, s.
+    pub dt: Positive,
+    /// Most control steps.
+    pub max_iterations: NonZeroUsize,
+    /// Stop when `‖e‖` (SI feature units) falls below this.
+    pub convergence: Positive,
+    /// Velocity limits, in the file's length unit per second and angle unit
+    /// per second (absent: none).
+    #[serde(default)]
+    pub limits: Option<LimitsSpec>,
+}
+
+/// The adaptive gain's parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptiveGainSpec {
+    /// λ at zero error, 1/s.
+    pub at_zero: Positive,
+    /// λ for large errors, 1/s.
+    pub at_infinity: Positive,
+    /// Slope at zero error.
+    pub slope_at_zero: f64,
+}
+
+/// Velocity limits in file units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LimitsSpec {
+    /// Largest translational component.
+    pub linear_component: Option<Positive>,
+    /// Largest rotational component.
+    pub angular_component: Option<Positive>,
+    /// Largest translational norm.
+    pub linear_norm: Option<Positive>,
+    /// Largest rotational norm.
+    pub angular_norm: Option<Positive>,
+}
+
+/// Noise distribution of the contour points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Noise {
+    /// Uniform in `[−k, k]` pixels per coordinate.
+    Uniform,
+    /// Gaussian with standard deviation `k` pixels per coordinate.
+    Gaussian,
+}
+
+/// How features are measured.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MeasurementSpec {
+    /// Exact features from the geometry.
+    Exact,
+    /// Contour points found by rays from the previous centroid, perturbed
+    /// by noise, then a Gradient-one fit (the paper's task 3).
+    NoisyContour {
+        /// Rays per image.
+        rays: NonZeroUsize,
+        /// Noise amplitude, pixels.
+        noise_px: f64,
+        /// Pixel size, in the file's length unit.
+        pixel_size: Positive,
+        /// Noise distribution.
+        distribution: Noise,
+        /// Seed of the noise.
+        seed: u64,
+    },
+}
+
+/// A scenario file's content.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name (file names of the outputs).
+    pub name: String,
+    /// Title for reports.
+    pub title: String,
+    /// The units of every length and angle below.
+    pub units: Units,
+    /// The object.
+    pub egg: EggSpec,
+    /// `sMo*`, the desired view.
+    pub desired: PoseSpec,
+    /// `oMb`, the robot base in the object frame (the truth).
+    pub object: PoseSpec,
+    /// `D`, the desired probe pose in the initial probe frame:
+    /// `bMs* = bMs₀·D`.
+    pub displacement: PoseSpec,
+    /// How `bMo` is known or estimated.
+    pub estimation: EstimationSpec,
+    /// The controller.
+    pub control: ControlSpec,
+    /// How features are measured.
+    pub measurement: MeasurementSpec,
+}
+
+impl Scenario {
+    /// Parses TOML text; `origin` names it in errors.
+    pub fn from_toml(origin: &str, text: &str) -> Result<Self, SimError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| SimError::Scenario {
+            file: origin.to_string(),
+            message: one_line(&e, text),
+        })?;
+        s.validate(origin)?;
+        Ok(s)
+    }
+
+    /// Reads a scenario file.
+    pub fn load(path: &Path) -> Result<Self, SimError> {
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        Self::from_toml(&path.display().to_string(), &text)
+    }
+
+    fn validate(&self, origin: &str) -> Result<(), SimError> {
+        let fail = |field: &str, message: String| SimError::Scenario {
+            file: origin.to_string(),
+            message: format!("field {field}: {message}"),
+        };
+        self.egg().map_err(|e| fail("egg", e.to_string()))?;
+        if self.estimation.online && self.estimation.initial.is_none() {
+            return Err(fail(
+                "estimation.initial",
+                "required when estimation.online = true".into(),
+            ));
+        }
+        match (self.control.gain, self.control.adaptive_gain) {
+            (Some(_), Some(_)) => {
+                return Err(fail(
+                    "control.gain",
+                    "give gain or adaptive_gain, not both".into(),
+                ));
+            }
+            (None, None) => {
+                return Err(fail(
+                    "control.gain",
+                    "a gain (or adaptive_gain) is required".into(),
+                ));
+            }
+            _ => {}
+        }
+        self.gain()
+            .validate()
+            .map_err(|e| fail("control.adaptive_gain", e.to_string()))?;
+        if let MeasurementSpec::NoisyContour { rays, noise_px, .. } = self.measurement {
+            if rays.get() < sonoservo_features::MIN_FIT_POINTS {
+                return Err(fail(
+                    "measurement.rays",
+                    format!(
+                        "at least {} rays are needed",
+                        sonoservo_features::MIN_FIT_POINTS
+                    ),
+                ));
+            }
+            if !(noise_px.is_finite() && noise_px >= 0.0) {
+                return Err(fail(
+                    "measurement.noise_px",
+                    format!("{noise_px} must be finite and ≥ 0"),
+                ));
+            }
+        }
+        for (name, p) in [
+            ("desired", &self.desired),
+            ("object", &self.object),
+            ("displacement", &self.displacement),
+        ] {
+            if p.translation
+                .iter()
+                .chain(p.rpy.iter())
+                .any(|v| !v.is_finite())
+            {
+                return Err(fail(name, "must be finite".into()));
+            }
+        }
+        Ok(())
+    }
+
+    /// The egg in SI units.
+    pub fn egg(&self) -> Result<Egg, sonoservo_geometry::GeometryError> {
+        let k = self.units.length.metres();
+        Egg::new(
+            self.egg.a * k,
+            self.egg.b * k,
+            self.egg.c * k,
+            self.egg.d * k,
+        )
+    }
+
+    /// The gain.
+    pub fn gain(&self) -> Gain {
+        match (self.control.gain, self.control.adaptive_gain) {
+            (_, Some(a)) => Gain::Adaptive {
+                at_zero: a.at_zero.0,
+                at_infinity: a.at_infinity.0,
+                slope_at_zero: a.slope_at_zero,
+            },
+            (Some(g), None) => Gain::Constant { lambda: g.0 },
+            (None, None) => Gain::Constant { lambda: f64::NAN },
+        }
+    }
+
+    /// The velocity limits in SI units.
+    pub fn saturation(&self) -> Saturation {
+        let mut s = Saturation::default();
+        if let Some(l) = self.control.limits {
+            let (k, a) = (self.units.length.metres(), self.units.angle.radians());
+            if let Some(v) = l.linear_component {
+                s.max_linear_component = v.0 * k;
+            }
+            if let Some(v) = l.angular_component {
+                s.max_angular_component = v.0 * a;
+            }
+            if let Some(v) = l.linear_norm {
+                s.max_linear_norm = v.0 * k;
+            }
+            if let Some(v) = l.angular_norm {
+                s.max_angular_norm = v.0 * a;
+            }
+        }
+        s
+    }
+}
+
+/// A TOML error as one line: `line L, column C: message (at `the line`)`.
+fn one_line(e: &toml::de::Error, text: &str) -> String {
+    let message = e.message().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let start = span.start.min(text.len());
+            let before = &text[..start];
+            let line = before.matches('\n').count() + 1;
+            let col = start - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+            let src = text.lines().nth(line - 1).unwrap_or("").trim();
+            format!("line {line}, column {col}: {message} (at `{src}`)")
+        }
+        None => message,
+    }
+}
+
+/// The paper's scenarios (SPEC.md), as shipped in `scenarios/`.
+pub fn builtin() -> Vec<(&'static str, &'static str)> {
+    vec![
+        (
+            "task1-classical.toml",
+            include_str!("../../../scenarios/task1-classical.toml"),
+        ),
+        (
+            "task1-esm.toml",
+            include_str!("../../../scenarios/task1-esm.toml"),
+        ),
+        (
+            "task2-esm-estimation.toml",
+            include_str!("../../../scenarios/task2-esm-estimation.toml"),
+        ),
+        (
+            "task3-noise.toml",
+            include_str!("../../../scenarios/task3-noise.toml"),
+        ),
+    ]
+}
