@@ -109,6 +109,17 @@ pub struct Servo {
     desired: Desired,
     opts: ServoOptions,
     pose: Pose,
+    /// `L*` and `C = L*⁺` for the `bMo` they were computed with: with a
+    /// known (or unchanged) estimate the SVD is not repeated.
+    cache: Option<DesiredCache>,
+}
+
+#[derive(Debug, Clone, Copy)]
+struct DesiredCache {
+    b_m_o: Isometry3<f64>,
+    l_desired: InteractionMatrix,
+    c: SMatrix<f64, 6, 9>,
+    rel: f64,
 }
 
 impl Servo {
@@ -151,6 +162,7 @@ impl Servo {
             desired,
             opts,
             pose,
+            cache: None,
         })
     }
 
@@ -211,8 +223,23 @@ impl Servo {
             Ok(scale_rows(&l, k))
         };
         let l_current = interaction(&(s_m_b * b_m_o))?;
-        let l_desired = interaction(&(self.desired.b_m_s.inverse() * b_m_o))?;
-        let (c, rel): (SMatrix<f64, 6, 9>, f64) = combination_matrix(&l_desired)?;
+        let cached = self.cache.filter(|c| c.b_m_o == b_m_o);
+        let d = match cached {
+            Some(d) => d,
+            None => {
+                let l_desired = interaction(&(self.desired.b_m_s.inverse() * b_m_o))?;
+                let (c, rel) = combination_matrix(&l_desired)?;
+                let d = DesiredCache {
+                    b_m_o,
+                    l_desired,
+                    c,
+                    rel,
+                };
+                self.cache = Some(d);
+                d
+            }
+        };
+        let (c, rel, l_desired) = (d.c, d.rel, d.l_desired);
         let s_k = convert_length_unit(s, k);
         let s_star_k = convert_length_unit(&self.desired.features, k);
         let e = task_function(&c, &s_k, &s_star_k);

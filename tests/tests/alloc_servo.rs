@@ -1,0 +1,78 @@
+//! A control step allocates nothing on the heap once warmed up: 1000 steps
+//! of task 2 (on-line estimation, ESM) under a counting global allocator,
+//! measurement by a noisy contour into caller-owned buffers included.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use sonoservo_control::{Desired, Servo, ServoOptions};
+use sonoservo_features::features;
+use sonoservo_geometry::{Egg, pose::se3_exp, section_coefficients};
+use sonoservo_sim::measure::Measurement;
+use sonoservo_sim::scenario::Noise;
+use sonoservo_tests::{desired_pose, o_m_b, o_m_b_initial_estimate, task2_displacement};
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards to the system allocator; only counts.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn a_thousand_servo_steps_allocate_nothing() {
+    let egg = Egg::paper();
+    let b_m_o = o_m_b().inverse();
+    let b_m_s_star = b_m_o * desired_pose().inverse();
+    let s_star = features(&section_coefficients(&egg, &desired_pose()).unwrap()).unwrap();
+    let mut servo = Servo::new(
+        egg,
+        Desired {
+            features: s_star,
+            b_m_s: b_m_s_star,
+        },
+        &o_m_b_initial_estimate().inverse(),
+        ServoOptions::default(),
+    )
+    .unwrap();
+    let mut b_m_s = b_m_s_star * task2_displacement().inverse();
+    let mut exact = Measurement::Exact;
+    let mut noisy = Measurement::noisy_contour(20, 1e-6, Noise::Uniform, 7);
+    let mut step = |b_m_s: &mut nalgebra::Isometry3<f64>, m: &mut Measurement| {
+        let s_m_b = b_m_s.inverse();
+        let s = m.measure(&egg, &(s_m_b * b_m_o)).unwrap();
+        let out = servo.step(&s, &s_m_b).unwrap();
+        *b_m_s *= se3_exp(&(out.twist * 0.04));
+        out.e.norm()
+    };
+    // Warm-up: the estimator's window fills, buffers are made.
+    for _ in 0..5 {
+        step(&mut b_m_s, &mut exact);
+        step(&mut b_m_s, &mut noisy);
+    }
+    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let mut acc = 0.0;
+    for k in 0..1000 {
+        acc += if k % 2 == 0 {
+            step(&mut b_m_s, &mut exact)
+        } else {
+            step(&mut b_m_s, &mut noisy)
+        };
+    }
+    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    assert!(acc.is_finite());
+    assert_eq!(after - before, 0, "heap allocations in 1000 control steps");
+}
