@@ -20,6 +20,19 @@ pub struct Desired {
     pub b_m_s: Isometry3<f64>,
 }
 
+/// Which features the task function compares with `s*`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TaskFeatures {
+    /// The features measured in the newest image (the paper).
+    #[default]
+    Measured,
+    /// The features the model predicts at the current robot pose with the
+    /// estimated `bMo`, `ŝ = m(sMb·bMo_est)`: the estimator, fed by every
+    /// image of its window, acts as a filter of the measurement noise.
+    Predicted,
+}
+
 /// Options of [`Servo`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -46,6 +59,8 @@ pub struct ServoOptions {
     /// Default 0.01, the paper's centimetres. (The twist's units do not
     /// matter: they cancel in `(C·L)⁻¹·C`.)
     pub feature_unit: f64,
+    /// Measured or predicted features in the task function.
+    pub task_features: TaskFeatures,
 }
 
 impl Default for ServoOptions {
@@ -59,6 +74,7 @@ impl Default for ServoOptions {
             features: FeatureOptions::default(),
             convergence_threshold: 1e-12,
             feature_unit: 0.01,
+            task_features: TaskFeatures::Measured,
         }
     }
 }
@@ -240,7 +256,19 @@ impl Servo {
             }
         };
         let (c, rel, l_desired) = (d.c, d.rel, d.l_desired);
-        let s_k = convert_length_unit(s, k);
+        let s_used = match self.opts.task_features {
+            TaskFeatures::Measured => *s,
+            TaskFeatures::Predicted => {
+                let map = PlaneMap::new(&(s_m_b * b_m_o))
+                    .map_err(sonoservo_interaction::InteractionError::from)?;
+                sonoservo_features::features_from_cubic(
+                    &map.coefficients(&self.egg),
+                    &self.opts.features,
+                )
+                .map_err(sonoservo_interaction::InteractionError::from)?
+            }
+        };
+        let s_k = convert_length_unit(&s_used, k);
         let s_star_k = convert_length_unit(&self.desired.features, k);
         let e = task_function(&c, &s_k, &s_star_k);
         let lambda = self.opts.gain.value(e.norm());

@@ -108,6 +108,7 @@ pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Ru
         saturation: scenario.saturation(),
         estimate_online: scenario.estimation.online,
         convergence_threshold: scenario.control.convergence.0,
+        task_features: scenario.control.task_features,
         ..ServoOptions::default()
     };
     opts.estimator = EstimatorOptions {

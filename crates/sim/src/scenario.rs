@@ -184,6 +184,10 @@ pub struct ControlSpec {
     /// per second (absent: none).
     #[serde(default)]
     pub limits: Option<LimitsSpec>,
+    /// Features in the task function: `measured` (the paper) or `predicted`
+    /// from the estimated `bMo`.
+    #[serde(default)]
+    pub task_features: sonoservo_control::TaskFeatures,
 }
 
 /// The adaptive gain's parameters.

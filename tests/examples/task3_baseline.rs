@@ -1,0 +1,77 @@
+//! Issue 6, step 1: the paper's method as specified (20 rays, ±1 px uniform,
+//! Gradient-one, 2-image window, ESM), over 100 seeds of task 3, with the
+//! failure causes.
+//!
+//! `cargo run --release -p sonoservo-tests --example task3_baseline [-- SEEDS ITERATIONS WINDOW [predicted]]`
+
+use sonoservo_sim::scenario::{MeasurementSpec, builtin};
+use sonoservo_sim::{Outcome, Scenario, run};
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let seeds: u64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(100);
+    let iterations: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(600);
+    let window: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2);
+    let predicted = args.get(3).is_some_and(|s| s == "predicted");
+    let (_, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task3-noise.toml")
+        .expect("built in");
+    let base = Scenario::from_toml("task3-noise.toml", text).expect("valid");
+    let (mut ok, mut lost, mut diverged, mut stalled, mut other) = (0, 0, 0, 0, 0);
+    let mut finals = Vec::new();
+    for seed in 1..=seeds {
+        let mut sc = base.clone();
+        if let MeasurementSpec::NoisyContour { seed: s, .. } = &mut sc.measurement {
+            *s = seed;
+        }
+        sc.control.max_iterations = std::num::NonZeroUsize::new(iterations).expect("non-zero");
+        sc.estimation.window = std::num::NonZeroUsize::new(window).expect("non-zero");
+        if predicted {
+            sc.control.task_features = sonoservo_control::TaskFeatures::Predicted;
+        }
+        let r = run(&sc, |_| {}).expect("starts");
+        let m = r.summary();
+        let initial = r
+            .records
+            .first()
+            .map_or(f64::NAN, |x| x.pose_translation_error * 100.0);
+        let class = match &m.outcome {
+            Outcome::Failed(why) if why.contains("section lost") => {
+                lost += 1;
+                "section lost"
+            }
+            Outcome::Failed(_) => {
+                other += 1;
+                "step failed"
+            }
+            _ if m.final_translation_error_cm < 0.05 && m.final_rotation_error_deg < 0.5 => {
+                ok += 1;
+                "converged"
+            }
+            _ if m.final_translation_error_cm > initial => {
+                diverged += 1;
+                "diverged"
+            }
+            _ => {
+                stalled += 1;
+                "not converged"
+            }
+        };
+        finals.push(m.final_translation_error_cm);
+        println!(
+            "seed {seed:>3}: {class:<14} after {:>4} steps: {:.3} cm, {:.2} deg, peak {:.1} cm/s{}",
+            m.iterations,
+            m.final_translation_error_cm,
+            m.final_rotation_error_deg,
+            m.peak_linear_cm_s,
+            match &m.outcome {
+                Outcome::Failed(w) => format!(" ({w})"),
+                _ => String::new(),
+            }
+        );
+    }
+    println!(
+        "\n{seeds} seeds, {iterations} steps: converged {ok}, section lost {lost}, diverged {diverged}, not converged {stalled}, other failures {other}"
+    );
+}
