@@ -2,7 +2,7 @@
 //! Gradient-one, 2-image window, ESM), over 100 seeds of task 3, with the
 //! failure causes.
 //!
-//! `cargo run --release -p sonoservo-tests --example task3_baseline [-- SEEDS ITERATIONS WINDOW [predicted]]`
+//! `cargo run --release -p sonoservo-tests --example task3_baseline [-- SEEDS ITERATIONS WINDOW measured|predicted|contour [RAYS]]`
 
 use sonoservo_sim::scenario::{MeasurementSpec, builtin};
 use sonoservo_sim::{Outcome, Scenario, run};
@@ -12,7 +12,11 @@ fn main() {
     let seeds: u64 = args.first().and_then(|s| s.parse().ok()).unwrap_or(100);
     let iterations: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(600);
     let window: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(2);
-    let predicted = args.get(3).is_some_and(|s| s == "predicted");
+    let predicted = args
+        .get(3)
+        .is_some_and(|s| s == "predicted" || s == "contour");
+    let contour = args.get(3).is_some_and(|s| s == "contour");
+    let rays: Option<usize> = args.get(4).and_then(|s| s.parse().ok());
     let (_, text) = builtin()
         .into_iter()
         .find(|(n, _)| *n == "task3-noise.toml")
@@ -22,13 +26,19 @@ fn main() {
     let mut finals = Vec::new();
     for seed in 1..=seeds {
         let mut sc = base.clone();
-        if let MeasurementSpec::NoisyContour { seed: s, .. } = &mut sc.measurement {
+        if let MeasurementSpec::NoisyContour { seed: s, rays: r, .. } = &mut sc.measurement {
             *s = seed;
+            if let Some(n) = rays.and_then(std::num::NonZeroUsize::new) {
+                *r = n;
+            }
         }
         sc.control.max_iterations = std::num::NonZeroUsize::new(iterations).expect("non-zero");
         sc.estimation.window = std::num::NonZeroUsize::new(window).expect("non-zero");
         if predicted {
             sc.control.task_features = sonoservo_control::TaskFeatures::Predicted;
+        }
+        if contour {
+            sc.estimation.residuals = sonoservo_control::Residuals::Contour;
         }
         let r = run(&sc, |_| {}).expect("starts");
         let m = r.summary();
@@ -45,9 +55,13 @@ fn main() {
                 other += 1;
                 "step failed"
             }
-            _ if m.final_translation_error_cm < 0.05 && m.final_rotation_error_deg < 0.5 => {
+            o if o.arrived() => {
                 ok += 1;
-                "converged"
+                "arrived"
+            }
+            Outcome::FalseConvergence => {
+                other += 1;
+                "false convergence"
             }
             _ if m.final_translation_error_cm > initial => {
                 diverged += 1;
@@ -55,7 +69,7 @@ fn main() {
             }
             _ => {
                 stalled += 1;
-                "not converged"
+                "not arrived"
             }
         };
         finals.push(m.final_translation_error_cm);
@@ -72,6 +86,6 @@ fn main() {
         );
     }
     println!(
-        "\n{seeds} seeds, {iterations} steps: converged {ok}, section lost {lost}, diverged {diverged}, not converged {stalled}, other failures {other}"
+        "\n{seeds} seeds, {iterations} steps: arrived {ok} (within 0.05 cm and 0.5 deg), section lost {lost}, diverged {diverged}, not arrived {stalled}, other (false convergence, step failures) {other}"
     );
 }

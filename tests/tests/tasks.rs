@@ -151,3 +151,34 @@ fn scenario_errors_name_the_file_line_and_field() {
         assert!(err.contains(line), "{line}: {err}");
     }
 }
+
+#[test]
+fn task3_made_robust_arrives_over_ten_seeds() {
+    // The 100-seed figure (100 of 100) is in docs/robustness.md with its command.
+    let base = scenario("task3-robust.toml");
+    for seed in 1..=10 {
+        let mut sc = base.clone();
+        if let sonoservo_sim::scenario::MeasurementSpec::NoisyContour { seed: s, .. } =
+            &mut sc.measurement
+        {
+            *s = seed;
+        }
+        let r = run(&sc, |_| {}).expect("starts");
+        let m = r.summary();
+        assert!(m.outcome.arrived(), "seed {seed}: {m:?}");
+        assert!(
+            m.final_translation_error_cm < 0.05 && m.final_rotation_error_deg < 0.5,
+            "seed {seed}: {m:?}"
+        );
+    }
+}
+
+#[test]
+fn the_papers_task3_does_not_arrive_and_says_so() {
+    let s = go("task3-noise.toml").summary();
+    assert!(!s.outcome.arrived(), "{s:?}");
+    assert!(
+        matches!(s.outcome, Outcome::IterationLimit | Outcome::Failed(_)),
+        "{s:?}"
+    );
+}

@@ -21,7 +21,7 @@ pub mod law;
 mod servo;
 
 pub use law::{Gain, InteractionChoice, Saturation};
-pub use servo::{Desired, Servo, ServoOptions, StepOutput, TaskFeatures};
+pub use servo::{Desired, Residuals, Servo, ServoOptions, StepOutput, TaskFeatures};
 
 use sonoservo_estimation::EstimationError;
 use sonoservo_interaction::InteractionError;

@@ -1,8 +1,11 @@
 //! One control step: measured features and robot pose in, twist out.
 
+use nalgebra::Point2;
 use nalgebra::{Isometry3, SMatrix, Vector6};
 use serde::{Deserialize, Serialize};
-use sonoservo_estimation::{EstimationError, EstimatorOptions, OnlineEstimator, PoseEstimate};
+use sonoservo_estimation::{
+    EstimationError, EstimatorOptions, OnlineContourEstimator, OnlineEstimator, PoseEstimate,
+};
 use sonoservo_features::{FEATURE_MONOMIALS, FeatureOptions, Features, convert_length_unit};
 use sonoservo_geometry::{Egg, PlaneMap};
 use sonoservo_interaction::{Interaction, InteractionMatrix};
@@ -33,6 +36,19 @@ pub enum TaskFeatures {
     Predicted,
 }
 
+/// What the on-line estimator fits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Residuals {
+    /// Measured minus modelled features, 9 per image (the paper, eq. 17):
+    /// [`Servo::step`].
+    #[default]
+    Features,
+    /// Distances of the contour points to the egg's surface
+    /// (`sonoservo_estimation::OnlineContourEstimator`): [`Servo::step_contour`].
+    Contour,
+}
+
 /// Options of [`Servo`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -61,6 +77,10 @@ pub struct ServoOptions {
     pub feature_unit: f64,
     /// Measured or predicted features in the task function.
     pub task_features: TaskFeatures,
+    /// What the on-line estimator fits.
+    pub residuals: Residuals,
+    /// Contour points per image for [`Residuals::Contour`].
+    pub contour_points: usize,
 }
 
 impl Default for ServoOptions {
@@ -75,6 +95,8 @@ impl Default for ServoOptions {
             convergence_threshold: 1e-12,
             feature_unit: 0.01,
             task_features: TaskFeatures::Measured,
+            residuals: Residuals::Features,
+            contour_points: 20,
         }
     }
 }
@@ -113,6 +135,7 @@ pub struct StepOutput {
 enum Pose {
     Known(Isometry3<f64>),
     Estimated(Box<OnlineEstimator>),
+    FromContour(Box<OnlineContourEstimator>),
 }
 
 /// The visual servo: desired features, the (estimated) object pose, and one
@@ -168,11 +191,16 @@ impl Servo {
                 what: "desired features",
             });
         }
-        let pose = if opts.estimate_online {
-            Pose::Estimated(Box::new(OnlineEstimator::new(egg, b_m_o, opts.estimator)?))
-        } else {
-            Pose::Known(*b_m_o)
-        };
+        let pose =
+            match (opts.estimate_online, opts.residuals) {
+                (false, _) => Pose::Known(*b_m_o),
+                (true, Residuals::Features) => {
+                    Pose::Estimated(Box::new(OnlineEstimator::new(egg, b_m_o, opts.estimator)?))
+                }
+                (true, Residuals::Contour) => Pose::FromContour(Box::new(
+                    OnlineContourEstimator::new(egg, b_m_o, opts.contour_points, opts.estimator)?,
+                )),
+            };
         Ok(Self {
             egg,
             desired,
@@ -187,6 +215,7 @@ impl Servo {
         match &self.pose {
             Pose::Known(m) => *m,
             Pose::Estimated(e) => e.estimate(),
+            Pose::FromContour(e) => e.estimate(),
         }
     }
 
@@ -212,24 +241,38 @@ impl Servo {
                 what: "measured features",
             });
         }
-        if s_m_b
-            .translation
-            .vector
-            .iter()
-            .chain(s_m_b.rotation.coords.iter())
-            .any(|v| !v.is_finite())
-        {
-            return Err(ControlError::NonFinite {
-                what: "robot pose sMb",
-            });
-        }
+        check_pose(s_m_b)?;
         let (estimate, estimation_error) = match &mut self.pose {
-            Pose::Known(_) => (None, None),
-            Pose::Estimated(est) => match est.update(s_m_b, s) {
-                Ok(r) => (Some(r), None),
-                Err(e) => (None, Some(e)),
-            },
+            Pose::Known(_) | Pose::FromContour(_) => (None, None),
+            Pose::Estimated(est) => split(est.update(s_m_b, s)),
         };
+        self.law(Some(s), s_m_b, estimate, estimation_error)
+    }
+
+    /// One control step from the contour points (image plane, m) found in
+    /// the newest image at `sMb`: the contour estimator is updated with them
+    /// (when [`Residuals::Contour`] is chosen) and the task function uses the
+    /// features predicted from the estimate.
+    pub fn step_contour(
+        &mut self,
+        points: &[Point2<f64>],
+        s_m_b: &Isometry3<f64>,
+    ) -> Result<StepOutput, ControlError> {
+        check_pose(s_m_b)?;
+        let (estimate, estimation_error) = match &mut self.pose {
+            Pose::FromContour(est) => split(est.update(s_m_b, points)),
+            Pose::Known(_) | Pose::Estimated(_) => (None, None),
+        };
+        self.law(None, s_m_b, estimate, estimation_error)
+    }
+
+    fn law(
+        &mut self,
+        s: Option<&Features>,
+        s_m_b: &Isometry3<f64>,
+        estimate: Option<PoseEstimate>,
+        estimation_error: Option<EstimationError>,
+    ) -> Result<StepOutput, ControlError> {
         let b_m_o = self.b_m_o();
         let k = self.opts.feature_unit;
         let interaction = |s_m_o: &Isometry3<f64>| -> Result<InteractionMatrix, ControlError> {
@@ -256,9 +299,9 @@ impl Servo {
             }
         };
         let (c, rel, l_desired) = (d.c, d.rel, d.l_desired);
-        let s_used = match self.opts.task_features {
-            TaskFeatures::Measured => *s,
-            TaskFeatures::Predicted => {
+        let s_used = match (self.opts.task_features, s) {
+            (TaskFeatures::Measured, Some(s)) => *s,
+            _ => {
                 let map = PlaneMap::new(&(s_m_b * b_m_o))
                     .map_err(sonoservo_interaction::InteractionError::from)?;
                 sonoservo_features::features_from_cubic(
@@ -304,4 +347,28 @@ fn scale_rows(l: &InteractionMatrix, k: f64) -> InteractionMatrix {
         let (i, j) = FEATURE_MONOMIALS[r];
         l[(r, c)] * k.powi(i as i32 + j as i32 - 3)
     })
+}
+
+fn check_pose(s_m_b: &Isometry3<f64>) -> Result<(), ControlError> {
+    if s_m_b
+        .translation
+        .vector
+        .iter()
+        .chain(s_m_b.rotation.coords.iter())
+        .any(|v| !v.is_finite())
+    {
+        return Err(ControlError::NonFinite {
+            what: "robot pose sMb",
+        });
+    }
+    Ok(())
+}
+
+fn split(
+    r: Result<PoseEstimate, EstimationError>,
+) -> (Option<PoseEstimate>, Option<EstimationError>) {
+    match r {
+        Ok(e) => (Some(e), None),
+        Err(e) => (None, Some(e)),
+    }
 }

@@ -18,9 +18,11 @@
 //! StRD nonlinear regression sets (`tests/tests/lm_*.rs`); the math is in
 //! `docs/estimation.md`.
 
+mod contour;
 mod lm;
 mod pose;
 
+pub use contour::{ContourView, OnlineContourEstimator};
 pub use lm::{
     Damping, JacobianCheck, LeastSquaresProblem, LmDims, LmOptions, LmReport, Termination,
     Undefined, Workspace, check_jacobian_fd, minimize, minimize_in,

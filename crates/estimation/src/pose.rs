@@ -114,7 +114,8 @@ pub struct PoseEstimate {
     /// `(‖R‖_F·‖R⁻¹‖_F)²` from its triangular factor: at least the 2-norm
     /// condition number and at most 36 times it (∞ if singular).
     pub normal_condition: f64,
-    /// Approximate covariance `σ²·(JᵀJ)⁻¹`, `σ² = ‖g‖²/(9N − 6)`; `None`
+    /// Approximate covariance `σ²·(JᵀJ)⁻¹`, `σ² = ‖g‖²/(m − 6)` for `m`
+    /// residuals (9 per view for features); `None`
     /// when there are not more residuals than parameters or `JᵀJ` is singular.
     pub covariance: Option<Matrix6<f64>>,
     /// Whether the data determine the pose.
@@ -154,7 +155,7 @@ impl Default for EstimatorOptions {
 }
 
 impl EstimatorOptions {
-    fn validate(&self) -> Result<(), EstimationError> {
+    pub(crate) fn validate(&self) -> Result<(), EstimationError> {
         self.lm.validate()?;
         if self.window == 0 {
             return Err(EstimationError::InvalidOption {
@@ -179,12 +180,16 @@ impl EstimatorOptions {
     }
 }
 
-/// Number of pairwise-distinct probe poses.
-fn distinct_views(views: &[View], tol: f64) -> usize {
+/// Number of pairwise-distinct probe poses among `items`.
+pub(crate) fn count_distinct<T>(
+    items: &[T],
+    pose: impl Fn(&T) -> &Isometry3<f64>,
+    tol: f64,
+) -> usize {
     let mut count = 0;
-    for (i, v) in views.iter().enumerate() {
-        let seen = views[..i].iter().any(|u| {
-            let d = u.s_m_b.inverse() * v.s_m_b;
+    for (i, v) in items.iter().enumerate() {
+        let seen = items[..i].iter().any(|u| {
+            let d = pose(u).inverse() * pose(v);
             d.translation.vector.norm() <= tol && d.rotation.angle() <= tol
         });
         if !seen {
@@ -195,6 +200,17 @@ fn distinct_views(views: &[View], tol: f64) -> usize {
 }
 
 fn quality(report: &LmReport<U6>, views: &[View], opts: &EstimatorOptions) -> PoseEstimate {
+    let distinct = count_distinct(views, |v| &v.s_m_b, opts.distinct_tolerance);
+    estimate_report(report, views.len(), 9 * views.len(), distinct, opts)
+}
+
+pub(crate) fn estimate_report(
+    report: &LmReport<U6>,
+    views: usize,
+    m: usize,
+    distinct: usize,
+    opts: &EstimatorOptions,
+) -> PoseEstimate {
     let x = params_from_pose(&pose_from_params(&report.x));
     let r: Matrix6<f64> = report.r_factor;
     // JᵀJ = RᵀR. R⁻¹ by triangular solves (cheap), then the Frobenius-norm
@@ -207,7 +223,6 @@ fn quality(report: &LmReport<U6>, views: &[View], opts: &EstimatorOptions) -> Po
         Some(inv) => (r.norm() * inv.norm()).powi(2),
         None => f64::INFINITY,
     };
-    let m = 9 * views.len();
     let covariance = match &r_inv {
         Some(inv) if m > 6 && normal_condition.is_finite() => {
             let sigma2 = 2.0 * report.cost / (m - 6) as f64;
@@ -215,7 +230,6 @@ fn quality(report: &LmReport<U6>, views: &[View], opts: &EstimatorOptions) -> Po
         }
         _ => None,
     };
-    let distinct = distinct_views(views, opts.distinct_tolerance);
     let posedness = if distinct < 2 {
         Posedness::SingleView
     } else if !(normal_condition <= opts.max_condition) {
@@ -230,7 +244,7 @@ fn quality(report: &LmReport<U6>, views: &[View], opts: &EstimatorOptions) -> Po
         initial_residual_norm: (2.0 * report.initial_cost).sqrt(),
         iterations: report.iterations,
         termination: report.termination,
-        views: views.len(),
+        views,
         distinct_views: distinct,
         normal_condition,
         covariance,

@@ -43,6 +43,9 @@ pub enum SimError {
     /// The image plane no longer cuts the object.
     #[error("section lost: {0}")]
     SectionLost(String),
+    /// The servo step failed (singular law, degenerate features, …).
+    #[error("control step failed: {0}")]
+    Control(String),
     /// Features could not be measured.
     #[error("measurement failed: {0}")]
     Measurement(String),

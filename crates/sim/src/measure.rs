@@ -52,47 +52,62 @@ impl Measurement {
 
     /// The features seen at the true pose `sMo`.
     pub fn measure(&mut self, egg: &Egg, s_m_o: &Isometry3<f64>) -> Result<Features, SimError> {
-        let section = Section::new(egg, s_m_o).map_err(|e| SimError::SectionLost(e.to_string()))?;
-        match self {
-            Measurement::Exact => {
-                features(section.cubic()).map_err(|e| SimError::Measurement(e.to_string()))
-            }
-            Measurement::NoisyContour {
-                amplitude,
-                noise,
-                rng,
-                fit,
-                centroid,
-                contour,
-                points,
-                ..
-            } => {
-                // The previous centroid may have left the section: restart
-                // from the geometry's interior point, as a tracker would
-                // re-detect.
-                let origin = centroid.filter(|c| section.contains(c));
-                section
-                    .contour_into(origin, contour)
-                    .map_err(|e| SimError::SectionLost(e.to_string()))?;
-                for (p, c) in points.iter_mut().zip(contour.iter()) {
-                    let (dx, dy) = match noise {
-                        Noise::Uniform => (
-                            rng.range(-*amplitude, *amplitude),
-                            rng.range(-*amplitude, *amplitude),
-                        ),
-                        Noise::Gaussian => (rng.normal() * *amplitude, rng.normal() * *amplitude),
-                    };
-                    *p = Point2::new(c.point.x + dx, c.point.y + dy);
-                }
-                let n = points.len() as f64;
-                let sum = points
-                    .iter()
-                    .fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords);
-                *centroid = Some(Point2::from(sum / n));
-                let f = gradient_one_fit_ordered(points, fit)
-                    .map_err(|e| SimError::Measurement(e.to_string()))?;
-                features(&f.cubic).map_err(|e| SimError::Measurement(e.to_string()))
-            }
+        if let Measurement::Exact = self {
+            let section =
+                Section::new(egg, s_m_o).map_err(|e| SimError::SectionLost(e.to_string()))?;
+            return features(section.cubic()).map_err(|e| SimError::Measurement(e.to_string()));
         }
+        self.contour_points(egg, s_m_o)?;
+        let Measurement::NoisyContour { fit, points, .. } = self else {
+            return Err(SimError::Measurement("no contour model".into()));
+        };
+        let f = gradient_one_fit_ordered(points, fit)
+            .map_err(|e| SimError::Measurement(e.to_string()))?;
+        features(&f.cubic).map_err(|e| SimError::Measurement(e.to_string()))
+    }
+
+    /// The (noisy) contour points seen at `sMo`, image plane, m: rays from
+    /// the previous contour's centroid (or, if it left the section, from
+    /// the geometry's interior point, as a tracker would re-detect).
+    pub fn contour_points(
+        &mut self,
+        egg: &Egg,
+        s_m_o: &Isometry3<f64>,
+    ) -> Result<&[Point2<f64>], SimError> {
+        let Measurement::NoisyContour {
+            amplitude,
+            noise,
+            rng,
+            centroid,
+            contour,
+            points,
+            ..
+        } = self
+        else {
+            return Err(SimError::Measurement(
+                "contour points need the noisy_contour measurement (noise_px may be 0)".into(),
+            ));
+        };
+        let section = Section::new(egg, s_m_o).map_err(|e| SimError::SectionLost(e.to_string()))?;
+        let origin = centroid.filter(|c| section.contains(c));
+        section
+            .contour_into(origin, contour)
+            .map_err(|e| SimError::SectionLost(e.to_string()))?;
+        for (p, c) in points.iter_mut().zip(contour.iter()) {
+            let (dx, dy) = match noise {
+                Noise::Uniform => (
+                    rng.range(-*amplitude, *amplitude),
+                    rng.range(-*amplitude, *amplitude),
+                ),
+                Noise::Gaussian => (rng.normal() * *amplitude, rng.normal() * *amplitude),
+            };
+            *p = Point2::new(c.point.x + dx, c.point.y + dy);
+        }
+        let n = points.len() as f64;
+        let sum = points
+            .iter()
+            .fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords);
+        *centroid = Some(Point2::from(sum / n));
+        Ok(points)
     }
 }

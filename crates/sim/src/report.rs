@@ -501,6 +501,8 @@ pub fn write_run(run: &Run, dir: &Path) -> Result<PathBuf, SimError> {
 fn outcome_text(o: &Outcome) -> String {
     match o {
         Outcome::Converged => "converged".into(),
+        Outcome::Settled => "settled (noise)".into(),
+        Outcome::FalseConvergence => "FALSE convergence".into(),
         Outcome::IterationLimit => "iteration limit".into(),
         Outcome::Failed(why) => format!("failed: {why}"),
     }

@@ -2,8 +2,8 @@
 
 use nalgebra::{Isometry3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
-use sonoservo_control::{Desired, Servo, ServoOptions};
-use sonoservo_estimation::EstimatorOptions;
+use sonoservo_control::{Desired, Residuals, Servo, ServoOptions};
+use sonoservo_estimation::{Damping, EstimatorOptions};
 use sonoservo_features::{Features, features};
 use sonoservo_geometry::{Egg, pose::se3_exp, section_coefficients};
 use sonoservo_interaction::Conditioning;
@@ -19,7 +19,8 @@ pub struct Record {
     pub iteration: usize,
     /// Time, s.
     pub time: f64,
-    /// Measured features (SI).
+    /// The features the law used (SI): measured, or predicted from the
+    /// estimate when the estimator fits contour points.
     pub s: Features,
     /// Desired features (SI).
     pub s_star: Features,
@@ -45,16 +46,31 @@ pub struct Record {
     pub estimate_residual: f64,
 }
 
-/// How a run ended.
+/// How a run ended. The simulator knows the truth, and uses it to check
+/// every claim of arrival.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "outcome", content = "detail", rename_all = "snake_case")]
 pub enum Outcome {
-    /// `‖e‖` fell below the threshold.
+    /// `‖e‖` fell below the threshold and the probe is within the arrival
+    /// tolerance of the desired pose.
     Converged,
-    /// The iteration limit came first.
+    /// The iteration limit came first, with the probe within the arrival
+    /// tolerance (noise keeps `e` from vanishing).
+    Settled,
+    /// `‖e‖` fell below the threshold but the probe is not at the desired
+    /// pose: a local minimum, or the egg's symmetric view.
+    FalseConvergence,
+    /// The iteration limit came first, away from the desired pose.
     IterationLimit,
     /// A step failed; the reason.
     Failed(String),
+}
+
+impl Outcome {
+    /// Whether the probe arrived (`Converged` or `Settled`).
+    pub fn arrived(&self) -> bool {
+        matches!(self, Outcome::Converged | Outcome::Settled)
+    }
 }
 
 /// A finished run.
@@ -109,6 +125,11 @@ pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Ru
         estimate_online: scenario.estimation.online,
         convergence_threshold: scenario.control.convergence.0,
         task_features: scenario.control.task_features,
+        residuals: scenario.estimation.residuals,
+        contour_points: match scenario.measurement {
+            MeasurementSpec::NoisyContour { rays, .. } => rays.get(),
+            MeasurementSpec::Exact => 20,
+        },
         ..ServoOptions::default()
     };
     opts.estimator = EstimatorOptions {
@@ -116,6 +137,14 @@ pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Ru
         ..opts.estimator
     };
     opts.estimator.lm.max_iterations = scenario.estimation.max_iterations.get();
+    opts.estimator.lm.damping =
+        scenario
+            .estimation
+            .damping
+            .unwrap_or(match scenario.estimation.residuals {
+                Residuals::Features => Damping::Identity,
+                Residuals::Contour => Damping::Marquardt,
+            });
     let mut servo = Servo::new(
         egg,
         Desired {
@@ -142,20 +171,42 @@ pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Ru
         ),
     };
     let dt = scenario.control.dt.0;
+    let arrival = scenario.arrival();
     let mut records = Vec::with_capacity(scenario.control.max_iterations.get());
     let mut outcome = Outcome::IterationLimit;
     for k in 0..scenario.control.max_iterations.get() {
         let s_m_b = b_m_s.inverse();
         let s_m_o = s_m_b * b_m_o;
-        let s = match meas.measure(&egg, &s_m_o) {
-            Ok(s) => s,
-            Err(e) => {
-                outcome = Outcome::Failed(format!("iteration {k}: {e}"));
-                break;
-            }
+        let contour =
+            scenario.estimation.online && scenario.estimation.residuals == Residuals::Contour;
+        let measured = if contour {
+            meas.contour_points(&egg, &s_m_o).and_then(|p| {
+                let out = servo
+                    .step_contour(p, &s_m_b)
+                    .map_err(|e| SimError::Control(e.to_string()));
+                // Record the features the law used: the model's prediction.
+                out.map(|o| (o, None))
+            })
+        } else {
+            meas.measure(&egg, &s_m_o).and_then(|s| {
+                servo
+                    .step(&s, &s_m_b)
+                    .map(|o| (o, Some(s)))
+                    .map_err(|e| SimError::Control(e.to_string()))
+            })
         };
-        let out = match servo.step(&s, &s_m_b) {
-            Ok(o) => o,
+        let (out, s) = match measured {
+            Ok((o, s)) => {
+                let s = match s {
+                    Some(s) => s,
+                    None => features(
+                        &section_coefficients(&egg, &(s_m_b * o.b_m_o))
+                            .map_err(|e| SimError::Invalid(e.to_string()))?,
+                    )
+                    .unwrap_or(Features::repeat(f64::NAN)),
+                };
+                (o, s)
+            }
             Err(e) => {
                 outcome = Outcome::Failed(format!("iteration {k}: {e}"));
                 break;
@@ -181,9 +232,17 @@ pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Ru
         };
         on_record(&rec);
         records.push(rec);
+        let arrived = pt <= arrival.0 && pr <= arrival.1;
         if out.converged {
-            outcome = Outcome::Converged;
+            outcome = if arrived {
+                Outcome::Converged
+            } else {
+                Outcome::FalseConvergence
+            };
             break;
+        }
+        if k + 1 == scenario.control.max_iterations.get() && arrived {
+            outcome = Outcome::Settled;
         }
         b_m_s *= se3_exp(&(out.twist * dt));
     }

@@ -130,6 +130,16 @@ pub struct EstimationSpec {
     /// Levenberg–Marquardt iterations per control step.
     #[serde(default = "ten")]
     pub max_iterations: NonZeroUsize,
+    /// What the estimator fits: `features` (the paper, eq. 17) or `contour`
+    /// (the contour points' distances to the egg; needs `noisy_contour`).
+    #[serde(default)]
+    pub residuals: sonoservo_control::Residuals,
+    /// The solver's damping: `identity` (Nielsen, the paper) or `marquardt`
+    /// (scaled). Default: identity for features, marquardt for contour
+    /// residuals, whose Jacobian columns (m/m against m/rad) differ by ~50×:
+    /// unscaled, 10 iterations do not even halve the first residual.
+    #[serde(default)]
+    pub damping: Option<sonoservo_estimation::Damping>,
 }
 
 fn two() -> NonZeroUsize {
@@ -188,6 +198,21 @@ pub struct ControlSpec {
     /// from the estimated `bMo`.
     #[serde(default)]
     pub task_features: sonoservo_control::TaskFeatures,
+    /// How close to the desired probe pose counts as arrived, in the file's
+    /// units (default 0.05 cm and 0.5°): a run whose `e` vanishes farther
+    /// away is a false convergence, not a success.
+    #[serde(default)]
+    pub arrival: Option<ArrivalSpec>,
+}
+
+/// The arrival tolerance.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArrivalSpec {
+    /// Position tolerance, file length unit.
+    pub translation: Positive,
+    /// Orientation tolerance, file angle unit.
+    pub rotation: Positive,
 }
 
 /// The adaptive gain's parameters.
@@ -325,6 +350,15 @@ impl Scenario {
         self.gain()
             .validate()
             .map_err(|e| fail("control.adaptive_gain", e.to_string()))?;
+        if self.estimation.residuals == sonoservo_control::Residuals::Contour
+            && !matches!(self.measurement, MeasurementSpec::NoisyContour { .. })
+        {
+            return Err(fail(
+                "estimation.residuals",
+                "contour residuals need measurement.kind = \"noisy_contour\" (noise_px may be 0)"
+                    .into(),
+            ));
+        }
         if let MeasurementSpec::NoisyContour { rays, noise_px, .. } = self.measurement {
             if rays.get() < sonoservo_features::MIN_FIT_POINTS {
                 return Err(fail(
@@ -379,6 +413,17 @@ impl Scenario {
             },
             (Some(g), None) => Gain::Constant { lambda: g.0 },
             (None, None) => Gain::Constant { lambda: f64::NAN },
+        }
+    }
+
+    /// The arrival tolerance in SI units (m, rad).
+    pub fn arrival(&self) -> (f64, f64) {
+        match self.control.arrival {
+            Some(a) => (
+                a.translation.0 * self.units.length.metres(),
+                a.rotation.0 * self.units.angle.radians(),
+            ),
+            None => (5e-4, 0.5f64.to_radians()),
         }
     }
 
@@ -438,6 +483,10 @@ pub fn builtin() -> Vec<(&'static str, &'static str)> {
         (
             "task3-noise.toml",
             include_str!("../../../scenarios/task3-noise.toml"),
+        ),
+        (
+            "task3-robust.toml",
+            include_str!("../../../scenarios/task3-robust.toml"),
         ),
     ]
 }

@@ -1,0 +1,298 @@
+//! Pose estimation from contour points instead of fitted coefficients.
+//!
+//! The paper's residuals compare the 9 features fitted to each image with
+//! the model's. With 20 noisy points that fit is ill-conditioned: ±1 px
+//! gives feature errors of several units (`docs/features.md`). Here each
+//! contour point `p` (image plane, m) of a view taken at `sMb` is mapped into
+//! the object frame, `oP = (sMb·bMo)⁻¹·[p; 0]`, and its residual is the
+//! first-order distance to the egg's surface, `f(oP)/‖∇f(oP)‖` (m). This is
+//! a well-conditioned problem, like registering points to a known surface.
+//!
+//! With `bP = sMb⁻¹·[p; 0]` fixed and `bMo = (R(θu), t)`, `oP = Rᵀ(bP − t)`,
+//! `∂oP/∂t = −Rᵀ` and `∂oP/∂θu = Rᵀ·[bP − t]×·J_l(θu)`. The derivative of
+//! the normaliser is dropped, which is exact on the surface (where `f = 0`).
+
+use nalgebra::{Dyn, Isometry3, OMatrix, OVector, Point2, Point3, U6, Vector6};
+use sonoservo_geometry::{
+    Egg,
+    pose::{skew, so3_left_jacobian},
+};
+use sonoservo_interaction::{params_from_pose, pose_from_params};
+
+use crate::EstimationError;
+use crate::lm::{LeastSquaresProblem, Undefined, Workspace, minimize_in};
+use crate::pose::{EstimatorOptions, PoseEstimate, count_distinct, estimate_report};
+
+/// One image for the contour estimator: the robot pose and the contour
+/// points (image plane, m) seen there, in a buffer made once.
+#[derive(Debug, Clone)]
+pub struct ContourView {
+    /// The robot base in the probe frame.
+    pub s_m_b: Isometry3<f64>,
+    /// The same points in the base frame, `sMb⁻¹·[p; 0]`.
+    points_b: Vec<Point3<f64>>,
+}
+
+struct ContourProblem<'a> {
+    egg: &'a Egg,
+    views: &'a [ContourView],
+    rows: usize,
+}
+
+impl LeastSquaresProblem for ContourProblem<'_> {
+    type N = U6;
+    type M = Dyn;
+
+    fn dims(&self) -> (U6, Dyn) {
+        (U6, Dyn(self.rows))
+    }
+
+    fn residuals(&mut self, x: &Vector6<f64>, r: &mut OVector<f64, Dyn>) -> Result<(), Undefined> {
+        let o_m_b = pose_from_params(x).inverse();
+        let mut k = 0;
+        for v in self.views {
+            for bp in &v.points_b {
+                let op = o_m_b * bp;
+                let g = self.egg.gradient(&op).norm();
+                if !(g > 0.0) {
+                    return Err(Undefined);
+                }
+                r[k] = self.egg.value(&op) / g;
+                k += 1;
+            }
+        }
+        Ok(())
+    }
+
+    fn jacobian(
+        &mut self,
+        x: &Vector6<f64>,
+        j: &mut OMatrix<f64, Dyn, U6>,
+    ) -> Result<(), Undefined> {
+        let b_m_o = pose_from_params(x);
+        let rt = b_m_o.rotation.inverse().to_rotation_matrix().into_inner();
+        let t = b_m_o.translation.vector;
+        let jl = so3_left_jacobian(&x.fixed_rows::<3>(3).into_owned());
+        let mut k = 0;
+        for v in self.views {
+            for bp in &v.points_b {
+                let d = bp.coords - t;
+                let op = Point3::from(rt * d);
+                let grad = self.egg.gradient(&op);
+                let g = grad.norm();
+                if !(g > 0.0) {
+                    return Err(Undefined);
+                }
+                let n = grad / g;
+                let dt = -(rt.transpose() * n); // (−Rᵀ)ᵀ n
+                let dr = (rt * skew(&d) * jl).transpose() * n;
+                for c in 0..3 {
+                    j[(k, c)] = dt[c];
+                    j[(k, 3 + c)] = dr[c];
+                }
+                k += 1;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The on-line estimator of `bMo` from contour points: as
+/// [`crate::OnlineEstimator`], a sliding window warm-started each control
+/// step, with point-to-surface residuals. Every view holds the same number
+/// of points (`points_per_view`, e.g. the rays), so that buffers are made
+/// once per window length and a full window's update allocates nothing.
+#[derive(Debug, Clone)]
+pub struct OnlineContourEstimator {
+    egg: Egg,
+    opts: EstimatorOptions,
+    points_per_view: usize,
+    x: Vector6<f64>,
+    views: Vec<ContourView>,
+    next: usize,
+    workspaces: Vec<Option<Workspace<U6, Dyn>>>,
+    last: Option<PoseEstimate>,
+}
+
+impl OnlineContourEstimator {
+    /// An estimator for `egg` from the estimate `b_m_o0`, for views of
+    /// `points_per_view` contour points.
+    pub fn new(
+        egg: Egg,
+        b_m_o0: &Isometry3<f64>,
+        points_per_view: usize,
+        opts: EstimatorOptions,
+    ) -> Result<Self, EstimationError> {
+        opts.validate()?;
+        if points_per_view == 0 {
+            return Err(EstimationError::InvalidOption {
+                name: "points_per_view",
+                value: 0.0,
+                reason: "must be at least 1",
+            });
+        }
+        let x = params_from_pose(b_m_o0);
+        if x.iter().any(|v| !v.is_finite()) {
+            return Err(EstimationError::NonFiniteParameter { index: 0 });
+        }
+        Ok(Self {
+            egg,
+            points_per_view,
+            x,
+            views: Vec::with_capacity(opts.window),
+            next: 0,
+            workspaces: (0..opts.window).map(|_| None).collect(),
+            last: None,
+            opts,
+        })
+    }
+
+    /// The current estimate of `bMo`.
+    pub fn estimate(&self) -> Isometry3<f64> {
+        pose_from_params(&self.x)
+    }
+
+    /// The report of the last successful update.
+    pub fn last_report(&self) -> Option<&PoseEstimate> {
+        self.last.as_ref()
+    }
+
+    /// Adds the newest image's contour points (image plane, m) taken at
+    /// `sMb` and refines the estimate; on error the estimate is unchanged.
+    pub fn update(
+        &mut self,
+        s_m_b: &Isometry3<f64>,
+        points: &[Point2<f64>],
+    ) -> Result<PoseEstimate, EstimationError> {
+        if points.len() != self.points_per_view {
+            return Err(EstimationError::WindowMismatch {
+                poses: self.points_per_view,
+                features: points.len(),
+            });
+        }
+        let finite_pose = s_m_b
+            .translation
+            .vector
+            .iter()
+            .chain(s_m_b.rotation.coords.iter())
+            .all(|v| v.is_finite());
+        if !finite_pose || points.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
+            return Err(EstimationError::NonFiniteView { index: 0 });
+        }
+        let b_m_s = s_m_b.inverse();
+        let slot = if self.views.len() < self.opts.window {
+            self.views.push(ContourView {
+                s_m_b: *s_m_b,
+                points_b: vec![Point3::origin(); self.points_per_view],
+            });
+            self.views.len() - 1
+        } else {
+            self.next
+        };
+        let v = &mut self.views[slot];
+        v.s_m_b = *s_m_b;
+        for (q, p) in v.points_b.iter_mut().zip(points) {
+            *q = b_m_s * Point3::new(p.x, p.y, 0.0);
+        }
+        self.next = (slot + 1) % self.opts.window;
+        let len = self.views.len();
+        let rows = len * self.points_per_view;
+        let ws = self.workspaces[len - 1].get_or_insert_with(|| Workspace::new(U6, Dyn(rows)));
+        let mut problem = ContourProblem {
+            egg: &self.egg,
+            views: &self.views,
+            rows,
+        };
+        let report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
+        let distinct = count_distinct(&self.views, |v| &v.s_m_b, self.opts.distinct_tolerance);
+        let est = estimate_report(&report, len, rows, distinct, &self.opts);
+        self.x = est.x;
+        self.last = Some(est);
+        Ok(est)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::check_jacobian_fd;
+    use nalgebra::Vector3;
+    use sonoservo_geometry::{Section, pose::pose_from_rpy};
+
+    fn deg(r: f64, p: f64, y: f64) -> Vector3<f64> {
+        Vector3::new(r, p, y).map(f64::to_radians)
+    }
+
+    type Views = Vec<(Isometry3<f64>, Vec<Point2<f64>>)>;
+
+    fn setup() -> (Egg, Isometry3<f64>, Views) {
+        let egg = Egg::paper();
+        let o_m_b = pose_from_rpy(
+            &Vector3::new(-0.01, -0.01, -0.01),
+            &deg(-10.0, -10.0, -10.0),
+        );
+        let desired = pose_from_rpy(
+            &Vector3::new(-0.010, -0.040, 0.003),
+            &deg(-20.0, 30.0, -40.0),
+        );
+        let start =
+            pose_from_rpy(&Vector3::new(0.016, -0.005, -0.004), &deg(10.0, 20.0, 15.0)) * desired;
+        let views = [desired, start]
+            .iter()
+            .map(|s_m_o| {
+                let pts = Section::new(&egg, s_m_o)
+                    .unwrap()
+                    .contour(20, None)
+                    .unwrap()
+                    .positions();
+                (s_m_o * o_m_b, pts)
+            })
+            .collect();
+        (egg, o_m_b.inverse(), views)
+    }
+
+    #[test]
+    fn jacobian_matches_central_differences() {
+        let (egg, b_m_o, views) = setup();
+        let cv: Vec<ContourView> = views
+            .iter()
+            .map(|(s_m_b, pts)| ContourView {
+                s_m_b: *s_m_b,
+                points_b: pts
+                    .iter()
+                    .map(|p| s_m_b.inverse() * Point3::new(p.x, p.y, 0.0))
+                    .collect(),
+            })
+            .collect();
+        let mut problem = ContourProblem {
+            egg: &egg,
+            views: &cv,
+            rows: 40,
+        };
+        // Away from the solution, where f ≠ 0 and the dropped term matters
+        // least at small residuals: check at a nearby pose.
+        let x = params_from_pose(&b_m_o) + Vector6::new(1e-4, -2e-4, 1e-4, 2e-3, -1e-3, 1e-3);
+        let check = check_jacobian_fd(&mut problem, &x, 1e-7).unwrap();
+        assert!(check.max_column_error < 2e-2, "{check:?}");
+        let at = check_jacobian_fd(&mut problem, &params_from_pose(&b_m_o), 1e-7).unwrap();
+        assert!(at.max_column_error < 1e-6, "{at:?}");
+    }
+
+    #[test]
+    fn exact_points_give_the_true_pose_from_the_task2_estimate() {
+        let (egg, b_m_o, views) = setup();
+        let start =
+            pose_from_rpy(&Vector3::new(-0.005, -0.005, -0.005), &deg(5.0, 10.0, 20.0)).inverse();
+        let mut est =
+            OnlineContourEstimator::new(egg, &start, 20, EstimatorOptions::default()).unwrap();
+        for _ in 0..5 {
+            for (s_m_b, pts) in &views {
+                est.update(s_m_b, pts).unwrap();
+            }
+        }
+        let e = est.estimate();
+        assert!((e.translation.vector - b_m_o.translation.vector).norm() < 1e-10);
+        assert!(e.rotation.angle_to(&b_m_o.rotation) < 1e-8);
+        assert!(est.update(&views[0].0, &views[0].1[..5]).is_err());
+    }
+}
