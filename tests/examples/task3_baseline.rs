@@ -26,7 +26,10 @@ fn main() {
     let mut finals = Vec::new();
     for seed in 1..=seeds {
         let mut sc = base.clone();
-        if let MeasurementSpec::NoisyContour { seed: s, rays: r, .. } = &mut sc.measurement {
+        if let MeasurementSpec::NoisyContour {
+            seed: s, rays: r, ..
+        } = &mut sc.measurement
+        {
             *s = seed;
             if let Some(n) = rays.and_then(std::num::NonZeroUsize::new) {
                 *r = n;

@@ -16,6 +16,7 @@ use std::process::ExitCode;
 
 mod inspect;
 mod run;
+mod sweep;
 
 use nalgebra::{Isometry3, Vector3};
 use sonoservo_features::{FEATURE_NAMES, convert_length_unit, features};
@@ -31,6 +32,12 @@ commands:
   run [FILE...] [--out DIR]
             (default) run scenario files (default: the paper's tasks 1-3,
             built in) and write logs, plots and report.html into DIR (out/)
+  sweep [--starts N] [--max-translation CM] [--max-rotation DEG] [--seed S]
+        [--iterations N] [--out DIR]
+            the convergence basin: N random starts (default 200, up to 2 cm
+            and 20 deg) for the ESM law with on-line estimation, with bMo
+            known, the classical law, and +/-1 px noise (the paper's method
+            and the robust one); CSV per configuration, success-rate plot
   views     the paper's desired and initial views: section depth and
             features s = a_ij/a30
   inspect   one view in full: coefficients, features, L_s, singular values
@@ -139,6 +146,7 @@ fn main() -> ExitCode {
     let result = match args.first().map(String::as_str) {
         None => run::run(&[]),
         Some("run") => run::run(&args[1..]),
+        Some("sweep") => sweep::run(&args[1..]),
         Some("views") if args.len() == 1 => show_views(),
         Some("inspect") => inspect::run(&args[1..]),
         Some("-h" | "--help") => {

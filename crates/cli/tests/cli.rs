@@ -55,6 +55,35 @@ fn run_writes_logs_plots_and_a_report() {
 }
 
 #[test]
+fn sweep_writes_a_csv_per_configuration_and_a_plot() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-sweep-test-{}", std::process::id()));
+    let (ok, out, err) = run(&[
+        "sweep",
+        "--starts",
+        "3",
+        "--iterations",
+        "50",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("esm-online") && out.contains("noise-robust"),
+        "{out}"
+    );
+    for f in [
+        "esm-online.csv",
+        "esm-known-bMo.csv",
+        "noise-paper-method.csv",
+        "success_rate.svg",
+        "summary.txt",
+    ] {
+        assert!(dir.join("sweep").join(f).is_file(), "{f}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn views_shows_the_paper_views() {
     let (ok, out, err) = run(&["views"]);
     assert!(ok, "{err}");
@@ -95,6 +124,8 @@ fn bad_input_is_one_clear_line_and_a_failure() {
         &["nonsense"],
         &["run", "/nonexistent/scenario.toml"],
         &["run", "--frobnicate"],
+        &["sweep", "--starts", "-3"],
+        &["sweep", "--bogus"],
     ] {
         let (ok, _, err) = run(args);
         assert!(!ok, "{args:?} should fail");

@@ -35,6 +35,8 @@ struct PoseProblem<'a> {
     egg: &'a Egg,
     views: &'a [View],
     opts: FeatureOptions,
+    /// Row weights `k^(i+j−3)`: the residuals in the features' length unit.
+    weights: [f64; 9],
 }
 
 impl LeastSquaresProblem for PoseProblem<'_> {
@@ -52,7 +54,7 @@ impl LeastSquaresProblem for PoseProblem<'_> {
             let m = features_from_cubic(&map.coefficients(self.egg), &self.opts)
                 .map_err(|_| Undefined)?;
             for i in 0..9 {
-                r[9 * k + i] = v.features[i] - m[i];
+                r[9 * k + i] = (v.features[i] - m[i]) * self.weights[i];
             }
         }
         Ok(())
@@ -68,7 +70,7 @@ impl LeastSquaresProblem for PoseProblem<'_> {
                 parameter_jacobian(self.egg, &v.s_m_b, x, &self.opts).map_err(|_| Undefined)?;
             for i in 0..9 {
                 for c in 0..6 {
-                    j[(9 * k + i, c)] = -jk[(i, c)];
+                    j[(9 * k + i, c)] = -jk[(i, c)] * self.weights[i];
                 }
             }
         }
@@ -136,6 +138,12 @@ pub struct EstimatorOptions {
     pub max_condition: f64,
     /// Two probe poses closer than this (m and rad) count as one view.
     pub distinct_tolerance: f64,
+    /// The length unit (m) of the feature residuals. The features have
+    /// different units (`p_ij` in m^(3−i−j)), so the unit decides their
+    /// weights in the least squares: in metres `a00` would count 10⁶ times
+    /// less than in cm. Default 0.01, the paper's centimetres (measured in
+    /// the convergence sweep, `docs/robustness.md`).
+    pub feature_unit: f64,
 }
 
 impl Default for EstimatorOptions {
@@ -150,6 +158,7 @@ impl Default for EstimatorOptions {
             features: FeatureOptions::default(),
             max_condition: 1e12,
             distinct_tolerance: 1e-9,
+            feature_unit: 0.01,
         }
     }
 }
@@ -263,6 +272,10 @@ fn solve(
         egg,
         views,
         opts: opts.features,
+        weights: std::array::from_fn(|n| {
+            let (i, j) = sonoservo_features::FEATURE_MONOMIALS[n];
+            opts.feature_unit.powi(i as i32 + j as i32 - 3)
+        }),
     };
     let report = minimize_in(&mut problem, *x0, &opts.lm, ws)?;
     Ok(quality(&report, views, opts))

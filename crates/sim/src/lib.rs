@@ -13,6 +13,7 @@
 //!   stop on convergence, on the iteration limit or on a failure (recorded
 //!   with its reason), and a summary;
 //! - [`report`]: CSV logs, SVG plots in the paper's layout and an HTML report;
+//! - [`sweep`]: the convergence basin by Monte Carlo over random starts, in parallel;
 //! - [`Rng`]: the seeded noise source.
 
 pub mod measure;
@@ -20,6 +21,7 @@ pub mod report;
 mod rng;
 pub mod runner;
 pub mod scenario;
+pub mod sweep;
 
 pub use rng::Rng;
 pub use runner::{Outcome, Record, Run, Summary, run};

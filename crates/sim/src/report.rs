@@ -89,7 +89,7 @@ pub fn csv_row(r: &crate::Record) -> String {
 }
 
 /// One line of a plot: legend, points, dashed.
-type Series = (String, Vec<(f64, f64)>, bool);
+pub type Series = (String, Vec<(f64, f64)>, bool);
 
 /// A line plot.
 struct Plot<'a> {
@@ -131,8 +131,16 @@ fn esc(s: &str) -> String {
 
 impl Plot<'_> {
     fn svg(&self) -> String {
-        let (w, h) = (640.0, 400.0);
-        let (ml, mr, mt, mb) = (70.0, 150.0, 36.0, 50.0);
+        // The legend's width follows its longest entry (≈ 7 px a character).
+        let longest = self
+            .series
+            .iter()
+            .map(|s| s.0.chars().count())
+            .max()
+            .unwrap_or(0) as f64;
+        let mr = 50.0 + 7.0 * longest;
+        let (w, h) = (490.0 + mr, 400.0);
+        let (ml, mt, mb) = (70.0, 36.0, 50.0);
         let pts = self
             .series
             .iter()
@@ -282,6 +290,18 @@ impl Plot<'_> {
         s += "</svg>\n";
         s
     }
+}
+
+/// A line plot as SVG: `series` are `(legend, points, dashed)`.
+pub fn line_plot_svg(title: &str, xlabel: &str, ylabel: &str, series: Vec<Series>) -> String {
+    Plot {
+        title,
+        xlabel,
+        ylabel,
+        series,
+        equal_axes: false,
+    }
+    .svg()
 }
 
 fn fmt_tick(t: f64) -> String {

@@ -1,0 +1,141 @@
+//! `sonoservo sweep`: the convergence basin by Monte Carlo.
+
+use std::fmt::Write as _;
+use std::num::NonZeroUsize;
+use std::path::PathBuf;
+
+use sonoservo_sim::Scenario;
+use sonoservo_sim::report::{line_plot_svg, write_atomic};
+use sonoservo_sim::scenario::{Law, builtin};
+use sonoservo_sim::sweep::{Class, SweepSpec, counts, csv, rate_by_size, starts, sweep};
+
+fn scenario(file: &str) -> Result<Scenario, String> {
+    let (name, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == file)
+        .ok_or(format!("no built-in {file}"))?;
+    Scenario::from_toml(name, text).map_err(|e| e.to_string())
+}
+
+/// The configurations compared: (name, scenario). The first is the
+/// paper's estimator with the task-2 estimate error; the others change one
+/// thing each.
+fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
+    let it = NonZeroUsize::new(iterations).ok_or("--iterations must be at least 1")?;
+    let task2 = scenario("task2-esm-estimation.toml")?;
+    let mut esm = task2.clone();
+    esm.control.max_iterations = it;
+    let mut known = esm.clone();
+    known.estimation.online = false;
+    let mut classical = esm.clone();
+    classical.control.law = Law::Classical;
+    let mut paper_noise = scenario("task3-noise.toml")?;
+    paper_noise.control.max_iterations = it;
+    let mut robust = scenario("task3-robust.toml")?;
+    robust.control.max_iterations = it;
+    let mut esm_marquardt = esm.clone();
+    esm_marquardt.estimation.damping = Some(sonoservo_estimation::Damping::Marquardt);
+    let mut contour_exact = robust.clone();
+    if let sonoservo_sim::scenario::MeasurementSpec::NoisyContour { noise_px, .. } =
+        &mut contour_exact.measurement
+    {
+        *noise_px = 0.0;
+    }
+    let mut esm_w10 = esm.clone();
+    esm_w10.estimation.window = NonZeroUsize::new(10).ok_or("10")?;
+    Ok(vec![
+        ("esm-online".into(), esm),
+        ("esm-known-bMo".into(), known),
+        ("classical-online".into(), classical),
+        ("noise-paper-method".into(), paper_noise),
+        ("noise-robust".into(), robust),
+        ("esm-online-marquardt".into(), esm_marquardt),
+        ("esm-online-window10".into(), esm_w10),
+        ("esm-online-contour".into(), contour_exact),
+    ])
+}
+
+/// Runs `sweep` with the arguments after the command name.
+pub(crate) fn run(args: &[String]) -> Result<(), String> {
+    let mut spec = SweepSpec {
+        starts: 200,
+        max_translation: 0.02,
+        max_rotation: 20f64.to_radians(),
+        seed: 1,
+    };
+    let mut iterations = 1000;
+    let mut out = PathBuf::from("out");
+    let mut it = args.iter();
+    let num = |name: &str, v: Option<&String>| -> Result<f64, String> {
+        v.and_then(|s| s.parse::<f64>().ok())
+            .filter(|v| v.is_finite() && *v > 0.0)
+            .ok_or(format!("{name} needs a positive number"))
+    };
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--starts" => spec.starts = num("--starts", it.next())? as usize,
+            "--max-translation" => {
+                spec.max_translation = num("--max-translation", it.next())? * 0.01
+            }
+            "--max-rotation" => spec.max_rotation = num("--max-rotation", it.next())?.to_radians(),
+            "--seed" => spec.seed = num("--seed", it.next())? as u64,
+            "--iterations" => iterations = num("--iterations", it.next())? as usize,
+            "--out" => out = PathBuf::from(it.next().ok_or("--out needs a directory")?),
+            other => {
+                return Err(format!(
+                    "sweep: unknown option {other:?} (see sonoservo --help)"
+                ));
+            }
+        }
+    }
+    let dir = out.join("sweep");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let starts = starts(&spec);
+    let mut table = format!(
+        "{} starts, translation up to {} cm, rotation up to {:.1} deg, seed {}, {} steps\n\n{:<20} {:>9}",
+        spec.starts,
+        spec.max_translation * 100.0,
+        spec.max_rotation.to_degrees(),
+        spec.seed,
+        iterations,
+        "configuration",
+        "success"
+    );
+    for c in Class::ALL {
+        let _ = write!(table, " {:>17}", c.name());
+    }
+    table.push('\n');
+    let mut series = Vec::new();
+    for (name, sc) in configs(iterations)? {
+        let t = std::time::Instant::now();
+        eprint!("{name:<20}");
+        let results = sweep(&sc, &starts).map_err(|e| e.to_string())?;
+        eprintln!(" {:.1} s", t.elapsed().as_secs_f64());
+        write_atomic(&dir.join(format!("{name}.csv")), csv(&results).as_bytes())
+            .map_err(|e| e.to_string())?;
+        let rate = sonoservo_sim::sweep::success_rate(&results);
+        let _ = write!(table, "{name:<20} {:>8.1}%", rate * 100.0);
+        for (_, n) in counts(&results) {
+            let _ = write!(table, " {n:>17}");
+        }
+        table.push('\n');
+        let bins = rate_by_size(&results, &spec, 5);
+        series.push((
+            name,
+            bins.iter().map(|(x, r, _)| (*x, r * 100.0)).collect(),
+            false,
+        ));
+    }
+    table.push_str("\nsuccess = arrived / starts whose initial plane meets the egg (within 0.05 cm and 0.5 deg)\n");
+    let svg = line_plot_svg(
+        "Success rate against the displacement size",
+        "relative displacement size max(|t|/T, angle/R)",
+        "starts that arrive (%)",
+        series,
+    );
+    write_atomic(&dir.join("success_rate.svg"), svg.as_bytes()).map_err(|e| e.to_string())?;
+    write_atomic(&dir.join("summary.txt"), table.as_bytes()).map_err(|e| e.to_string())?;
+    println!("\n{table}");
+    println!("outputs: {}", dir.display());
+    Ok(())
+}

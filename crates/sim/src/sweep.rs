@@ -1,0 +1,263 @@
+//! The convergence basin by Monte Carlo: many random initial displacements,
+//! the same servo configurations on each, run in parallel.
+
+use std::fmt::Write as _;
+
+use nalgebra::{Isometry3, Translation3, Vector3};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use sonoservo_geometry::{
+    Section,
+    pose::{rotation_from_theta_u, rpy_from_rotation},
+};
+
+use crate::SimError;
+use crate::rng::Rng;
+use crate::runner::{Outcome, run};
+use crate::scenario::{PoseSpec, Scenario};
+
+/// The random starts.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct SweepSpec {
+    /// Number of starts.
+    pub starts: usize,
+    /// Largest translation of the displacement, m (magnitude uniform in
+    /// `[0, max]`, direction uniform on the sphere).
+    pub max_translation: f64,
+    /// Largest rotation angle, rad (same sampling).
+    pub max_rotation: f64,
+    /// Seed of the starts.
+    pub seed: u64,
+}
+
+/// A random displacement `D` (desired probe pose in the initial probe frame).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Start {
+    /// Index of the start.
+    pub index: usize,
+    /// `D` as an isometry.
+    pub displacement: Isometry3<f64>,
+    /// Its translation size, m.
+    pub translation: f64,
+    /// Its rotation angle, rad.
+    pub rotation: f64,
+}
+
+/// The class of one run's end.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Class {
+    /// Within the arrival tolerance (converged or settled).
+    Arrived,
+    /// The initial image plane does not cut the egg: not a servo failure.
+    PlaneMisses,
+    /// The section was lost during the run.
+    SectionLost,
+    /// `e` vanished away from the goal.
+    FalseConvergence,
+    /// The iteration limit came first, away from the goal.
+    NotArrived,
+    /// Another step failure.
+    Failed,
+}
+
+impl Class {
+    /// All classes, in report order.
+    pub const ALL: [Class; 6] = [
+        Class::Arrived,
+        Class::PlaneMisses,
+        Class::SectionLost,
+        Class::FalseConvergence,
+        Class::NotArrived,
+        Class::Failed,
+    ];
+
+    /// The name used in CSV files and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Class::Arrived => "arrived",
+            Class::PlaneMisses => "plane_misses",
+            Class::SectionLost => "section_lost",
+            Class::FalseConvergence => "false_convergence",
+            Class::NotArrived => "not_arrived",
+            Class::Failed => "failed",
+        }
+    }
+}
+
+/// One start under one configuration.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StartResult {
+    /// The start.
+    pub start: Start,
+    /// How it ended.
+    pub class: Class,
+    /// Control steps run.
+    pub iterations: usize,
+    /// Final position error, m (NaN if not run).
+    pub final_translation_error: f64,
+    /// Final orientation error, rad.
+    pub final_rotation_error: f64,
+}
+
+/// The starts of a sweep, reproducible from its seed.
+pub fn starts(spec: &SweepSpec) -> Vec<Start> {
+    let mut rng = Rng::new(spec.seed);
+    let dir = |rng: &mut Rng| loop {
+        let v = Vector3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
+        let n = v.norm();
+        if n > 1e-3 && n <= 1.0 {
+            return v / n;
+        }
+    };
+    (0..spec.starts)
+        .map(|index| {
+            let t = dir(&mut rng) * (spec.max_translation * rng.uniform());
+            let r = dir(&mut rng) * (spec.max_rotation * rng.uniform());
+            Start {
+                index,
+                displacement: Isometry3::from_parts(
+                    Translation3::from(t),
+                    rotation_from_theta_u(&r),
+                ),
+                translation: t.norm(),
+                rotation: r.norm(),
+            }
+        })
+        .collect()
+}
+
+fn with_displacement(base: &Scenario, d: &Isometry3<f64>) -> Scenario {
+    let mut s = base.clone();
+    let (k, a) = (s.units.length.metres(), s.units.angle.radians());
+    let t = d.translation.vector / k;
+    let r = rpy_from_rotation(&d.rotation) / a;
+    s.displacement = PoseSpec {
+        translation: [t.x, t.y, t.z],
+        rpy: [r.x, r.y, r.z],
+    };
+    s
+}
+
+/// Runs `base` (its displacement replaced) from every start, in parallel.
+pub fn sweep(base: &Scenario, starts: &[Start]) -> Result<Vec<StartResult>, SimError> {
+    let egg = base.egg().map_err(|e| SimError::Invalid(e.to_string()))?;
+    let s_m_o_star = base.desired.to_isometry(&base.units);
+    starts
+        .par_iter()
+        .map(|st| {
+            if Section::new(&egg, &(st.displacement * s_m_o_star)).is_err() {
+                return Ok(StartResult {
+                    start: *st,
+                    class: Class::PlaneMisses,
+                    iterations: 0,
+                    final_translation_error: f64::NAN,
+                    final_rotation_error: f64::NAN,
+                });
+            }
+            let r = run(&with_displacement(base, &st.displacement), |_| {})?;
+            let last = r.records.last();
+            let class = match &r.outcome {
+                o if o.arrived() => Class::Arrived,
+                Outcome::FalseConvergence => Class::FalseConvergence,
+                Outcome::Failed(why) if why.contains("section lost") => Class::SectionLost,
+                Outcome::Failed(_) => Class::Failed,
+                _ => Class::NotArrived,
+            };
+            Ok(StartResult {
+                start: *st,
+                class,
+                iterations: r.records.len(),
+                final_translation_error: last.map_or(f64::NAN, |x| x.pose_translation_error),
+                final_rotation_error: last.map_or(f64::NAN, |x| x.pose_rotation_error),
+            })
+        })
+        .collect()
+}
+
+/// Counts per class.
+pub fn counts(results: &[StartResult]) -> Vec<(Class, usize)> {
+    Class::ALL
+        .iter()
+        .map(|c| (*c, results.iter().filter(|r| r.class == *c).count()))
+        .collect()
+}
+
+/// Arrivals over the starts whose plane meets the egg.
+pub fn success_rate(results: &[StartResult]) -> f64 {
+    let valid = results
+        .iter()
+        .filter(|r| r.class != Class::PlaneMisses)
+        .count();
+    let ok = results.iter().filter(|r| r.class == Class::Arrived).count();
+    if valid == 0 {
+        f64::NAN
+    } else {
+        ok as f64 / valid as f64
+    }
+}
+
+/// One CSV row per start.
+pub fn csv(results: &[StartResult]) -> String {
+    let mut s = String::from(
+        "start,translation_m,rotation_rad,dx_m,dy_m,dz_m,roll_rad,pitch_rad,yaw_rad,class,iterations,final_translation_error_m,final_rotation_error_rad\n",
+    );
+    for r in results {
+        let t = r.start.displacement.translation.vector;
+        let rpy = rpy_from_rotation(&r.start.displacement.rotation);
+        let _ = writeln!(
+            s,
+            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{:e},{:e}",
+            r.start.index,
+            r.start.translation,
+            r.start.rotation,
+            t.x,
+            t.y,
+            t.z,
+            rpy.x,
+            rpy.y,
+            rpy.z,
+            r.class.name(),
+            r.iterations,
+            r.final_translation_error,
+            r.final_rotation_error
+        );
+    }
+    s
+}
+
+/// Success rate per bin of the relative displacement size
+/// `max(|t|/T, θ/R)`: `(bin centre, rate, starts in the bin)`.
+pub fn rate_by_size(
+    results: &[StartResult],
+    spec: &SweepSpec,
+    bins: usize,
+) -> Vec<(f64, f64, usize)> {
+    let size = |r: &StartResult| {
+        (r.start.translation / spec.max_translation).max(r.start.rotation / spec.max_rotation)
+    };
+    (0..bins)
+        .map(|b| {
+            let (lo, hi) = (b as f64 / bins as f64, (b + 1) as f64 / bins as f64);
+            let inbin: Vec<_> = results
+                .iter()
+                .filter(|r| r.class != Class::PlaneMisses)
+                .filter(|r| {
+                    let s = size(r);
+                    s >= lo && (s < hi || (b + 1 == bins && s <= hi))
+                })
+                .collect();
+            let ok = inbin.iter().filter(|r| r.class == Class::Arrived).count();
+            let rate = if inbin.is_empty() {
+                f64::NAN
+            } else {
+                ok as f64 / inbin.len() as f64
+            };
+            (0.5 * (lo + hi), rate, inbin.len())
+        })
+        .collect()
+}

@@ -1,0 +1,47 @@
+//! The Monte-Carlo sweep of the convergence basin, small.
+
+use sonoservo_sim::Scenario;
+use sonoservo_sim::scenario::builtin;
+use sonoservo_sim::sweep::{
+    Class, SweepSpec, counts, csv, rate_by_size, starts, success_rate, sweep,
+};
+
+#[test]
+fn sweep_is_reproducible_and_classifies_every_start() {
+    let spec = SweepSpec {
+        starts: 12,
+        max_translation: 0.02,
+        max_rotation: 20f64.to_radians(),
+        seed: 3,
+    };
+    let a = starts(&spec);
+    assert_eq!(a, starts(&spec), "starts are seeded");
+    assert!(
+        a.iter()
+            .all(|s| s.translation <= 0.02 && s.rotation <= 20f64.to_radians() + 1e-12)
+    );
+    let (name, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task1-esm.toml")
+        .unwrap();
+    let base = Scenario::from_toml(name, text).unwrap();
+    let results = sweep(&base, &a).unwrap();
+    assert_eq!(results.len(), 12);
+    assert_eq!(counts(&results).iter().map(|c| c.1).sum::<usize>(), 12);
+    // bMo known, exact features, small displacements: the ESM law arrives
+    // from every start whose plane meets the egg.
+    let rate = success_rate(&results);
+    assert!(rate >= 0.9, "success {rate}");
+    assert!(results.iter().all(|r| r.class != Class::FalseConvergence));
+    let table = csv(&results);
+    assert_eq!(table.lines().count(), 13);
+    let bins = rate_by_size(&results, &spec, 4);
+    assert_eq!(
+        bins.iter().map(|b| b.2).sum::<usize>(),
+        results
+            .iter()
+            .filter(|r| r.class != Class::PlaneMisses)
+            .count()
+    );
+    assert_eq!(sweep(&base, &a).unwrap(), results, "runs are deterministic");
+}
