@@ -14,9 +14,14 @@ use sonoservo_geometry::{Egg, Section, pose::pose_from_rpy};
 
 /// The suite's proptest configuration: `cases` cases drawn from a fixed
 /// seed, so that CI is deterministic; set `SONOSERVO_PROPTEST_SEED` to
-/// explore other seeds. Failures are not written to files: the seed
+/// explore other seeds, and `SONOSERVO_FUZZ_CASES` to run more cases (what
+/// `cargo xtask fuzz` does). Failures are not written to files: the seed
 /// reproduces them.
 pub fn config(cases: u32) -> ProptestConfig {
+    let cases = std::env::var("SONOSERVO_FUZZ_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(cases);
     let seed = std::env::var("SONOSERVO_PROPTEST_SEED")
         .ok()
         .and_then(|s| s.parse().ok())

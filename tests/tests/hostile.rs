@@ -60,3 +60,70 @@ proptest! {
         let _ = estimate_normals(&pts, &mut out);
     }
 }
+
+/// A valid scenario, mutated: lines dropped, values replaced by hostile
+/// tokens, keys misspelt. Parsing never panics, and every error is one line
+/// that names the file.
+fn mutated_scenario() -> impl Strategy<Value = String> {
+    let base = include_str!("../../scenarios/task3-noise.toml");
+    let lines: Vec<String> = base.lines().map(str::to_string).collect();
+    let n = lines.len();
+    let token = prop_oneof![
+        Just("nan".to_string()),
+        Just("inf".to_string()),
+        Just("-inf".to_string()),
+        Just("-1".to_string()),
+        Just("0".to_string()),
+        Just("1e400".to_string()),
+        Just("\"text\"".to_string()),
+        Just("[1, 2]".to_string()),
+        Just("{ a = 1 }".to_string()),
+        Just("true".to_string()),
+        Just("".to_string()),
+        "[a-z0-9_.\\-\"\\[\\]{}=, ]{0,12}",
+    ];
+    proptest::collection::vec((0..n, 0u8..4, token), 1..4).prop_map(move |edits| {
+        let mut l = lines.clone();
+        for (i, kind, tok) in edits {
+            let i = i % l.len().max(1);
+            match kind {
+                0 => {
+                    l.remove(i);
+                }
+                1 => {
+                    if let Some((k, _)) = l[i].split_once('=') {
+                        l[i] = format!("{k}= {tok}");
+                    }
+                }
+                2 => l[i] = l[i].replacen(|c: char| c.is_ascii_lowercase(), "x", 1),
+                _ => l.insert(i, tok),
+            }
+            if l.is_empty() {
+                l.push(String::new());
+            }
+        }
+        l.join("\n")
+    })
+}
+
+proptest! {
+    #![proptest_config(sonoservo_tests::config(1000))]
+
+    #[test]
+    fn scenario_files_never_panic(text in mutated_scenario()) {
+        match sonoservo_sim::Scenario::from_toml("fuzz.toml", &text) {
+            Ok(s) => {
+                // A scenario that parses must also run without panicking
+                // (briefly: a few steps).
+                let mut s = s;
+                s.control.max_iterations = std::num::NonZeroUsize::new(3).unwrap();
+                let _ = sonoservo_sim::run(&s, |_| {});
+            }
+            Err(e) => {
+                let msg = e.to_string();
+                prop_assert!(msg.starts_with("fuzz.toml"), "{msg}");
+                prop_assert_eq!(msg.lines().count(), 1, "{}", msg);
+            }
+        }
+    }
+}

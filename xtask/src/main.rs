@@ -2,6 +2,10 @@
 //!
 //! - `tidy`: checks the layering of the workspace (a layer crate depends only
 //!   on layers below it) and that every crate inherits the workspace lints.
+//! - `fuzz [--cases N] [--seed S]`: the hostile-input properties
+//!   (`tests/tests/hostile.rs`: geometry, features, fits, scenario files)
+//!   with N cases each (default 40 000: 120 000 generated inputs), from seed
+//!   S (default: the clock), in release mode. CI runs them with fewer cases.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -36,9 +40,55 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some("fuzz") => fuzz(&args[1..]),
         _ => {
-            eprintln!("usage: cargo xtask tidy");
+            eprintln!("usage: cargo xtask tidy | cargo xtask fuzz [--cases N] [--seed S]");
             ExitCode::from(2)
+        }
+    }
+}
+
+fn fuzz(args: &[String]) -> ExitCode {
+    let mut cases: u64 = 40_000;
+    let mut seed: u64 = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(1, |d| d.as_secs());
+    let mut it = args.iter();
+    while let Some(a) = it.next() {
+        let value = it.next().and_then(|v| v.parse::<u64>().ok());
+        match (a.as_str(), value) {
+            ("--cases", Some(v)) if v > 0 => cases = v,
+            ("--seed", Some(v)) => seed = v,
+            _ => {
+                eprintln!("usage: cargo xtask fuzz [--cases N] [--seed S]");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    println!(
+        "fuzz: {cases} cases per property, seed {seed} (SONOSERVO_PROPTEST_SEED={seed} reproduces)"
+    );
+    let status = std::process::Command::new(env!("CARGO"))
+        .current_dir(workspace_root())
+        .args([
+            "test",
+            "--release",
+            "-p",
+            "sonoservo-tests",
+            "--test",
+            "hostile",
+            "--",
+            "--nocapture",
+        ])
+        .env("SONOSERVO_FUZZ_CASES", cases.to_string())
+        .env("SONOSERVO_PROPTEST_SEED", seed.to_string())
+        .status();
+    match status {
+        Ok(s) if s.success() => ExitCode::SUCCESS,
+        Ok(_) => ExitCode::FAILURE,
+        Err(e) => {
+            eprintln!("fuzz: cannot run cargo: {e}");
+            ExitCode::FAILURE
         }
     }
 }

@@ -137,3 +137,64 @@ fn bad_input_is_one_clear_line_and_a_failure() {
         );
     }
 }
+
+#[test]
+fn an_interrupted_run_leaves_a_complete_log_and_a_report() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-int-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    // A long run: task 3 (noise never lets e vanish) for 10⁶ steps.
+    let text = include_str!("../../../scenarios/task3-noise.toml")
+        .replace("max_iterations = 600", "max_iterations = 1000000");
+    let scenario = dir.join("long.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let out = dir.join("out");
+    let child = Command::new(env!("CARGO_BIN_EXE_sonoservo"))
+        .args([
+            "run",
+            scenario.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Wait until the log has some lines, then Ctrl-C.
+    let log = out.join("task3-noise/log.csv");
+    for _ in 0..200 {
+        if std::fs::read_to_string(&log)
+            .map(|t| t.lines().count() > 50)
+            .unwrap_or(false)
+        {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let status = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let output = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&output.stderr);
+    assert!(
+        !output.status.success(),
+        "an interrupted run exits non-zero"
+    );
+    assert!(err.contains("interrupted"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+    let csv = std::fs::read_to_string(&log).unwrap();
+    let mut lines = csv.lines();
+    let columns = lines.next().unwrap().split(',').count();
+    let rows: Vec<_> = lines.collect();
+    assert!(rows.len() > 50 && rows.len() < 1_000_000);
+    assert!(
+        rows.iter().all(|l| l.split(',').count() == columns),
+        "every row complete"
+    );
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("interrupted"));
+    let meta = std::fs::read_to_string(out.join("task3-noise/run.json")).unwrap();
+    assert!(meta.contains("\"seed\": 1") && meta.contains("sonoservo-sim"));
+    let _ = std::fs::remove_dir_all(&dir);
+}

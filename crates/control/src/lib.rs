@@ -21,7 +21,10 @@ pub mod law;
 mod servo;
 
 pub use law::{Gain, InteractionChoice, Saturation};
-pub use servo::{Desired, Residuals, Servo, ServoOptions, StepOutput, TaskFeatures};
+pub use servo::{
+    Command, Desired, Residuals, Servo, ServoOptions, StepOutput, StopReason, TaskFeatures,
+    Watchdog,
+};
 
 use sonoservo_estimation::EstimationError;
 use sonoservo_interaction::InteractionError;

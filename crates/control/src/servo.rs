@@ -49,6 +49,83 @@ pub enum Residuals {
     Contour,
 }
 
+/// The divergence watchdog of [`Servo::command`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Watchdog {
+    /// Stop when `‖e‖` has grown for this many consecutive steps (0: off).
+    ///
+    /// Default 0 (off). Measured on the 200-start sweep: with 25 steps
+    /// (1 s at 25 fps) it stops 31 of the 160 runs of the on-line ESM servo
+    /// that would have arrived. While the estimate of `bMo` is wrong, `e`
+    /// (computed with `C = L*⁺` at the estimate) can grow for a while on the
+    /// way to the goal. Use it when `bMo` is known, or with a larger count.
+    pub growth_steps: usize,
+    /// Stop when the law asks for more than this multiple of a velocity
+    /// limit (before saturation): a law that far outside its envelope is
+    /// diverging, not accelerating. Default 10 (only active with limits).
+    pub max_overshoot: f64,
+}
+
+impl Default for Watchdog {
+    fn default() -> Self {
+        Self {
+            growth_steps: 0,
+            max_overshoot: 10.0,
+        }
+    }
+}
+
+/// Why [`Servo::command`] commanded zero velocity.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum StopReason {
+    /// The step failed (lost or degenerate features, singular law, …).
+    Error(ControlError),
+    /// `‖e‖` grew for this many consecutive steps.
+    Diverging {
+        /// Consecutive steps of growth.
+        steps: usize,
+    },
+    /// The law asked for this multiple of a velocity limit.
+    VelocityPeak {
+        /// Requested over allowed.
+        factor: f64,
+    },
+    /// The servo had stopped before; [`Servo::reset`] re-arms it.
+    Stopped,
+}
+
+impl std::fmt::Display for StopReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            StopReason::Error(e) => write!(f, "{e}"),
+            StopReason::Diverging { steps } => {
+                write!(f, "diverging: |e| grew for {steps} consecutive steps")
+            }
+            StopReason::VelocityPeak { factor } => {
+                write!(
+                    f,
+                    "velocity peak: the law asked for {factor:.1}x a velocity limit"
+                )
+            }
+            StopReason::Stopped => write!(f, "stopped earlier (reset to re-arm)"),
+        }
+    }
+}
+
+/// What to command for the next period: the twist, always within the
+/// limits, and zero whenever the servo stops.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Command {
+    /// The twist to send to the robot.
+    pub twist: Vector6<f64>,
+    /// The step's details, when it ran.
+    pub output: Option<StepOutput>,
+    /// Why the twist is zero, when it is.
+    pub stop: Option<StopReason>,
+}
+
 /// Options of [`Servo`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -81,6 +158,8 @@ pub struct ServoOptions {
     pub residuals: Residuals,
     /// Contour points per image for [`Residuals::Contour`].
     pub contour_points: usize,
+    /// The divergence watchdog of [`Servo::command`].
+    pub watchdog: Watchdog,
 }
 
 impl Default for ServoOptions {
@@ -97,6 +176,7 @@ impl Default for ServoOptions {
             task_features: TaskFeatures::Measured,
             residuals: Residuals::Features,
             contour_points: 20,
+            watchdog: Watchdog::default(),
         }
     }
 }
@@ -151,6 +231,10 @@ pub struct Servo {
     /// `L*` and `C = L*⁺` for the `bMo` they were computed with: with a
     /// known (or unchanged) estimate the SVD is not repeated.
     cache: Option<DesiredCache>,
+    /// `‖e‖` of the last step and how many steps in a row it grew.
+    last_e: Option<f64>,
+    growth: usize,
+    stopped: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -207,6 +291,9 @@ impl Servo {
             opts,
             pose,
             cache: None,
+            last_e: None,
+            growth: 0,
+            stopped: false,
         })
     }
 
@@ -227,6 +314,73 @@ impl Servo {
     /// The desired view.
     pub fn desired(&self) -> &Desired {
         &self.desired
+    }
+
+    /// The safe control step: [`Servo::step`] (or [`Servo::step_contour`]
+    /// when `points` are given) behind the watchdog. The twist is zero in
+    /// the very step that fails or stops, and stays zero until
+    /// [`Servo::reset`]; it is within the velocity limits otherwise.
+    pub fn command(
+        &mut self,
+        s: Option<&Features>,
+        points: Option<&[Point2<f64>]>,
+        s_m_b: &Isometry3<f64>,
+    ) -> Command {
+        let stop = |reason| Command {
+            twist: Vector6::zeros(),
+            output: None,
+            stop: Some(reason),
+        };
+        if self.stopped {
+            return stop(StopReason::Stopped);
+        }
+        let result = match (points, s) {
+            (Some(p), _) => self.step_contour(p, s_m_b),
+            (None, Some(s)) => self.step(s, s_m_b),
+            (None, None) => Err(ControlError::NonFinite {
+                what: "measurement (no features or points given)",
+            }),
+        };
+        let out = match result {
+            Ok(o) => o,
+            Err(e) => {
+                self.stopped = true;
+                return stop(StopReason::Error(e));
+            }
+        };
+        let e = out.e.norm();
+        self.growth = match self.last_e {
+            Some(prev) if e > prev => self.growth + 1,
+            _ => 0,
+        };
+        self.last_e = Some(e);
+        let w = self.opts.watchdog;
+        if w.growth_steps > 0 && self.growth >= w.growth_steps {
+            self.stopped = true;
+            return stop(StopReason::Diverging { steps: self.growth });
+        }
+        let factor = 1.0 / out.saturation_factor;
+        if factor > w.max_overshoot {
+            self.stopped = true;
+            return stop(StopReason::VelocityPeak { factor });
+        }
+        Command {
+            twist: out.twist,
+            output: Some(out),
+            stop: None,
+        }
+    }
+
+    /// Re-arms the servo after a stop (the estimate is kept).
+    pub fn reset(&mut self) {
+        self.stopped = false;
+        self.growth = 0;
+        self.last_e = None;
+    }
+
+    /// Whether the servo has stopped (see [`Servo::command`]).
+    pub fn is_stopped(&self) -> bool {
+        self.stopped
     }
 
     /// One control step from the features `s` measured in the newest image,

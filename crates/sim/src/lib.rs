@@ -24,7 +24,7 @@ pub mod scenario;
 pub mod sweep;
 
 pub use rng::Rng;
-pub use runner::{Outcome, Record, Run, Summary, run};
+pub use runner::{Outcome, Record, Run, Summary, run, run_until};
 pub use scenario::Scenario;
 
 /// Every way a simulation can fail to start or to finish.

@@ -498,24 +498,93 @@ pub fn plots(run: &Run) -> Vec<(String, String)> {
     out
 }
 
-/// Writes a run's CSV log and plots into `dir/<name>/`; returns that folder.
-pub fn write_run(run: &Run, dir: &Path) -> Result<PathBuf, SimError> {
-    let folder = dir.join(&run.scenario.name);
+/// A CSV log written as the run goes: every record is flushed, so a run
+/// that fails or is interrupted leaves a complete log up to its last step.
+pub struct LogWriter {
+    file: std::io::BufWriter<std::fs::File>,
+    path: PathBuf,
+}
+
+impl LogWriter {
+    /// Creates `path` and writes the header.
+    pub fn create(path: &Path) -> Result<Self, SimError> {
+        let io = |e: std::io::Error| SimError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        };
+        let f = std::fs::File::create(path).map_err(io)?;
+        let mut w = Self {
+            file: std::io::BufWriter::new(f),
+            path: path.to_path_buf(),
+        };
+        w.line(&csv_header())?;
+        Ok(w)
+    }
+
+    fn line(&mut self, text: &str) -> Result<(), SimError> {
+        use std::io::Write;
+        let io = |e: std::io::Error| SimError::Io {
+            path: self.path.display().to_string(),
+            message: e.to_string(),
+        };
+        writeln!(self.file, "{text}").map_err(io)?;
+        self.file.flush().map_err(io)
+    }
+
+    /// Appends and flushes one record.
+    pub fn push(&mut self, r: &crate::Record) -> Result<(), SimError> {
+        self.line(&csv_row(r))
+    }
+}
+
+/// The folder of a run's outputs, `dir/<name>/`, created.
+pub fn run_folder(dir: &Path, name: &str) -> Result<PathBuf, SimError> {
+    let folder = dir.join(name);
     std::fs::create_dir_all(&folder).map_err(|e| SimError::Io {
         path: folder.display().to_string(),
         message: e.to_string(),
     })?;
-    let mut csv = csv_header();
-    csv.push('\n');
-    for r in &run.records {
-        csv += &csv_row(r);
+    Ok(folder)
+}
+
+/// Writes a run's plots and `run.json` (software version, scenario with its
+/// seed, outcome and summary) into `dir/<name>/`, and its CSV log unless
+/// `log_written` (a [`LogWriter`] streamed it already); returns the folder.
+pub fn write_run(run: &Run, dir: &Path, log_written: bool) -> Result<PathBuf, SimError> {
+    let folder = run_folder(dir, &run.scenario.name)?;
+    if !log_written {
+        let mut csv = csv_header();
         csv.push('\n');
+        for r in &run.records {
+            csv += &csv_row(r);
+            csv.push('\n');
+        }
+        write_atomic(&folder.join("log.csv"), csv.as_bytes())?;
     }
-    write_atomic(&folder.join("log.csv"), csv.as_bytes())?;
     for (name, svg) in plots(run) {
         write_atomic(&folder.join(name), svg.as_bytes())?;
     }
+    let meta = RunMeta {
+        software: concat!("sonoservo-sim ", env!("CARGO_PKG_VERSION")),
+        scenario: &run.scenario,
+        outcome: &run.outcome,
+        summary: run.summary(),
+    };
+    let json = serde_json::to_string_pretty(&meta).map_err(|e| SimError::Io {
+        path: folder.join("run.json").display().to_string(),
+        message: e.to_string(),
+    })?;
+    write_atomic(&folder.join("run.json"), json.as_bytes())?;
     Ok(folder)
+}
+
+/// What `run.json` records, so that every output can be reproduced.
+#[derive(serde::Serialize)]
+struct RunMeta<'a> {
+    software: &'static str,
+    scenario: &'a crate::Scenario,
+    outcome: &'a Outcome,
+    summary: Summary,
 }
 
 fn outcome_text(o: &Outcome) -> String {
@@ -524,6 +593,7 @@ fn outcome_text(o: &Outcome) -> String {
         Outcome::Settled => "settled (noise)".into(),
         Outcome::FalseConvergence => "FALSE convergence".into(),
         Outcome::IterationLimit => "iteration limit".into(),
+        Outcome::Interrupted => "interrupted".into(),
         Outcome::Failed(why) => format!("failed: {why}"),
     }
 }

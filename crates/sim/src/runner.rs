@@ -62,6 +62,8 @@ pub enum Outcome {
     FalseConvergence,
     /// The iteration limit came first, away from the desired pose.
     IterationLimit,
+    /// The caller stopped the run (e.g. Ctrl-C).
+    Interrupted,
     /// A step failed; the reason.
     Failed(String),
 }
@@ -98,8 +100,20 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
     )
 }
 
-/// Runs a scenario to its end, calling `progress(iteration)` now and then.
+/// Runs a scenario to its end, calling `on_record` after every step.
 pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Run, SimError> {
+    run_until(scenario, |r| {
+        on_record(r);
+        true
+    })
+}
+
+/// As [`run`], but `on_record` returns whether to go on: `false` ends the
+/// run as [`Outcome::Interrupted`] after that record.
+pub fn run_until(
+    scenario: &Scenario,
+    mut on_record: impl FnMut(&Record) -> bool,
+) -> Result<Run, SimError> {
     let u = scenario.units;
     let egg: Egg = scenario
         .egg()
@@ -126,6 +140,7 @@ pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Ru
         convergence_threshold: scenario.control.convergence.0,
         task_features: scenario.control.task_features,
         residuals: scenario.estimation.residuals,
+        watchdog: scenario.control.watchdog.unwrap_or_default(),
         contour_points: match scenario.measurement {
             MeasurementSpec::NoisyContour { rays, .. } => rays.get(),
             MeasurementSpec::Exact => 20,
@@ -179,34 +194,34 @@ pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Ru
         let s_m_o = s_m_b * b_m_o;
         let contour =
             scenario.estimation.online && scenario.estimation.residuals == Residuals::Contour;
+        // The safe step: zero twist and a reason whenever the servo stops.
         let measured = if contour {
-            meas.contour_points(&egg, &s_m_o).and_then(|p| {
-                let out = servo
-                    .step_contour(p, &s_m_b)
-                    .map_err(|e| SimError::Control(e.to_string()));
-                // Record the features the law used: the model's prediction.
-                out.map(|o| (o, None))
-            })
+            meas.contour_points(&egg, &s_m_o)
+                .map(|p| (servo.command(None, Some(p), &s_m_b), None))
         } else {
-            meas.measure(&egg, &s_m_o).and_then(|s| {
-                servo
-                    .step(&s, &s_m_b)
-                    .map(|o| (o, Some(s)))
-                    .map_err(|e| SimError::Control(e.to_string()))
-            })
+            meas.measure(&egg, &s_m_o)
+                .map(|s| (servo.command(Some(&s), None, &s_m_b), Some(s)))
         };
         let (out, s) = match measured {
-            Ok((o, s)) => {
-                let s = match s {
-                    Some(s) => s,
-                    None => features(
-                        &section_coefficients(&egg, &(s_m_b * o.b_m_o))
-                            .map_err(|e| SimError::Invalid(e.to_string()))?,
-                    )
-                    .unwrap_or(Features::repeat(f64::NAN)),
-                };
-                (o, s)
-            }
+            Ok((cmd, s)) => match (cmd.output, cmd.stop) {
+                (Some(o), None) => {
+                    let s = match s {
+                        Some(s) => s,
+                        // The features the law used: the model's prediction.
+                        None => section_coefficients(&egg, &(s_m_b * o.b_m_o))
+                            .ok()
+                            .and_then(|c| features(&c).ok())
+                            .unwrap_or(Features::repeat(f64::NAN)),
+                    };
+                    (o, s)
+                }
+                (_, stop) => {
+                    let why = stop.map_or("no output".to_string(), |r| r.to_string());
+                    outcome =
+                        Outcome::Failed(format!("iteration {k}: servo stopped, zero twist: {why}"));
+                    break;
+                }
+            },
             Err(e) => {
                 outcome = Outcome::Failed(format!("iteration {k}: {e}"));
                 break;
@@ -230,8 +245,12 @@ pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Ru
             l_condition: Conditioning::of(&out.l_current).condition_number,
             estimate_residual: out.estimate.map_or(0.0, |e| e.residual_norm),
         };
-        on_record(&rec);
+        let go_on = on_record(&rec);
         records.push(rec);
+        if !go_on {
+            outcome = Outcome::Interrupted;
+            break;
+        }
         let arrived = pt <= arrival.0 && pr <= arrival.1;
         if out.converged {
             outcome = if arrived {

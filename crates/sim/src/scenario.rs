@@ -198,6 +198,11 @@ pub struct ControlSpec {
     /// from the estimated `bMo`.
     #[serde(default)]
     pub task_features: sonoservo_control::TaskFeatures,
+    /// The divergence watchdog (default: a law asking for 10× a velocity
+    /// limit stops the servo; the growth test is off, see
+    /// `sonoservo_control::Watchdog`).
+    #[serde(default)]
+    pub watchdog: Option<sonoservo_control::Watchdog>,
     /// How close to the desired probe pose counts as arrived, in the file's
     /// units (default 0.05 cm and 0.5°): a run whose `e` vanishes farther
     /// away is a false convergence, not a success.
