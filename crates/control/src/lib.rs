@@ -16,6 +16,7 @@
 //! The twist is `v = [vx vy vz ωx ωy ωz]`, the probe's velocity screw in its
 //! own frame `Rs`, in m/s and rad/s; apply it for one period as
 //! `bMs ← bMs·exp(dt·v)`.
+#![deny(missing_docs)]
 
 pub mod law;
 mod servo;
@@ -49,6 +50,9 @@ pub enum ControlError {
         /// Its smallest singular value relative to the largest.
         sigma: f64,
     },
+    /// The step was given neither features nor contour points (a lost frame).
+    #[error("no measurement: the frame gave neither features nor contour points")]
+    NoMeasurement,
     /// A measured feature or pose is not finite.
     #[error("{what} is not finite")]
     NonFinite {

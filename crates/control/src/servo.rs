@@ -337,9 +337,7 @@ impl Servo {
         let result = match (points, s) {
             (Some(p), _) => self.step_contour(p, s_m_b),
             (None, Some(s)) => self.step(s, s_m_b),
-            (None, None) => Err(ControlError::NonFinite {
-                what: "measurement (no features or points given)",
-            }),
+            (None, None) => Err(ControlError::NoMeasurement),
         };
         let out = match result {
             Ok(o) => o,

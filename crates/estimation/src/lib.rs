@@ -17,6 +17,7 @@
 //! The solver is validated on the Moré–Garbow–Hillstrom problems and the NIST
 //! StRD nonlinear regression sets (`tests/tests/lm_*.rs`); the math is in
 //! `docs/estimation.md`.
+#![deny(missing_docs)]
 
 mod contour;
 mod lm;

@@ -31,6 +31,7 @@
 //! assert!((s_cm[0] - (-0.818995)).abs() < 1e-6); // SPEC.md's check value of a03
 //! # Ok::<(), sonoservo_features::FeatureError>(())
 //! ```
+#![deny(missing_docs)]
 
 mod error;
 mod fit;

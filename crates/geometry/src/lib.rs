@@ -32,6 +32,7 @@
 //! assert!(f.coeff(3, 0).abs() > 0.0); // a30 ≠ 0: the features exist
 //! # Ok::<(), sonoservo_geometry::GeometryError>(())
 //! ```
+#![deny(missing_docs)]
 
 mod cubic;
 mod egg;

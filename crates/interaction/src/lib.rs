@@ -37,6 +37,7 @@
 //! }
 //! # Ok::<(), sonoservo_interaction::InteractionError>(())
 //! ```
+#![deny(missing_docs)]
 
 mod jacobian;
 pub mod kinematics;

@@ -15,6 +15,7 @@
 //! - [`report`]: CSV logs, SVG plots in the paper's layout and an HTML report;
 //! - [`sweep`]: the convergence basin by Monte Carlo over random starts, in parallel;
 //! - [`Rng`]: the seeded noise source.
+#![deny(missing_docs)]
 
 pub mod measure;
 pub mod report;
