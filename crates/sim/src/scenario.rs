@@ -475,23 +475,23 @@ pub fn builtin() -> Vec<(&'static str, &'static str)> {
     vec![
         (
             "task1-classical.toml",
-            include_str!("../../../scenarios/task1-classical.toml"),
+            include_str!("../scenarios/task1-classical.toml"),
         ),
         (
             "task1-esm.toml",
-            include_str!("../../../scenarios/task1-esm.toml"),
+            include_str!("../scenarios/task1-esm.toml"),
         ),
         (
             "task2-esm-estimation.toml",
-            include_str!("../../../scenarios/task2-esm-estimation.toml"),
+            include_str!("../scenarios/task2-esm-estimation.toml"),
         ),
         (
             "task3-noise.toml",
-            include_str!("../../../scenarios/task3-noise.toml"),
+            include_str!("../scenarios/task3-noise.toml"),
         ),
         (
             "task3-robust.toml",
-            include_str!("../../../scenarios/task3-robust.toml"),
+            include_str!("../scenarios/task3-robust.toml"),
         ),
     ]
 }
