@@ -6,6 +6,8 @@
 //!   (`tests/tests/hostile.rs`: geometry, features, fits, scenario files)
 //!   with N cases each (default 40 000: 120 000 generated inputs), from seed
 //!   S (default: the clock), in release mode. CI runs them with fewer cases.
+//! - `budget`: runs the control-loop benchmarks (criterion, short) and prints
+//!   one table: stage, median, share of the 40 ms loop budget (25 fps).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -41,8 +43,11 @@ fn main() -> ExitCode {
             }
         },
         Some("fuzz") => fuzz(&args[1..]),
+        Some("budget") => budget(),
         _ => {
-            eprintln!("usage: cargo xtask tidy | cargo xtask fuzz [--cases N] [--seed S]");
+            eprintln!(
+                "usage: cargo xtask tidy | cargo xtask fuzz [--cases N] [--seed S] | cargo xtask budget"
+            );
             ExitCode::from(2)
         }
     }
@@ -91,6 +96,154 @@ fn fuzz(args: &[String]) -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The loop's stages: (crate, bench, criterion full id, label).
+const STAGES: [(&str, &str, &str, &str); 10] = [
+    (
+        "sonoservo-features",
+        "fit",
+        "section (depth, interior point)",
+        "section: depth and interior point",
+    ),
+    (
+        "sonoservo-features",
+        "fit",
+        "contour and fit/exact contour/20",
+        "contour, 20 rays (geometry)",
+    ),
+    (
+        "sonoservo-features",
+        "fit",
+        "contour and fit/gradient-one fit/20",
+        "Gradient-one fit, 20 points",
+    ),
+    (
+        "sonoservo-interaction",
+        "interaction",
+        "L_s from sMo (plane map + a30 check)",
+        "L_s at one pose",
+    ),
+    (
+        "sonoservo-interaction",
+        "interaction",
+        "parameter Jacobian ds/dx",
+        "parameter Jacobian ds/dx",
+    ),
+    (
+        "sonoservo-estimation",
+        "estimation",
+        "pose estimation, 2 images, from the task-2 initial error (10 iterations)",
+        "estimation, 2 images, 10 LM iterations",
+    ),
+    (
+        "sonoservo-control",
+        "control",
+        "law: C = L*+ (SVD), e, ESM twist",
+        "control law (SVD, e, ESM twist)",
+    ),
+    (
+        "sonoservo-control",
+        "control",
+        "servo step, on-line estimation (warm)",
+        "estimation + law (warm servo step)",
+    ),
+    (
+        "sonoservo-sim",
+        "step",
+        "whole step: contour, fit, features estimation, ESM (paper's chain)",
+        "whole step, paper's chain (contour to twist)",
+    ),
+    (
+        "sonoservo-sim",
+        "step",
+        "whole step, contour estimation: rays/20",
+        "whole step, robust chain, 20 rays",
+    ),
+];
+
+fn budget() -> ExitCode {
+    let root = workspace_root();
+    let mut benches: Vec<(&str, &str)> = STAGES.iter().map(|s| (s.0, s.1)).collect();
+    benches.dedup();
+    for (krate, bench) in benches {
+        println!("budget: cargo bench -p {krate} --bench {bench}");
+        let status = std::process::Command::new(env!("CARGO"))
+            .current_dir(&root)
+            .args([
+                "bench",
+                "-p",
+                krate,
+                "--bench",
+                bench,
+                "--",
+                "--warm-up-time",
+                "1",
+                "--measurement-time",
+                "2",
+            ])
+            .stdout(std::process::Stdio::null())
+            .status();
+        if !matches!(status, Ok(s) if s.success()) {
+            eprintln!("budget: the benchmark {krate}/{bench} failed");
+            return ExitCode::FAILURE;
+        }
+    }
+    let medians = read_medians(&root.join("target/criterion"));
+    println!();
+    println!("{:<48} {:>12} {:>16}", "stage", "median", "share of 40 ms");
+    for (_, _, id, label) in STAGES {
+        match medians.iter().find(|(full, _)| full == id) {
+            Some((_, ns)) => println!(
+                "{label:<48} {:>9.2} µs {:>15.4} %",
+                ns / 1e3,
+                ns / 40e6 * 100.0
+            ),
+            None => println!("{label:<48} {:>12}", "(no result)"),
+        }
+    }
+    println!("\nmedians from criterion on this machine; the 40 ms budget is one image at 25 fps");
+    ExitCode::SUCCESS
+}
+
+/// `(full_id, median ns)` of every benchmark under `dir`.
+fn read_medians(dir: &Path) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.filter_map(Result::ok) {
+            let p = e.path();
+            if p.is_dir() {
+                if p.file_name().is_some_and(|n| n == "new") {
+                    let meta = std::fs::read_to_string(p.join("benchmark.json")).ok();
+                    let est = std::fs::read_to_string(p.join("estimates.json")).ok();
+                    if let (Some(meta), Some(est)) = (meta, est)
+                        && let (Some(id), Some(ns)) = (json_str(&meta, "full_id"), median_ns(&est))
+                    {
+                        out.push((id, ns));
+                    }
+                } else {
+                    stack.push(p);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The string value of `"key":"…"` in a small JSON text.
+fn json_str(text: &str, key: &str) -> Option<String> {
+    let v: serde_json::Value = serde_json::from_str(text).ok()?;
+    v.get(key)?.as_str().map(str::to_string)
+}
+
+/// `median.point_estimate` of criterion's estimates.json.
+fn median_ns(text: &str) -> Option<f64> {
+    let v: serde_json::Value = serde_json::from_str(text).ok()?;
+    v.get("median")?.get("point_estimate")?.as_f64()
 }
 
 fn workspace_root() -> PathBuf {

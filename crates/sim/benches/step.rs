@@ -1,0 +1,152 @@
+//! The whole control step, measurement to twist, and how its cost grows
+//! with the number of rays and the estimation window. (From a B-mode frame
+//! once images exist; here from the contour, as the image processing will
+//! deliver it.)
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
+use nalgebra::{Isometry3, Vector3};
+use sonoservo_control::{Desired, Residuals, Servo, ServoOptions, TaskFeatures};
+use sonoservo_estimation::Damping;
+use sonoservo_features::features;
+use sonoservo_geometry::{Egg, pose::pose_from_rpy, section_coefficients};
+use sonoservo_sim::measure::Measurement;
+use sonoservo_sim::scenario::Noise;
+use std::hint::black_box;
+
+fn deg(r: f64, p: f64, y: f64) -> Vector3<f64> {
+    Vector3::new(r, p, y).map(f64::to_radians)
+}
+
+struct Setup {
+    egg: Egg,
+    b_m_o: Isometry3<f64>,
+    desired: Desired,
+    b_m_s: Isometry3<f64>,
+}
+
+fn setup() -> Setup {
+    let egg = Egg::paper();
+    let b_m_o = pose_from_rpy(
+        &Vector3::new(-0.01, -0.01, -0.01),
+        &deg(-10.0, -10.0, -10.0),
+    )
+    .inverse();
+    let s_m_o_star = pose_from_rpy(
+        &Vector3::new(-0.010, -0.040, 0.003),
+        &deg(-20.0, 30.0, -40.0),
+    );
+    let b_m_s_star = b_m_o * s_m_o_star.inverse();
+    let desired = Desired {
+        features: features(&section_coefficients(&egg, &s_m_o_star).unwrap()).unwrap(),
+        b_m_s: b_m_s_star,
+    };
+    // Near the task-2 start, where the servo is busy.
+    let d = pose_from_rpy(&Vector3::new(0.016, -0.005, -0.004), &deg(10.0, 20.0, 15.0));
+    Setup {
+        egg,
+        b_m_o,
+        desired,
+        b_m_s: b_m_s_star * d.inverse(),
+    }
+}
+
+fn servo(s: &Setup, residuals: Residuals, window: usize, rays: usize) -> Servo {
+    let mut opts = ServoOptions {
+        residuals,
+        contour_points: rays,
+        task_features: if residuals == Residuals::Contour {
+            TaskFeatures::Predicted
+        } else {
+            TaskFeatures::Measured
+        },
+        ..ServoOptions::default()
+    };
+    opts.estimator.window = window;
+    if residuals == Residuals::Contour {
+        opts.estimator.lm.damping = Damping::Marquardt;
+    }
+    Servo::new(s.egg, s.desired, &s.b_m_o, opts).unwrap()
+}
+
+fn bench(c: &mut Criterion) {
+    let s = setup();
+    let s_m_b = s.b_m_s.inverse();
+    let s_m_o = s_m_b * s.b_m_o;
+    // Paper's chain: contour (20 rays, ±1 px) → Gradient-one → features → servo.
+    {
+        let mut m = Measurement::noisy_contour(20, 1e-4, Noise::Uniform, 1);
+        let mut sv = servo(&s, Residuals::Features, 2, 20);
+        for _ in 0..3 {
+            let f = m.measure(&s.egg, &s_m_o).unwrap();
+            sv.command(Some(&f), None, &s_m_b);
+        }
+        c.bench_function(
+            "whole step: contour, fit, features estimation, ESM (paper's chain)",
+            |b| {
+                b.iter(|| {
+                    let f = m.measure(&s.egg, black_box(&s_m_o)).unwrap();
+                    sv.command(Some(&f), None, &s_m_b)
+                })
+            },
+        );
+    }
+    // Robust chain: contour points → contour estimator → predicted features → servo.
+    let mut g = c.benchmark_group("whole step, contour estimation: rays");
+    for rays in [20usize, 45, 90, 180, 360] {
+        let mut m = Measurement::noisy_contour(rays, 1e-4, Noise::Uniform, 1);
+        let mut sv = servo(&s, Residuals::Contour, 2, rays);
+        for _ in 0..3 {
+            let p = m.contour_points(&s.egg, &s_m_o).unwrap().to_vec();
+            sv.command(None, Some(&p), &s_m_b);
+        }
+        g.bench_with_input(BenchmarkId::from_parameter(rays), &rays, |b, _| {
+            b.iter(|| {
+                let p = m.contour_points(&s.egg, black_box(&s_m_o)).unwrap();
+                let cmd = sv.command(None, Some(p), &s_m_b);
+                sv.reset();
+                cmd
+            })
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("whole step, contour estimation, 20 rays: window");
+    for window in [2usize, 5, 10, 25, 50] {
+        let mut m = Measurement::noisy_contour(20, 1e-4, Noise::Uniform, 1);
+        let mut sv = servo(&s, Residuals::Contour, window, 20);
+        for _ in 0..window + 1 {
+            let p = m.contour_points(&s.egg, &s_m_o).unwrap().to_vec();
+            sv.command(None, Some(&p), &s_m_b);
+        }
+        g.bench_with_input(BenchmarkId::from_parameter(window), &window, |b, _| {
+            b.iter(|| {
+                let p = m.contour_points(&s.egg, black_box(&s_m_o)).unwrap();
+                let cmd = sv.command(None, Some(p), &s_m_b);
+                sv.reset();
+                cmd
+            })
+        });
+    }
+    g.finish();
+    let mut g = c.benchmark_group("whole step, features estimation: window");
+    for window in [2usize, 5, 10, 25, 50] {
+        let mut m = Measurement::noisy_contour(20, 1e-4, Noise::Uniform, 1);
+        let mut sv = servo(&s, Residuals::Features, window, 20);
+        for _ in 0..window + 1 {
+            let f = m.measure(&s.egg, &s_m_o).unwrap();
+            sv.command(Some(&f), None, &s_m_b);
+        }
+        g.bench_with_input(BenchmarkId::from_parameter(window), &window, |b, _| {
+            b.iter(|| {
+                let f = m.measure(&s.egg, black_box(&s_m_o)).unwrap();
+                let cmd = sv.command(Some(&f), None, &s_m_b);
+                sv.reset();
+                cmd
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
