@@ -169,6 +169,28 @@ impl Cubic {
         out
     }
 
+    /// `self · (cx·x + cy·y + c0)` for `self` of degree ≤ 2 (the product's
+    /// degree-4 terms do not exist then). The hot path of the section
+    /// coefficients: a fixed 6×3 update instead of [`Cubic::checked_mul`]'s
+    /// 10×10 loop with branches.
+    #[inline]
+    pub(crate) fn mul_affine(&self, cx: f64, cy: f64, c0: f64) -> Self {
+        // Storage index of x·m_k and y·m_k for the 6 monomials of degree ≤ 2.
+        const TIMES_X: [usize; 6] = [1, 3, 4, 6, 7, 8];
+        const TIMES_Y: [usize; 6] = [2, 4, 5, 7, 8, 9];
+        // Precondition (all callers: affine or quadratic factors): no
+        // degree-3 terms in `self`, whose products with x or y would not fit.
+        // Not asserted: with non-finite inputs (rejected later by the callers'
+        // finiteness checks) the zero slots hold NaN.
+        let mut out = self.scale(c0);
+        for k in 0..6 {
+            let a = self.coeffs[k];
+            out.coeffs[TIMES_X[k]] += a * cx;
+            out.coeffs[TIMES_Y[k]] += a * cy;
+        }
+        out
+    }
+
     /// `self · other`, or `None` if the product's degree exceeds 3.
     pub fn checked_mul(&self, other: &Self) -> Option<Self> {
         (self.degree() + other.degree() <= 3).then(|| self.mul_low(other))
@@ -314,6 +336,17 @@ mod tests {
         );
         assert!(f.mul_x().is_none());
         assert!(f.checked_mul(&q).is_none());
+    }
+
+    #[test]
+    fn mul_affine_matches_the_general_product() {
+        let q = Cubic::new([0.3, -1.0, 2.0, 0.5, -0.7, 1.1, 0.0, 0.0, 0.0, 0.0]);
+        let l = Cubic::affine(0.4, -1.3, 2.2);
+        let a = q.mul_affine(0.4, -1.3, 2.2);
+        let b = q.checked_mul(&l).unwrap();
+        for (x, y) in a.coeffs.iter().zip(b.coeffs.iter()) {
+            assert_relative_eq!(x, y, max_relative = 1e-15);
+        }
     }
 
     #[test]

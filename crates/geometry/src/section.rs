@@ -77,15 +77,18 @@ impl PlaneMap {
         let ly = Cubic::affine(m.u.y, m.w.y, m.q.y);
         let lz = Cubic::affine(m.u.z, m.w.z, m.q.z);
         let q = ly
-            .mul_low(&ly)
-            .scale(1.0 / b2)
-            .add(&lz.mul_low(&lz).scale(1.0 / c2));
+            .mul_affine(m.u.y / b2, m.w.y / b2, m.q.y / b2)
+            .add(&lz.mul_affine(m.u.z / c2, m.w.z / c2, m.q.z / c2));
         let d = egg.d();
-        let k = Cubic::constant(1.0 + d * d / a2).add(&lx.scale(2.0 * d / a2));
+        let (kx, ky, k0) = (
+            2.0 * d / a2 * m.u.x,
+            2.0 * d / a2 * m.w.x,
+            1.0 + (d * d + 2.0 * d * m.q.x) / a2,
+        );
         [
             lx.scale(2.0 / a2).add(&q.scale(2.0 * d / a2)),
-            ly.mul_low(&k).scale(2.0 / b2),
-            lz.mul_low(&k).scale(2.0 / c2),
+            ly.mul_affine(kx, ky, k0).scale(2.0 / b2),
+            lz.mul_affine(kx, ky, k0).scale(2.0 / c2),
         ]
     }
 }
@@ -149,15 +152,20 @@ pub(crate) fn coefficients_of_map(egg: &Egg, m: &PlaneMap) -> Cubic {
     let ly = Cubic::affine(m.u.y, m.w.y, m.q.y);
     let lz = Cubic::affine(m.u.z, m.w.z, m.q.z);
     let q = ly
-        .mul_low(&ly)
-        .scale(1.0 / b2)
-        .add(&lz.mul_low(&lz).scale(1.0 / c2));
+        .mul_affine(m.u.y / b2, m.w.y / b2, m.q.y / b2)
+        .add(&lz.mul_affine(m.u.z / c2, m.w.z / c2, m.q.z / c2));
     let d = egg.d();
-    let k = Cubic::constant(1.0 + d * d / a2).add(&lx.scale(2.0 * d / a2));
-    lx.mul_low(&lx)
-        .scale(1.0 / a2)
-        .add(&q.mul_low(&k))
-        .add(&Cubic::constant(-1.0))
+    // K = 1 + (d² + 2d·Lx)/a², affine.
+    let (kx, ky, k0) = (
+        2.0 * d / a2 * m.u.x,
+        2.0 * d / a2 * m.w.x,
+        1.0 + (d * d + 2.0 * d * m.q.x) / a2,
+    );
+    let mut f = lx
+        .mul_affine(m.u.x / a2, m.w.x / a2, m.q.x / a2)
+        .add(&q.mul_affine(kx, ky, k0));
+    f.coeffs[0] -= 1.0;
+    f
 }
 
 /// One point of the exact contour.
