@@ -144,32 +144,31 @@ pub fn any_egg_and_cutting_pose() -> impl Strategy<Value = (Egg, Isometry3<f64>)
     any_egg().prop_flat_map(|e| (Just(e), cutting_pose(e)))
 }
 
-/// A small, fast, seeded PRNG (xorshift64*), so that statistical tests are
-/// reproducible without depending on another crate's algorithm choices.
-#[derive(Debug, Clone)]
-pub struct Rng(u64);
+/// The seeded PRNG of the simulator, used by the statistical tests too.
+pub use sonoservo_sim::Rng;
 
-impl Rng {
-    /// A generator from a seed (any value; 0 is remapped).
-    pub fn new(seed: u64) -> Self {
-        Self(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
+/// A counting global allocator for the zero-allocation tests. Each test
+/// binary installs it with
+/// `#[global_allocator] static GLOBAL: Counting = Counting;`
+/// and reads [`allocations`] before and after the code under test.
+pub struct Counting;
+
+static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// Heap allocations so far in this process (with [`Counting`] installed).
+pub fn allocations() -> usize {
+    ALLOCATIONS.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+// SAFETY: forwards every call to the system allocator; only counts.
+unsafe impl std::alloc::GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        // SAFETY: the caller's contract is the system allocator's.
+        unsafe { std::alloc::System.alloc(layout) }
     }
-
-    /// The next 64 random bits.
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-
-    /// Uniform in `[0, 1)`.
-    pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// Uniform in `[lo, hi)`.
-    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        // SAFETY: the caller's contract is the system allocator's.
+        unsafe { std::alloc::System.dealloc(ptr, layout) }
     }
 }

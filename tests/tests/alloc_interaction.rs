@@ -2,33 +2,13 @@
 //!
 //! One test per binary: the counting allocator is global to the process.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use nalgebra::Vector3;
 use sonoservo_features::{FeatureOptions, GradientOneOptions, gradient_one_fit_ordered};
 use sonoservo_geometry::{ContourPoint, Egg, PlaneMap, Section, pose::pose_from_rpy};
 use sonoservo_interaction::{Interaction, parameter_jacobian, params_from_pose};
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator; only counts.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
 
 #[test]
 fn section_contour_fit_and_interaction_do_not_allocate() {
@@ -47,7 +27,7 @@ fn section_contour_fit_and_interaction_do_not_allocate() {
     let fit = GradientOneOptions::default();
     let mut contour = [ContourPoint::default(); 20];
     let mut points = [nalgebra::Point2::origin(); 20];
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = sonoservo_tests::allocations();
     let mut checksum = 0.0;
     for _ in 0..1000 {
         let section = Section::new(&egg, &s_m_o).unwrap();
@@ -60,7 +40,7 @@ fn section_contour_fit_and_interaction_do_not_allocate() {
         let (_, j) = parameter_jacobian(&egg, &s_m_b, &x, &opts).unwrap();
         checksum += i.matrix[(0, 3)] + j[(1, 1)] + f.rcond;
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = sonoservo_tests::allocations();
     assert!(checksum.is_finite());
     assert_eq!(after - before, 0, "heap allocations in 1000 iterations");
 }

@@ -2,9 +2,6 @@
 //! of task 2 (on-line estimation, ESM) under a counting global allocator,
 //! measurement by a noisy contour into caller-owned buffers included.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use sonoservo_control::{Desired, Servo, ServoOptions};
 use sonoservo_features::features;
 use sonoservo_geometry::{Egg, pose::se3_exp, section_coefficients};
@@ -12,25 +9,8 @@ use sonoservo_sim::measure::Measurement;
 use sonoservo_sim::scenario::Noise;
 use sonoservo_tests::{desired_pose, o_m_b, o_m_b_initial_estimate, task2_displacement};
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards to the system allocator; only counts.
-#[allow(unsafe_code)]
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
 
 #[test]
 fn a_thousand_servo_steps_allocate_nothing() {
@@ -63,7 +43,7 @@ fn a_thousand_servo_steps_allocate_nothing() {
         step(&mut b_m_s, &mut exact);
         step(&mut b_m_s, &mut noisy);
     }
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let before = sonoservo_tests::allocations();
     let mut acc = 0.0;
     for k in 0..1000 {
         acc += if k % 2 == 0 {
@@ -72,7 +52,7 @@ fn a_thousand_servo_steps_allocate_nothing() {
             step(&mut b_m_s, &mut noisy)
         };
     }
-    let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let after = sonoservo_tests::allocations();
     assert!(acc.is_finite());
     assert_eq!(after - before, 0, "heap allocations in 1000 control steps");
 }

@@ -88,10 +88,10 @@ fn noisy_errors(fit: impl Fn(&[Point2<f64>]) -> Option<Features>) -> Vec<f64> {
     errs
 }
 
-/// The measured distribution (this seed, this PRNG, 400 trials):
-/// Gradient-one (default options) median 4.0, 90th percentile 9.4, the
-/// feature noise of several units that SPEC.md warns of; the algebraic
-/// baseline median 3.9, p90 9.2; Tasdizen's full form with μ = 1 median 858
+/// The measured distribution (seed 2006 of `sonoservo_sim::Rng`, 400
+/// trials): Gradient-one (default options) median 4.0, 90th percentile 8.7,
+/// the feature noise of several units that SPEC.md warns of; the algebraic
+/// baseline median 4.0, p90 8.8; Tasdizen's full form with μ = 1 median 861
 /// (its bias). The bounds are the measured values with a margin for the
 /// sampling spread, both ways: more error means the fit got worse, much less
 /// means the noise was not applied.
@@ -102,7 +102,7 @@ fn gradient_one_under_one_pixel_noise() {
     let (median, p90) = (errs[200], errs[360]);
     println!("gradient-one ±1 px: median {median:.3}, p90 {p90:.3}");
     assert!((3.4..4.6).contains(&median), "median {median}");
-    assert!((8.0..11.0).contains(&p90), "p90 {p90}");
+    assert!((7.5..10.5).contains(&p90), "p90 {p90}");
     assert!(errs.iter().all(|e| e.is_finite()), "every fit succeeded");
 
     let alg = noisy_errors(|p| features(&algebraic_fit(p).ok()?.cubic).ok());

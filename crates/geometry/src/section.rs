@@ -72,19 +72,14 @@ impl PlaneMap {
     /// polynomials in the image coordinates (each of degree ≤ 2).
     pub fn gradient_polynomials(&self, egg: &Egg) -> [Cubic; 3] {
         let (a2, b2, c2) = (egg.a() * egg.a(), egg.b() * egg.b(), egg.c() * egg.c());
-        let m = self;
-        let lx = Cubic::affine(m.u.x, m.w.x, m.q.x);
-        let ly = Cubic::affine(m.u.y, m.w.y, m.q.y);
-        let lz = Cubic::affine(m.u.z, m.w.z, m.q.z);
-        let q = ly
-            .mul_affine(m.u.y / b2, m.w.y / b2, m.q.y / b2)
-            .add(&lz.mul_affine(m.u.z / c2, m.w.z / c2, m.q.z / c2));
         let d = egg.d();
-        let (kx, ky, k0) = (
-            2.0 * d / a2 * m.u.x,
-            2.0 * d / a2 * m.w.x,
-            1.0 + (d * d + 2.0 * d * m.q.x) / a2,
-        );
+        let SectionTerms {
+            lx,
+            ly,
+            lz,
+            q,
+            k: (kx, ky, k0),
+        } = section_terms(egg, self);
         [
             lx.scale(2.0 / a2).add(&q.scale(2.0 * d / a2)),
             ly.mul_affine(kx, ky, k0).scale(2.0 / b2),
@@ -146,7 +141,17 @@ pub fn section_coefficients(egg: &Egg, s_m_o: &Isometry3<f64>) -> Result<Cubic, 
     Ok(coefficients_of_map(egg, &map))
 }
 
-pub(crate) fn coefficients_of_map(egg: &Egg, m: &PlaneMap) -> Cubic {
+/// The factors of eq. 6 along the plane: `Lx, Ly, Lz` (eq. 3, affine),
+/// `Q = Ly²/b² + Lz²/c²` and `K = 1 + (d² + 2d·Lx)/a²` as `(kx, ky, k0)`.
+struct SectionTerms {
+    lx: Cubic,
+    ly: Cubic,
+    lz: Cubic,
+    q: Cubic,
+    k: (f64, f64, f64),
+}
+
+fn section_terms(egg: &Egg, m: &PlaneMap) -> SectionTerms {
     let (a2, b2, c2) = (egg.a() * egg.a(), egg.b() * egg.b(), egg.c() * egg.c());
     let lx = Cubic::affine(m.u.x, m.w.x, m.q.x);
     let ly = Cubic::affine(m.u.y, m.w.y, m.q.y);
@@ -155,12 +160,22 @@ pub(crate) fn coefficients_of_map(egg: &Egg, m: &PlaneMap) -> Cubic {
         .mul_affine(m.u.y / b2, m.w.y / b2, m.q.y / b2)
         .add(&lz.mul_affine(m.u.z / c2, m.w.z / c2, m.q.z / c2));
     let d = egg.d();
-    // K = 1 + (d² + 2d·Lx)/a², affine.
-    let (kx, ky, k0) = (
+    let k = (
         2.0 * d / a2 * m.u.x,
         2.0 * d / a2 * m.w.x,
         1.0 + (d * d + 2.0 * d * m.q.x) / a2,
     );
+    SectionTerms { lx, ly, lz, q, k }
+}
+
+pub(crate) fn coefficients_of_map(egg: &Egg, m: &PlaneMap) -> Cubic {
+    let a2 = egg.a() * egg.a();
+    let SectionTerms {
+        lx,
+        q,
+        k: (kx, ky, k0),
+        ..
+    } = section_terms(egg, m);
     let mut f = lx
         .mul_affine(m.u.x / a2, m.w.x / a2, m.q.x / a2)
         .add(&q.mul_affine(kx, ky, k0));
