@@ -32,6 +32,10 @@ pub struct Egg {
     b: f64,
     c: f64,
     d: f64,
+    /// `1/a², 1/b², 1/c²`: the implicit function runs per pixel and per
+    /// scatterer in the B-mode synthesiser, where divisions cost.
+    #[serde(skip)]
+    inv2: [f64; 3],
 }
 
 /// Unvalidated egg parameters, as read from a file.
@@ -86,17 +90,22 @@ impl Egg {
                 "a, b and c must lie between about 1e-150 and 1e150 (their squares are used)",
             ));
         }
-        Ok(Self { a, b, c, d })
+        Ok(Self::make(a, b, c, d))
+    }
+
+    fn make(a: f64, b: f64, c: f64, d: f64) -> Self {
+        Self {
+            a,
+            b,
+            c,
+            d,
+            inv2: [1.0 / (a * a), 1.0 / (b * b), 1.0 / (c * c)],
+        }
     }
 
     /// The paper's object, `a = 2, b = 3, c = 2.5, d = 0.7` cm, in metres.
     pub fn paper() -> Self {
-        Self {
-            a: 0.02,
-            b: 0.03,
-            c: 0.025,
-            d: 0.007,
-        }
+        Self::make(0.02, 0.03, 0.025, 0.007)
     }
 
     /// Half-length along `ox`, m.
@@ -124,14 +133,15 @@ impl Egg {
     /// The factor `1 + (d² + 2·d·ox)/a²` of eq. 5.
     #[inline]
     pub(crate) fn factor(&self, ox: f64) -> f64 {
-        1.0 + (self.d * self.d + 2.0 * self.d * ox) / (self.a * self.a)
+        1.0 + (self.d * self.d + 2.0 * self.d * ox) * self.inv2[0]
     }
 
     /// The implicit function `f(P)` of eq. 5 at a point of the object frame.
     #[inline]
     pub fn value(&self, p: &Point3<f64>) -> f64 {
-        let q = p.y * p.y / (self.b * self.b) + p.z * p.z / (self.c * self.c);
-        p.x * p.x / (self.a * self.a) + q * self.factor(p.x) - 1.0
+        let [ia, ib, ic] = self.inv2;
+        let q = p.y * p.y * ib + p.z * p.z * ic;
+        p.x * p.x * ia + q * self.factor(p.x) - 1.0
     }
 
     /// The gradient `∇f(P)` in the object frame, 1/m.

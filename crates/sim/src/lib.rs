@@ -17,6 +17,7 @@
 //! - [`Rng`]: the seeded noise source.
 #![deny(missing_docs)]
 
+pub mod bmode;
 pub mod measure;
 pub mod report;
 mod rng;

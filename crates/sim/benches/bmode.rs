@@ -1,0 +1,42 @@
+//! Cost of one synthesised B-mode frame (576×768, one core).
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::Vector3;
+use sonoservo_geometry::{Egg, pose::pose_from_rpy};
+use sonoservo_sim::bmode::{BMode, BModeOptions};
+use std::hint::black_box;
+
+fn bench(c: &mut Criterion) {
+    let egg = Egg::paper();
+    let s_m_o = pose_from_rpy(
+        &Vector3::new(-0.010, -0.040, 0.003),
+        &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
+    );
+    for (name, rows, cols) in [
+        ("B-mode frame 288x384", 288, 384),
+        ("B-mode frame 576x768", 576, 768),
+        ("B-mode frame 1152x1536", 1152, 1536),
+    ] {
+        let mut b = BMode::new(BModeOptions {
+            rows,
+            cols,
+            ..BModeOptions::default()
+        })
+        .unwrap();
+        let mut f = b.frame();
+        c.bench_function(name, |bch| {
+            bch.iter(|| b.render(&egg, black_box(&s_m_o), &mut f).unwrap())
+        });
+    }
+    let mut b = BMode::new(BModeOptions::default())
+        .unwrap()
+        .with_all_cores();
+    let mut f = b.frame();
+    c.bench_function("B-mode frame 576x768, all cores", |bch| {
+        bch.iter(|| b.render(&egg, black_box(&s_m_o), &mut f).unwrap())
+    });
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,414 @@
+//! B-mode image synthesis (issue 7, first part): the frame the probe would
+//! see, from a 3-D scatterer phantom fixed in the object frame.
+//!
+//! The model, in the spirit of convolution simulators (COLE): scatterers on
+//! a fine lattice fixed in the object frame carry seeded random complex
+//! amplitudes (hashed from their lattice index, so the phantom needs no
+//! storage and stays the same as the probe moves). Each pixel gathers the
+//! scatterers met by the beam across the slice thickness (Gaussian elevation
+//! profile, sampled at a few depths off the plane), with the echogenicity of
+//! the region they lie in (inside or outside the egg) and the two-way phase
+//! of their depth. The baseband (IQ) image is convolved with the axial and
+//! lateral Gaussian envelopes of the point-spread function, its modulus is
+//! the envelope, and log compression over a stated dynamic range gives the
+//! 8-bit frame. Linear-array geometry: image columns are beams along x, rows
+//! are depths along −y, through eq. 1's pixel mapping.
+
+use nalgebra::{Isometry3, Point2};
+use serde::{Deserialize, Serialize};
+use sonoservo_geometry::{Egg, PixelMapping, PlaneMap};
+
+use crate::SimError;
+
+/// Options of the synthesiser (SI units).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BModeOptions {
+    /// Frame rows (depth). Default 576, the paper's capture.
+    pub rows: usize,
+    /// Frame columns (lateral). Default 768.
+    pub cols: usize,
+    /// Image x of the first and last column, m. Default −4 … 4 cm (Fig. 3).
+    pub x_range: (f64, f64),
+    /// Image y of the first and last row, m. Default 0 … −8 cm (Fig. 3).
+    pub y_range: (f64, f64),
+    /// Centre frequency, Hz. Default 7.5 MHz (the paper's 5–10 MHz probe).
+    pub centre_frequency: f64,
+    /// Speed of sound, m/s. Default 1540.
+    pub sound_speed: f64,
+    /// Axial σ of the pulse envelope, m. Default 0.15 mm (about 1.5
+    /// wavelengths of pulse at 7.5 MHz).
+    pub axial_sigma: f64,
+    /// Lateral σ of the beam, m. Default 0.4 mm.
+    pub lateral_sigma: f64,
+    /// Elevation σ (slice thickness), m. Default 0.8 mm.
+    pub elevation_sigma: f64,
+    /// Lattice spacing of the scatterers, m. Default 0.05 mm (finer than a
+    /// pixel, so that every pixel sees its own scatterers).
+    pub scatterer_spacing: f64,
+    /// Scattering amplitude inside the egg relative to outside. Default 0.3
+    /// (a hypoechoic tumour, −10.5 dB).
+    pub inside_echogenicity: f64,
+    /// Displayed dynamic range, dB. Default 50.
+    pub dynamic_range_db: f64,
+    /// Seed of the phantom.
+    pub seed: u64,
+}
+
+impl Default for BModeOptions {
+    fn default() -> Self {
+        Self {
+            rows: 576,
+            cols: 768,
+            x_range: (-0.04, 0.04),
+            y_range: (0.0, -0.08),
+            centre_frequency: 7.5e6,
+            sound_speed: 1540.0,
+            axial_sigma: 0.15e-3,
+            lateral_sigma: 0.4e-3,
+            elevation_sigma: 0.8e-3,
+            scatterer_spacing: 0.05e-3,
+            inside_echogenicity: 0.3,
+            dynamic_range_db: 50.0,
+            seed: 1,
+        }
+    }
+}
+
+/// Elevation samples across the slice (±1.5σ): enough to decorrelate the
+/// speckle with out-of-plane motion and to blur boundaries crossed
+/// obliquely.
+const ELEVATION_SAMPLES: usize = 3;
+
+/// An 8-bit grayscale frame and the pixel mapping (eq. 1) it was made with.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// Rows.
+    pub rows: usize,
+    /// Columns.
+    pub cols: usize,
+    /// Row-major pixels.
+    pub data: Vec<u8>,
+    /// Pixel ↔ image-plane metres: `ix` is the column, `iy` the row.
+    pub mapping: PixelMapping,
+}
+
+/// The synthesiser, with its kernels and buffers made once.
+#[derive(Debug, Clone)]
+pub struct BMode {
+    opts: BModeOptions,
+    mapping: PixelMapping,
+    axial: Vec<f32>,
+    lateral: Vec<f32>,
+    re: Vec<f32>,
+    im: Vec<f32>,
+    tmp_re: Vec<f32>,
+    tmp_im: Vec<f32>,
+    envelope: Vec<f32>,
+    /// RMS envelope of a homogeneous background region (for display).
+    background_rms: f32,
+    /// Spread the scattering over the cores (rayon); off by default.
+    parallel: bool,
+}
+
+fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
+    let half = (3.0 * sigma_px).ceil().max(1.0) as i64;
+    (-half..=half)
+        .map(|k| (-(k as f64).powi(2) / (2.0 * sigma_px * sigma_px)).exp() as f32)
+        .collect()
+}
+
+/// The phantom's scatterer at a lattice node: its index mixed into 64
+/// random bits (one multiply per coordinate and one avalanche round, enough
+/// for speckle and cheaper than a full SplitMix64).
+#[inline]
+fn hash(ix: i64, iy: i64, iz: i64, seed: u64) -> u64 {
+    let mut z = seed
+        ^ (ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (iz as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+    z ^= z >> 32;
+    z = z.wrapping_mul(0xD6E8_FEB8_6659_FD93);
+    z ^ (z >> 29)
+}
+
+impl BMode {
+    /// A synthesiser; an error for a non-positive size or parameter.
+    pub fn new(opts: BModeOptions) -> Result<Self, SimError> {
+        let positive = [
+            opts.centre_frequency,
+            opts.sound_speed,
+            opts.axial_sigma,
+            opts.lateral_sigma,
+            opts.elevation_sigma,
+            opts.scatterer_spacing,
+            opts.dynamic_range_db,
+        ];
+        if opts.rows < 2 || opts.cols < 2 || positive.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+            return Err(SimError::Invalid(
+                "B-mode options: sizes ≥ 2 and every parameter finite and positive".into(),
+            ));
+        }
+        if !(opts.inside_echogenicity.is_finite() && opts.inside_echogenicity >= 0.0) {
+            return Err(SimError::Invalid(
+                "B-mode options: inside_echogenicity must be finite and ≥ 0".into(),
+            ));
+        }
+        let sx = (opts.x_range.1 - opts.x_range.0) / (opts.cols - 1) as f64;
+        let sy = (opts.y_range.1 - opts.y_range.0) / (opts.rows - 1) as f64;
+        let mapping = PixelMapping::new(sx, sy, -opts.x_range.0 / sx, -opts.y_range.0 / sy)
+            .map_err(|e| SimError::Invalid(format!("B-mode field of view: {e}")))?;
+        let axial = gaussian_kernel(opts.axial_sigma / sy.abs());
+        let lateral = gaussian_kernel(opts.lateral_sigma / sx.abs());
+        // E|a|² = 2/3 for a uniform complex amplitude in [−1, 1]²; the
+        // elevation weights and kernels add their squares.
+        let ew: f64 = (0..ELEVATION_SAMPLES)
+            .map(|k| elevation_weight(k).powi(2))
+            .sum();
+        let ka: f64 = axial.iter().map(|v| (*v as f64).powi(2)).sum();
+        let kl: f64 = lateral.iter().map(|v| (*v as f64).powi(2)).sum();
+        let background_rms = ((2.0 / 3.0) * ew * ka * kl).sqrt() as f32;
+        let n = opts.rows * opts.cols;
+        Ok(Self {
+            opts,
+            mapping,
+            axial,
+            lateral,
+            re: vec![0.0; n],
+            im: vec![0.0; n],
+            tmp_re: vec![0.0; n],
+            tmp_im: vec![0.0; n],
+            envelope: vec![0.0; n],
+            background_rms,
+            parallel: false,
+        })
+    }
+
+    /// Renders on all cores (rayon) from now on: the scattering pass, 80 % of
+    /// a frame, is split by rows. The frame is identical either way.
+    pub fn with_all_cores(mut self) -> Self {
+        self.parallel = true;
+        self
+    }
+
+    /// The pixel mapping of the frames (column = ix, row = iy).
+    pub fn mapping(&self) -> PixelMapping {
+        self.mapping
+    }
+
+    /// The envelope of the last frame (before log compression), row-major.
+    pub fn envelope(&self) -> &[f32] {
+        &self.envelope
+    }
+
+    /// A new frame buffer of the right size.
+    pub fn frame(&self) -> Frame {
+        Frame {
+            rows: self.opts.rows,
+            cols: self.opts.cols,
+            data: vec![0; self.opts.rows * self.opts.cols],
+            mapping: self.mapping,
+        }
+    }
+
+    /// Renders the frame seen at probe pose `sMo` into `out` (made by
+    /// [`BMode::frame`]).
+    pub fn render(
+        &mut self,
+        egg: &Egg,
+        s_m_o: &Isometry3<f64>,
+        out: &mut Frame,
+    ) -> Result<(), SimError> {
+        let map = PlaneMap::new(s_m_o).map_err(|e| SimError::Invalid(e.to_string()))?;
+        if out.data.len() != self.re.len() {
+            return Err(SimError::Invalid("frame buffer of the wrong size".into()));
+        }
+        let o = &self.opts;
+        let (rows, cols) = (o.rows, o.cols);
+        let n = map.normal();
+        let inv_h = 1.0 / o.scatterer_spacing;
+        let two_k = 4.0 * std::f64::consts::PI * o.centre_frequency / o.sound_speed;
+        let offsets: [f64; ELEVATION_SAMPLES] =
+            std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
+        let weights: [f64; ELEVATION_SAMPLES] = std::array::from_fn(elevation_weight);
+        // 1. Scattering: per pixel, the lattice scatterers across the slice.
+        let box_ = egg.half_extents();
+        let scatter_row = |r: usize, re: &mut [f32], im: &mut [f32]| {
+            let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
+            let (ph_s, ph_c) = (two_k * y).sin_cos();
+            for c in 0..cols {
+                let x = o.x_range.0 + (o.x_range.1 - o.x_range.0) * c as f64 / (cols - 1) as f64;
+                let base = map.to_object(&Point2::new(x, y));
+                let (mut ar, mut ai) = (0.0f64, 0.0f64);
+                for k in 0..ELEVATION_SAMPLES {
+                    let p = base + n * offsets[k];
+                    let h = hash(
+                        floor_i64(p.x * inv_h + 0.5),
+                        floor_i64(p.y * inv_h + 0.5),
+                        floor_i64(p.z * inv_h + 0.5),
+                        o.seed,
+                    );
+                    let u = (h >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+                    let v = ((h << 21) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+                    // The egg's box first: most of the field is far outside.
+                    let inside = p.x.abs() < box_.x
+                        && p.y.abs() < box_.y
+                        && p.z.abs() < box_.z
+                        && egg.contains(&p);
+                    let echo = if inside { o.inside_echogenicity } else { 1.0 };
+                    ar += weights[k] * echo * u;
+                    ai += weights[k] * echo * v;
+                }
+                // Two-way phase of the depth.
+                re[c] = (ar * ph_c - ai * ph_s) as f32;
+                im[c] = (ar * ph_s + ai * ph_c) as f32;
+            }
+        };
+        if self.parallel {
+            use rayon::prelude::*;
+            self.re
+                .par_chunks_mut(cols)
+                .zip(self.im.par_chunks_mut(cols))
+                .enumerate()
+                .for_each(|(r, (re, im))| scatter_row(r, re, im));
+        } else {
+            for (r, (re, im)) in self
+                .re
+                .chunks_mut(cols)
+                .zip(self.im.chunks_mut(cols))
+                .enumerate()
+            {
+                scatter_row(r, re, im);
+            }
+        }
+        // 2. Axial (along rows) then lateral (along columns) PSF envelopes.
+        convolve_columns(&self.re, &mut self.tmp_re, rows, cols, &self.axial);
+        convolve_columns(&self.im, &mut self.tmp_im, rows, cols, &self.axial);
+        convolve_rows(&self.tmp_re, &mut self.re, rows, cols, &self.lateral);
+        convolve_rows(&self.tmp_im, &mut self.im, rows, cols, &self.lateral);
+        // 3. Envelope and log compression: white is 6 dB above the
+        // background's RMS envelope, black `dynamic_range_db` below white.
+        let dr = o.dynamic_range_db as f32;
+        let top = self.background_rms * 2.0; // +6 dB headroom over the background
+        for i in 0..rows * cols {
+            let e = self.re[i].hypot(self.im[i]);
+            self.envelope[i] = e;
+            let db = 20.0 * (e / top).max(1e-12).log10();
+            out.data[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0) as u8;
+        }
+        out.mapping = self.mapping;
+        Ok(())
+    }
+
+    /// The expected intensity `E|envelope|²` of the frame at `sMo`, without
+    /// speckle: the slice's echogenicity², weighted across the elevation
+    /// profile, blurred by the squared PSF. Row-major, in the same units as
+    /// [`BMode::envelope`]². It shows where the image formation puts the
+    /// egg's boundary, free of speckle noise.
+    pub fn expected_intensity(
+        &mut self,
+        egg: &Egg,
+        s_m_o: &Isometry3<f64>,
+    ) -> Result<Vec<f32>, SimError> {
+        let map = PlaneMap::new(s_m_o).map_err(|e| SimError::Invalid(e.to_string()))?;
+        let o = self.opts;
+        let (rows, cols) = (o.rows, o.cols);
+        let n = map.normal();
+        for r in 0..rows {
+            let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
+            for c in 0..cols {
+                let x = o.x_range.0 + (o.x_range.1 - o.x_range.0) * c as f64 / (cols - 1) as f64;
+                let base = map.to_object(&Point2::new(x, y));
+                let mut acc = 0.0;
+                for k in 0..ELEVATION_SAMPLES {
+                    let p = base + n * (elevation_offset(k) * o.elevation_sigma);
+                    let echo = if egg.contains(&p) {
+                        o.inside_echogenicity
+                    } else {
+                        1.0
+                    };
+                    acc += elevation_weight(k).powi(2) * echo * echo;
+                }
+                // E|a|² of the uniform complex amplitude.
+                self.re[r * cols + c] = (acc * 2.0 / 3.0) as f32;
+            }
+        }
+        let a2: Vec<f32> = self.axial.iter().map(|v| v * v).collect();
+        let l2: Vec<f32> = self.lateral.iter().map(|v| v * v).collect();
+        convolve_columns(&self.re, &mut self.tmp_re, rows, cols, &a2);
+        let mut out = vec![0.0; rows * cols];
+        convolve_rows(&self.tmp_re, &mut out, rows, cols, &l2);
+        Ok(out)
+    }
+
+    /// The image-plane point of pixel `(row, col)`, m.
+    pub fn pixel_point(&self, row: f64, col: f64) -> Point2<f64> {
+        self.mapping.to_metric(&Point2::new(col, row))
+    }
+}
+
+fn elevation_offset(k: usize) -> f64 {
+    // −1.5σ … 1.5σ in equal steps.
+    -1.5 + 3.0 * k as f64 / (ELEVATION_SAMPLES - 1) as f64
+}
+
+fn elevation_weight(k: usize) -> f64 {
+    (-0.5 * elevation_offset(k).powi(2)).exp()
+}
+
+fn convolve_columns(src: &[f32], dst: &mut [f32], rows: usize, cols: usize, k: &[f32]) {
+    let half = (k.len() / 2) as isize;
+    for r in 0..rows as isize {
+        let row = &mut dst[r as usize * cols..(r as usize + 1) * cols];
+        row.fill(0.0);
+        for (t, w) in k.iter().enumerate() {
+            let rr = r + t as isize - half;
+            if rr < 0 || rr >= rows as isize {
+                continue;
+            }
+            let s = &src[rr as usize * cols..(rr as usize + 1) * cols];
+            for (d, v) in row.iter_mut().zip(s) {
+                *d += w * v;
+            }
+        }
+    }
+}
+
+fn convolve_rows(src: &[f32], dst: &mut [f32], rows: usize, cols: usize, k: &[f32]) {
+    let half = k.len() / 2;
+    for r in 0..rows {
+        let s = &src[r * cols..(r + 1) * cols];
+        let d = &mut dst[r * cols..(r + 1) * cols];
+        d.fill(0.0);
+        // Tap by tap, a shifted multiply-add over the row: vectorises.
+        for (t, w) in k.iter().enumerate() {
+            // d[c] += w·s[c + t − half] for the c where the source exists.
+            let (d_from, s_from) = if t >= half {
+                (0, t - half)
+            } else {
+                (half - t, 0)
+            };
+            let len = cols - d_from.max(s_from);
+            for (o, v) in d[d_from..d_from + len]
+                .iter_mut()
+                .zip(&s[s_from..s_from + len])
+            {
+                *o += w * v;
+            }
+        }
+    }
+}
+
+/// `floor(v)` as an integer without libm (the truncation, corrected below 0).
+#[inline]
+fn floor_i64(v: f64) -> i64 {
+    let i = v as i64;
+    if (i as f64) > v { i - 1 } else { i }
+}
+
+/// Writes a frame as binary PGM (P5).
+pub fn pgm(frame: &Frame) -> Vec<u8> {
+    let mut out = format!("P5\n{} {}\n255\n", frame.cols, frame.rows).into_bytes();
+    out.extend_from_slice(&frame.data);
+    out
+}
