@@ -15,6 +15,7 @@
 use std::process::ExitCode;
 
 mod inspect;
+mod render;
 mod run;
 mod sweep;
 
@@ -38,6 +39,9 @@ commands:
             and 20 deg) for the ESM law with on-line estimation, with bMo
             known, the classical law, and +/-1 px noise (the paper's method
             and the robust one); CSV per configuration, success-rate plot
+  render [--pose TX,TY,TZ,R,P,Y] [--seed S] [--out FILE.png|.pgm]
+            the B-mode frame (576x768) the probe sees at a pose (cm, deg;
+            default: the desired view)
   views     the paper's desired and initial views: section depth and
             features s = a_ij/a30
   inspect   one view in full: coefficients, features, L_s, singular values
@@ -147,6 +151,7 @@ fn main() -> ExitCode {
         None => run::run(&[]),
         Some("run") => run::run(&args[1..]),
         Some("sweep") => sweep::run(&args[1..]),
+        Some("render") => render::run(&args[1..]),
         Some("views") if args.len() == 1 => show_views(),
         Some("inspect") => inspect::run(&args[1..]),
         Some("-h" | "--help") => {

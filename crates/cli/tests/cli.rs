@@ -84,6 +84,17 @@ fn sweep_writes_a_csv_per_configuration_and_a_plot() {
 }
 
 #[test]
+fn render_writes_a_png_frame() {
+    let file = std::env::temp_dir().join(format!("sonoservo-frame-{}.png", std::process::id()));
+    let (ok, out, err) = run(&["render", "--out", file.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    assert!(out.contains("768"));
+    let bytes = std::fs::read(&file).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let _ = std::fs::remove_file(&file);
+}
+
+#[test]
 fn views_shows_the_paper_views() {
     let (ok, out, err) = run(&["views"]);
     assert!(ok, "{err}");
@@ -126,6 +137,8 @@ fn bad_input_is_one_clear_line_and_a_failure() {
         &["run", "--frobnicate"],
         &["sweep", "--starts", "-3"],
         &["sweep", "--bogus"],
+        &["render", "--out", "frame.jpg"],
+        &["render", "--pose", "1,2,3"],
     ] {
         let (ok, _, err) = run(args);
         assert!(!ok, "{args:?} should fail");

@@ -286,10 +286,11 @@ impl BMode {
         convolve_columns(&self.im, &mut self.tmp_im, rows, cols, &self.axial);
         convolve_rows(&self.tmp_re, &mut self.re, rows, cols, &self.lateral);
         convolve_rows(&self.tmp_im, &mut self.im, rows, cols, &self.lateral);
-        // 3. Envelope and log compression: white is 6 dB above the
-        // background's RMS envelope, black `dynamic_range_db` below white.
+        // 3. Envelope and log compression: white is 15 dB above the
+        // background's RMS envelope (the bright tail of its speckle), black
+        // `dynamic_range_db` below white; the background sits at mid-grey.
         let dr = o.dynamic_range_db as f32;
-        let top = self.background_rms * 2.0; // +6 dB headroom over the background
+        let top = self.background_rms * 10f32.powf(15.0 / 20.0);
         for i in 0..rows * cols {
             let e = self.re[i].hypot(self.im[i]);
             self.envelope[i] = e;
@@ -411,4 +412,21 @@ pub fn pgm(frame: &Frame) -> Vec<u8> {
     let mut out = format!("P5\n{} {}\n255\n", frame.cols, frame.rows).into_bytes();
     out.extend_from_slice(&frame.data);
     out
+}
+
+/// Encodes a frame as an 8-bit grayscale PNG.
+pub fn png_bytes(frame: &Frame) -> Result<Vec<u8>, SimError> {
+    let mut out = Vec::new();
+    let err = |e: png::EncodingError| SimError::Io {
+        path: "<png>".into(),
+        message: e.to_string(),
+    };
+    {
+        let mut enc = png::Encoder::new(&mut out, frame.cols as u32, frame.rows as u32);
+        enc.set_color(png::ColorType::Grayscale);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().map_err(err)?;
+        w.write_image_data(&frame.data).map_err(err)?;
+    }
+    Ok(out)
 }
