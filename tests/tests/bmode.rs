@@ -207,3 +207,61 @@ fn bad_options_are_errors() {
             .is_err()
     );
 }
+
+/// Section V.B on synthesised frames: contour points found by the radial
+/// edge search against the exact section along the same rays. The goal
+/// (issue 7: median ≤ 1 px, 95th percentile ≤ 3 px) is NOT met yet.
+/// Measured on 8 frames (2 poses × 4 seeds, 160 rays): median 2.2 px, p95
+/// 6.5 px, max 27 px, no ray dropped. The bounds below hold that
+/// measurement, so that a regression shows; they are not the goal.
+#[test]
+fn extracted_contour_points_match_the_exact_section() {
+    use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
+    use sonoservo_tests::task2_displacement;
+    let egg = Egg::paper();
+    let opts = BModeOptions::default();
+    let mut errs = Vec::new();
+    let mut dropped = 0;
+    for (k, pose) in [desired_pose(), task2_displacement() * desired_pose()]
+        .iter()
+        .enumerate()
+    {
+        for seed in 1..=4u64 {
+            let mut b = BMode::new(BModeOptions {
+                seed: seed + 10 * k as u64,
+                ..opts
+            })
+            .unwrap();
+            let mut f = b.frame();
+            b.render(&egg, pose, &mut f).unwrap();
+            let section = Section::new(&egg, pose).unwrap();
+            let centre = section.contour(20, None).unwrap().centroid();
+            let img = GrayImage::new(f.cols, f.rows, &f.data).unwrap();
+            let mut pts = [Point2::origin(); 20];
+            let n = extract_contour(
+                &img,
+                &f.mapping,
+                &centre,
+                &ExtractOptions::default(),
+                &mut pts,
+            )
+            .unwrap();
+            dropped += 20 - n;
+            for p in &pts[..n] {
+                let d = p - centre;
+                let exact = section.ray(&centre, d.y.atan2(d.x), 0).unwrap().point;
+                errs.push((f.mapping.to_pixel(p) - f.mapping.to_pixel(&exact)).norm());
+            }
+        }
+    }
+    errs.sort_by(f64::total_cmp);
+    let (median, p95) = (errs[errs.len() / 2], errs[errs.len() * 95 / 100]);
+    println!(
+        "extraction: {} points ({dropped} rays dropped), median {median:.2} px, p95 {p95:.2} px, max {:.2} px",
+        errs.len(),
+        errs[errs.len() - 1]
+    );
+    assert!(median <= 2.5, "median {median} px (measured 2.2)");
+    assert!(p95 <= 7.0, "p95 {p95} px (measured 6.5)");
+    assert_eq!(dropped, 0);
+}

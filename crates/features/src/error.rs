@@ -51,6 +51,16 @@ pub enum FeatureError {
         /// Smallest over largest diagonal of the triangular factor.
         rcond: f64,
     },
+    /// An image with no pixels or whose buffer does not match its size.
+    #[error("invalid image: {width}×{height} with {len} bytes (at least 3×3, width·height bytes)")]
+    InvalidImage {
+        /// Width given.
+        width: usize,
+        /// Height given.
+        height: usize,
+        /// Bytes given.
+        len: usize,
+    },
     /// An option is out of its range.
     #[error("option {name} = {value} is invalid: {reason}")]
     InvalidOption {

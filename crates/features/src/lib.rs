@@ -35,6 +35,7 @@
 
 mod error;
 mod fit;
+pub mod image;
 mod lsq;
 mod vector;
 

@@ -29,6 +29,24 @@ fn bench(c: &mut Criterion) {
             bch.iter(|| b.render(&egg, black_box(&s_m_o), &mut f).unwrap())
         });
     }
+    // Section V.B on a synthesised frame: 20 rays, smoothing, gradient.
+    {
+        use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
+        let mut b = BMode::new(BModeOptions::default()).unwrap();
+        let mut f = b.frame();
+        b.render(&egg, &s_m_o, &mut f).unwrap();
+        let centre = sonoservo_geometry::Section::new(&egg, &s_m_o)
+            .unwrap()
+            .interior_point();
+        let img = GrayImage::new(f.cols, f.rows, &f.data).unwrap();
+        let mut pts = [nalgebra::Point2::origin(); 20];
+        let opts = ExtractOptions::default();
+        c.bench_function("contour extraction from a 576x768 frame (20 rays)", |bch| {
+            bch.iter(|| {
+                extract_contour(&img, &f.mapping, black_box(&centre), &opts, &mut pts).unwrap()
+            })
+        });
+    }
     let mut b = BMode::new(BModeOptions::default())
         .unwrap()
         .with_all_cores();
