@@ -446,53 +446,48 @@ pub fn plots(run: &Run) -> Vec<(String, String)> {
     };
     out.push(("trajectory.svg".into(), tr.svg()));
     if run.scenario.estimation.online {
-        let truth_t = run.b_m_o_true.translation.vector * 100.0;
-        let truth_r = theta_u(&run.b_m_o_true.rotation);
-        let mut series = Vec::new();
-        for k in 0..3 {
-            let mut est = vec![(-1.0, run.b_m_o_initial.translation.vector[k] * 100.0)];
-            est.extend(it(&|r| r.b_m_o_estimate.translation.vector[k] * 100.0));
-            series.push((format!("bto[{k}] (cm)"), est, false));
-            let n = run.records.len().max(1) as f64;
-            series.push((
-                format!("bto*[{k}]"),
-                vec![(0.0, truth_t[k]), (n, truth_t[k])],
-                true,
-            ));
-        }
-        out.push((
-            "estimate_translation.svg".into(),
-            Plot {
-                title: "Pose estimation: translation",
+        // The estimate of bMo against the truth, one plot per part; the
+        // initial estimate at iteration −1.
+        let n = run.records.len().max(1) as f64;
+        let part = |file: &str,
+                    title: &str,
+                    unit: &str,
+                    label: &str,
+                    of: &dyn Fn(&Isometry3<f64>) -> nalgebra::Vector3<f64>| {
+            let truth = of(&run.b_m_o_true);
+            let mut series = Vec::new();
+            for k in 0..3 {
+                let mut est = vec![(-1.0, of(&run.b_m_o_initial)[k])];
+                est.extend(it(&|r| of(&r.b_m_o_estimate)[k]));
+                series.push((format!("{label}[{k}]{unit}"), est, false));
+                series.push((
+                    format!("{label}*[{k}]"),
+                    vec![(0.0, truth[k]), (n, truth[k])],
+                    true,
+                ));
+            }
+            let plot = Plot {
+                title,
                 xlabel: "iterations (-1: initial estimate)",
-                ylabel: "cm",
+                ylabel: if unit.is_empty() { "rad" } else { "cm" },
                 series,
                 equal_axes: false,
-            }
-            .svg(),
+            };
+            (file.to_string(), plot.svg())
+        };
+        out.push(part(
+            "estimate_translation.svg",
+            "Pose estimation: translation",
+            " (cm)",
+            "bto",
+            &|m| m.translation.vector * 100.0,
         ));
-        let mut series = Vec::new();
-        for k in 0..3 {
-            let mut est = vec![(-1.0, theta_u(&run.b_m_o_initial.rotation)[k])];
-            est.extend(it(&|r| theta_u(&r.b_m_o_estimate.rotation)[k]));
-            series.push((format!("θu[{k}]"), est, false));
-            let n = run.records.len().max(1) as f64;
-            series.push((
-                format!("θu*[{k}]"),
-                vec![(0.0, truth_r[k]), (n, truth_r[k])],
-                true,
-            ));
-        }
-        out.push((
-            "estimate_rotation.svg".into(),
-            Plot {
-                title: "Pose estimation: rotation (θu)",
-                xlabel: "iterations (-1: initial estimate)",
-                ylabel: "rad",
-                series,
-                equal_axes: false,
-            }
-            .svg(),
+        out.push(part(
+            "estimate_rotation.svg",
+            "Pose estimation: rotation (θu)",
+            "",
+            "θu",
+            &|m| theta_u(&m.rotation),
         ));
     }
     out
