@@ -212,7 +212,7 @@ fn bad_options_are_errors() {
 /// edge search against the exact section along the same rays. The goal
 /// (issue 7: median ≤ 1 px, 95th percentile ≤ 3 px) is NOT met yet.
 /// Measured on 8 frames (2 poses × 4 seeds, 160 rays): median 2.2 px, p95
-/// 6.5 px, max 27 px, no ray dropped. The bounds below hold that
+/// 6.6 px, max 27 px, no ray dropped. The bounds below hold that
 /// measurement, so that a regression shows; they are not the goal.
 #[test]
 fn extracted_contour_points_match_the_exact_section() {
