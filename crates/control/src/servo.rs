@@ -502,13 +502,7 @@ fn scale_rows(l: &InteractionMatrix, k: f64) -> InteractionMatrix {
 }
 
 fn check_pose(s_m_b: &Isometry3<f64>) -> Result<(), ControlError> {
-    if s_m_b
-        .translation
-        .vector
-        .iter()
-        .chain(s_m_b.rotation.coords.iter())
-        .any(|v| !v.is_finite())
-    {
+    if !sonoservo_geometry::pose::is_finite(s_m_b) {
         return Err(ControlError::NonFinite {
             what: "robot pose sMb",
         });

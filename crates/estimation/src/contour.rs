@@ -20,8 +20,8 @@ use sonoservo_geometry::{
 use sonoservo_interaction::{params_from_pose, pose_from_params};
 
 use crate::EstimationError;
-use crate::lm::{LeastSquaresProblem, Undefined, Workspace, minimize_in};
-use crate::pose::{EstimatorOptions, PoseEstimate, count_distinct, estimate_report};
+use crate::lm::{LeastSquaresProblem, Undefined, minimize_in};
+use crate::pose::{EstimatorOptions, PoseEstimate, Window, count_distinct, estimate_report};
 
 /// One image for the contour estimator: the robot pose and the contour
 /// points (image plane, m) seen there, in a buffer made once.
@@ -108,9 +108,7 @@ pub struct OnlineContourEstimator {
     opts: EstimatorOptions,
     points_per_view: usize,
     x: Vector6<f64>,
-    views: Vec<ContourView>,
-    next: usize,
-    workspaces: Vec<Option<Workspace<U6, Dyn>>>,
+    window: Window<ContourView>,
     last: Option<PoseEstimate>,
 }
 
@@ -139,9 +137,7 @@ impl OnlineContourEstimator {
             egg,
             points_per_view,
             x,
-            views: Vec::with_capacity(opts.window),
-            next: 0,
-            workspaces: (0..opts.window).map(|_| None).collect(),
+            window: Window::new(opts.window),
             last: None,
             opts,
         })
@@ -170,41 +166,30 @@ impl OnlineContourEstimator {
                 features: points.len(),
             });
         }
-        let finite_pose = s_m_b
-            .translation
-            .vector
-            .iter()
-            .chain(s_m_b.rotation.coords.iter())
-            .all(|v| v.is_finite());
-        if !finite_pose || points.iter().any(|p| !(p.x.is_finite() && p.y.is_finite())) {
+        if !sonoservo_geometry::pose::is_finite(s_m_b)
+            || points.iter().any(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
             return Err(EstimationError::NonFiniteView { index: 0 });
         }
         let b_m_s = s_m_b.inverse();
-        let slot = if self.views.len() < self.opts.window {
-            self.views.push(ContourView {
-                s_m_b: *s_m_b,
-                points_b: vec![Point3::origin(); self.points_per_view],
-            });
-            self.views.len() - 1
-        } else {
-            self.next
-        };
-        let v = &mut self.views[slot];
+        let per_view = self.points_per_view;
+        let v = self.window.newest(|| ContourView {
+            s_m_b: *s_m_b,
+            points_b: vec![Point3::origin(); per_view],
+        });
         v.s_m_b = *s_m_b;
         for (q, p) in v.points_b.iter_mut().zip(points) {
             *q = b_m_s * Point3::new(p.x, p.y, 0.0);
         }
-        self.next = (slot + 1) % self.opts.window;
-        let len = self.views.len();
-        let rows = len * self.points_per_view;
-        let ws = self.workspaces[len - 1].get_or_insert_with(|| Workspace::new(U6, Dyn(rows)));
+        let (views, ws) = self.window.parts(per_view);
+        let (len, rows) = (views.len(), views.len() * per_view);
         let mut problem = ContourProblem {
             egg: &self.egg,
-            views: &self.views,
+            views,
             rows,
         };
         let report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
-        let distinct = count_distinct(&self.views, |v| &v.s_m_b, self.opts.distinct_tolerance);
+        let distinct = count_distinct(views, |v| &v.s_m_b, self.opts.distinct_tolerance);
         let est = estimate_report(&report, len, rows, distinct, &self.opts);
         self.x = est.x;
         self.last = Some(est);

@@ -25,8 +25,7 @@ pub struct View {
 impl View {
     fn is_finite(&self) -> bool {
         self.features.iter().all(|v| v.is_finite())
-            && self.s_m_b.translation.vector.iter().all(|v| v.is_finite())
-            && self.s_m_b.rotation.coords.iter().all(|v| v.is_finite())
+            && sonoservo_geometry::pose::is_finite(&self.s_m_b)
     }
 }
 
@@ -304,16 +303,17 @@ fn check_views(views: &[View]) -> Result<(), EstimationError> {
 /// let desired = pose_from_rpy(&Vector3::new(-0.010, -0.040, 0.003), &deg(-20.0, 30.0, -40.0));
 /// let start = pose_from_rpy(&Vector3::new(0.016, -0.005, -0.004), &deg(10.0, 20.0, 15.0)) * desired;
 /// // Two views (probe poses sMo), with sMb = sMo·oMb from the robot.
-/// let views: Vec<View> = [desired, start].iter().map(|s_m_o| View {
-///     s_m_b: s_m_o * o_m_b,
-///     features: features(&section_coefficients(&egg, s_m_o).unwrap()).unwrap(),
-/// }).collect();
+/// let mut views = Vec::new();
+/// for s_m_o in [desired, start] {
+///     let features = features(&section_coefficients(&egg, &s_m_o)?)?;
+///     views.push(View { s_m_b: s_m_o * o_m_b, features });
+/// }
 /// let guess = pose_from_rpy(&Vector3::new(-0.005, -0.005, -0.005), &deg(5.0, 10.0, 20.0)).inverse();
 /// let mut opts = EstimatorOptions::default();
 /// opts.lm.max_iterations = 100; // batch mode: no per-step budget
 /// let est = estimate_pose(&egg, &views, &guess, &opts)?;
 /// assert!((est.b_m_o.translation.vector - o_m_b.inverse().translation.vector).norm() < 1e-10);
-/// # Ok::<(), sonoservo_estimation::EstimationError>(())
+/// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 pub fn estimate_pose(
     egg: &Egg,
@@ -374,6 +374,49 @@ pub fn views_from(
         .collect())
 }
 
+/// The sliding window of the on-line estimators: the last `capacity` views
+/// in a ring, and one solver workspace per window length, made when the
+/// window first reaches it (so a full window's update allocates nothing).
+#[derive(Debug, Clone)]
+pub(crate) struct Window<V> {
+    views: Vec<V>,
+    next: usize,
+    capacity: usize,
+    workspaces: Vec<Option<Workspace<U6, Dyn>>>,
+}
+
+impl<V> Window<V> {
+    pub(crate) fn new(capacity: usize) -> Self {
+        Self {
+            views: Vec::with_capacity(capacity),
+            next: 0,
+            capacity,
+            workspaces: (0..capacity).map(|_| None).collect(),
+        }
+    }
+
+    /// The slot of the newest view: a new one made by `make` while the
+    /// window grows, else the oldest, overwritten by the caller.
+    pub(crate) fn newest(&mut self, make: impl FnOnce() -> V) -> &mut V {
+        let slot = if self.views.len() < self.capacity {
+            self.views.push(make());
+            self.views.len() - 1
+        } else {
+            self.next
+        };
+        self.next = (slot + 1) % self.capacity;
+        &mut self.views[slot]
+    }
+
+    /// The views and the workspace for `rows_per_view` residuals each.
+    pub(crate) fn parts(&mut self, rows_per_view: usize) -> (&[V], &mut Workspace<U6, Dyn>) {
+        let len = self.views.len().max(1);
+        let ws = self.workspaces[len - 1]
+            .get_or_insert_with(|| Workspace::new(U6, Dyn(rows_per_view * len)));
+        (&self.views, ws)
+    }
+}
+
 /// The paper's on-line estimator: at each control step the newest image
 /// joins a sliding window (default: current and previous), and at most
 /// `lm.max_iterations` (default 10) Levenberg–Marquardt iterations start
@@ -387,9 +430,7 @@ pub struct OnlineEstimator {
     egg: Egg,
     opts: EstimatorOptions,
     x: Vector6<f64>,
-    views: Vec<View>,
-    next: usize,
-    workspaces: Vec<Option<Workspace<U6, Dyn>>>,
+    window: Window<View>,
     last: Option<PoseEstimate>,
 }
 
@@ -408,9 +449,7 @@ impl OnlineEstimator {
         Ok(Self {
             egg,
             x,
-            views: Vec::with_capacity(opts.window),
-            next: 0,
-            workspaces: (0..opts.window).map(|_| None).collect(),
+            window: Window::new(opts.window),
             last: None,
             opts,
         })
@@ -450,16 +489,9 @@ impl OnlineEstimator {
         if !view.is_finite() {
             return Err(EstimationError::NonFiniteView { index: 0 });
         }
-        if self.views.len() < self.opts.window {
-            self.views.push(view);
-        } else {
-            self.views[self.next] = view;
-        }
-        self.next = (self.next + 1) % self.opts.window;
-        let len = self.views.len();
-        let slot = &mut self.workspaces[len - 1];
-        let ws = slot.get_or_insert_with(|| Workspace::new(U6, Dyn(9 * len)));
-        let est = solve(&self.egg, &self.views, &self.x, &self.opts, ws)?;
+        *self.window.newest(|| view) = view;
+        let (views, ws) = self.window.parts(9);
+        let est = solve(&self.egg, views, &self.x, &self.opts, ws)?;
         self.x = est.x;
         self.last = Some(est);
         Ok(est)

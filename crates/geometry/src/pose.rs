@@ -9,6 +9,21 @@
 
 use nalgebra::{Isometry3, Matrix3, Quaternion, Translation3, UnitQuaternion, Vector3, Vector6};
 
+/// Whether every number of a pose (translation and quaternion) is finite.
+///
+/// ```
+/// use nalgebra::Isometry3;
+/// assert!(sonoservo_geometry::pose::is_finite(&Isometry3::identity()));
+/// assert!(!sonoservo_geometry::pose::is_finite(&Isometry3::translation(f64::NAN, 0.0, 0.0)));
+/// ```
+pub fn is_finite(m: &Isometry3<f64>) -> bool {
+    m.translation
+        .vector
+        .iter()
+        .chain(m.rotation.coords.iter())
+        .all(|v| v.is_finite())
+}
+
 /// The skew-symmetric matrix `[v]×`, so that `[v]×·w = v × w`.
 #[inline]
 pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
