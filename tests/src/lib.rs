@@ -150,20 +150,36 @@ pub use sonoservo_sim::Rng;
 /// A counting global allocator for the zero-allocation tests. Each test
 /// binary installs it with
 /// `#[global_allocator] static GLOBAL: Counting = Counting;`
-/// and reads [`allocations`] before and after the code under test.
+/// and wraps the code under test in [`count_allocations`]. Only the
+/// allocations of the calling thread are counted, so the test harness's own
+/// threads do not disturb the count.
 pub struct Counting;
 
 static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
-/// Heap allocations so far in this process (with [`Counting`] installed).
-pub fn allocations() -> usize {
-    ALLOCATIONS.load(std::sync::atomic::Ordering::Relaxed)
+thread_local! {
+    static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+}
+
+/// Runs `f` and returns its result with the number of heap allocations it
+/// made on this thread (with [`Counting`] installed).
+pub fn count_allocations<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    let before = ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst);
+    COUNTING.with(|c| c.set(true));
+    let out = f();
+    COUNTING.with(|c| c.set(false));
+    (
+        out,
+        ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst) - before,
+    )
 }
 
 // SAFETY: forwards every call to the system allocator; only counts.
 unsafe impl std::alloc::GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
+            ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+        }
         // SAFETY: the caller's contract is the system allocator's.
         unsafe { std::alloc::System.alloc(layout) }
     }

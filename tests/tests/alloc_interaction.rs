@@ -27,20 +27,23 @@ fn section_contour_fit_and_interaction_do_not_allocate() {
     let fit = GradientOneOptions::default();
     let mut contour = [ContourPoint::default(); 20];
     let mut points = [nalgebra::Point2::origin(); 20];
-    let before = sonoservo_tests::allocations();
-    let mut checksum = 0.0;
-    for _ in 0..1000 {
-        let section = Section::new(&egg, &s_m_o).unwrap();
-        section.contour_into(None, &mut contour).unwrap();
-        for (p, c) in points.iter_mut().zip(contour.iter()) {
-            *p = c.point;
+    let (checksum, allocations) = sonoservo_tests::count_allocations(|| {
+        let mut checksum = 0.0;
+        for _ in 0..1000 {
+            let section = Section::new(&egg, &s_m_o).unwrap();
+            section.contour_into(None, &mut contour).unwrap();
+            for (p, c) in points.iter_mut().zip(contour.iter()) {
+                *p = c.point;
+            }
+            let f = gradient_one_fit_ordered(&points, &fit).unwrap();
+            let i = Interaction::of_plane(&egg, &PlaneMap::new(&s_m_o).unwrap(), &opts).unwrap();
+            let (_, j) = parameter_jacobian(&egg, &s_m_b, &x, &opts).unwrap();
+            checksum += i.matrix[(0, 3)] + j[(1, 1)] + f.rcond;
         }
-        let f = gradient_one_fit_ordered(&points, &fit).unwrap();
-        let i = Interaction::of_plane(&egg, &PlaneMap::new(&s_m_o).unwrap(), &opts).unwrap();
-        let (_, j) = parameter_jacobian(&egg, &s_m_b, &x, &opts).unwrap();
-        checksum += i.matrix[(0, 3)] + j[(1, 1)] + f.rcond;
-    }
-    let after = sonoservo_tests::allocations();
+        checksum
+    });
     assert!(checksum.is_finite());
-    assert_eq!(after - before, 0, "heap allocations in 1000 iterations");
+    // The counter does see allocations on this thread.
+    assert!(sonoservo_tests::count_allocations(|| Vec::<u8>::with_capacity(8)).1 >= 1);
+    assert_eq!(allocations, 0, "heap allocations in 1000 iterations");
 }

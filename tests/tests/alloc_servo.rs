@@ -43,16 +43,19 @@ fn a_thousand_servo_steps_allocate_nothing() {
         step(&mut b_m_s, &mut exact);
         step(&mut b_m_s, &mut noisy);
     }
-    let before = sonoservo_tests::allocations();
-    let mut acc = 0.0;
-    for k in 0..1000 {
-        acc += if k % 2 == 0 {
-            step(&mut b_m_s, &mut exact)
-        } else {
-            step(&mut b_m_s, &mut noisy)
-        };
-    }
-    let after = sonoservo_tests::allocations();
+    let (acc, allocations) = sonoservo_tests::count_allocations(|| {
+        let mut acc = 0.0;
+        for k in 0..1000 {
+            acc += if k % 2 == 0 {
+                step(&mut b_m_s, &mut exact)
+            } else {
+                step(&mut b_m_s, &mut noisy)
+            };
+        }
+        acc
+    });
     assert!(acc.is_finite());
-    assert_eq!(after - before, 0, "heap allocations in 1000 control steps");
+    // The counter does see allocations on this thread.
+    assert!(sonoservo_tests::count_allocations(|| Vec::<u8>::with_capacity(8)).1 >= 1);
+    assert_eq!(allocations, 0, "heap allocations in 1000 control steps");
 }
