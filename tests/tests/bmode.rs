@@ -208,24 +208,44 @@ fn bad_options_are_errors() {
     );
 }
 
-/// Section V.B on synthesised frames: contour points found by the radial
-/// edge search against the exact section along the same rays. The goal
-/// (issue 7: median ≤ 1 px, 95th percentile ≤ 3 px) is NOT met yet.
-/// Measured on 8 frames (2 poses × 4 seeds, 160 rays): median 2.2 px, p95
-/// 6.6 px, max 27 px, no ray dropped. The bounds below hold that
-/// measurement, so that a regression shows; they are not the goal.
+/// Section V.B on synthesised frames: contour points tracked from the
+/// previous contour (the exact one 1 mm away) against the exact section
+/// along the same rays, for the paper's strongest gradient and for the
+/// default step refinement. The goal (issue 7: median ≤ 1 px, 95th
+/// percentile ≤ 3 px) is NOT met. Measured on these 8 frames (2 poses × 4
+/// seeds, 160 rays) and in `docs/bmode.md` (32 frames, the
+/// `extract_study` example). The bounds hold those measurements so that a
+/// regression shows; they are not the goal. What the refinement must do is
+/// remove the paper's inward bias.
 #[test]
 fn extracted_contour_points_match_the_exact_section() {
-    use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
+    use sonoservo_features::image::{ExtractOptions, GrayImage, track_contour};
     use sonoservo_tests::task2_displacement;
     let egg = Egg::paper();
     let opts = BModeOptions::default();
-    let mut errs = Vec::new();
-    let mut dropped = 0;
+    // (unsigned errors, signed outward errors, rays dropped) per method.
+    let mut results = [(vec![], vec![], 0usize), (vec![], vec![], 0usize)];
     for (k, pose) in [desired_pose(), task2_displacement() * desired_pose()]
         .iter()
         .enumerate()
     {
+        let section = Section::new(&egg, pose).unwrap();
+        let previous: Vec<Point2<f64>> =
+            Section::new(&egg, &(Isometry3::translation(1e-3, 0.0, 0.0) * pose))
+                .unwrap()
+                .contour(20, None)
+                .unwrap()
+                .points
+                .iter()
+                .map(|c| c.point)
+                .collect();
+        let origin = Point2::from(
+            previous
+                .iter()
+                .map(|p| p.coords)
+                .sum::<nalgebra::Vector2<f64>>()
+                / 20.0,
+        );
         for seed in 1..=4u64 {
             let mut b = BMode::new(BModeOptions {
                 seed: seed + 10 * k as u64,
@@ -234,34 +254,68 @@ fn extracted_contour_points_match_the_exact_section() {
             .unwrap();
             let mut f = b.frame();
             b.render(&egg, pose, &mut f).unwrap();
-            let section = Section::new(&egg, pose).unwrap();
-            let centre = section.contour(20, None).unwrap().centroid();
             let img = GrayImage::new(f.cols, f.rows, &f.data).unwrap();
-            let mut pts = [Point2::origin(); 20];
-            let n = extract_contour(
-                &img,
-                &f.mapping,
-                &centre,
-                &ExtractOptions::default(),
-                &mut pts,
-            )
-            .unwrap();
-            dropped += 20 - n;
-            for p in &pts[..n] {
-                let d = p - centre;
-                let exact = section.ray(&centre, d.y.atan2(d.x), 0).unwrap().point;
-                errs.push((f.mapping.to_pixel(p) - f.mapping.to_pixel(&exact)).norm());
+            for (method, (errs, signed, dropped)) in
+                [ExtractOptions::paper(), ExtractOptions::default()]
+                    .iter()
+                    .zip(results.iter_mut())
+            {
+                let mut pts = [Point2::origin(); 20];
+                let n = track_contour(&img, &f.mapping, &previous, method, &mut pts).unwrap();
+                *dropped += 20 - n;
+                for p in &pts[..n] {
+                    let d = p - origin;
+                    let exact = section.ray(&origin, d.y.atan2(d.x), 0).unwrap().point;
+                    let e = (f.mapping.to_pixel(p) - f.mapping.to_pixel(&exact)).norm();
+                    errs.push(e);
+                    signed.push(((p - origin).norm() - (exact - origin).norm()).signum() * e);
+                }
             }
         }
     }
-    errs.sort_by(f64::total_cmp);
-    let (median, p95) = (errs[errs.len() / 2], errs[errs.len() * 95 / 100]);
-    println!(
-        "extraction: {} points ({dropped} rays dropped), median {median:.2} px, p95 {p95:.2} px, max {:.2} px",
-        errs.len(),
-        errs[errs.len() - 1]
+    let mut summary = vec![];
+    for (name, (errs, signed, dropped)) in ["paper", "refined"].iter().zip(results.iter_mut()) {
+        errs.sort_by(f64::total_cmp);
+        signed.sort_by(f64::total_cmp);
+        let (median, p95, bias) = (
+            errs[errs.len() / 2],
+            errs[errs.len() * 95 / 100],
+            signed[signed.len() / 2],
+        );
+        println!(
+            "{name}: {} points ({dropped} rays dropped), median {median:.2} px, p95 {p95:.2} px, max {:.2} px, median outward error {bias:.2} px",
+            errs.len(),
+            errs[errs.len() - 1]
+        );
+        assert!(*dropped <= 2, "{name}: {dropped} rays dropped");
+        summary.push((median, p95, bias));
+    }
+    let (paper, refined) = (summary[0], summary[1]);
+    // The strongest gradient of the log image sits on the dark side.
+    assert!(
+        paper.2 < -1.0,
+        "paper's bias {} px (measured -1.6)",
+        paper.2
     );
-    assert!(median <= 2.5, "median {median} px (measured 2.2)");
-    assert!(p95 <= 7.0, "p95 {p95} px (measured 6.5)");
-    assert_eq!(dropped, 0);
+    assert!(
+        refined.2.abs() < 0.5,
+        "refined bias {} px (measured ~0)",
+        refined.2
+    );
+    assert!(
+        refined.0 < paper.0,
+        "refined median {} px, paper {} px",
+        refined.0,
+        paper.0
+    );
+    assert!(
+        refined.0 <= 1.7,
+        "refined median {} px (measured 1.5)",
+        refined.0
+    );
+    assert!(
+        refined.1 <= 7.0,
+        "refined p95 {} px (measured 6.3)",
+        refined.1
+    );
 }

@@ -1,8 +1,20 @@
-//! Contour points from a B-mode image (section V.B of the paper): rays
-//! from the previous contour's centroid, the image smoothed against
-//! speckle around each ray sample, a second Gaussian along the ray, a
-//! one-directional gradient (dark inside to bright outside), and the
-//! strongest edge per ray. Rays without a clear edge are dropped.
+//! Contour points from a B-mode image (section V.B of the paper), in two
+//! passes per ray.
+//!
+//! 1. **Coarse** (the paper): rays from the previous contour's centroid,
+//!    the image smoothed against speckle around each ray sample, a second
+//!    Gaussian along the ray, a one-directional gradient (dark inside to
+//!    bright outside), and the strongest edge per ray. Rays without a
+//!    clear edge are dropped. When the previous contour is known
+//!    ([`track_contour`]), each ray searches only a band around it (the
+//!    paper's tracked sub-block).
+//! 2. **Refinement** (ours, measured in `docs/bmode.md`): around the coarse
+//!    edge, samples averaged across the ray are converted back to linear
+//!    intensity (undoing the display's log compression) and a two-level
+//!    step is fitted by least squares. The strongest gradient of a
+//!    log-compressed image sits on the dark side of a blurred boundary
+//!    (the log steepens the dark half); the step in linear intensity does
+//!    not.
 
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
@@ -24,7 +36,7 @@ pub struct GrayImage<'a> {
 impl<'a> GrayImage<'a> {
     /// Checks the size; an error for an empty or inconsistent image.
     pub fn new(width: usize, height: usize, data: &'a [u8]) -> Result<Self, FeatureError> {
-        if width < 3 || height < 3 || data.len() != width * height {
+        if width < 3 || height < 3 || width.checked_mul(height) != Some(data.len()) {
             return Err(FeatureError::InvalidImage {
                 width,
                 height,
@@ -58,9 +70,28 @@ impl<'a> GrayImage<'a> {
         }
         Some(sum as f64 / n as f64)
     }
+
+    /// Bilinear interpolation of `lut[pixel]` at `(x, y)` (pixel units);
+    /// `None` outside the image.
+    #[inline]
+    fn bilinear(&self, x: f64, y: f64, lut: &[f64; 256]) -> Option<f64> {
+        if !(x >= 0.0 && y >= 0.0) {
+            return None;
+        }
+        let (x0, y0) = (x as usize, y as usize);
+        if x0 + 1 >= self.width || y0 + 1 >= self.height {
+            return None;
+        }
+        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+        let i = y0 * self.width + x0;
+        let v = |k: usize| lut[self.data[k] as usize];
+        let top = v(i) * (1.0 - fx) + v(i + 1) * fx;
+        let bottom = v(i + self.width) * (1.0 - fx) + v(i + self.width + 1) * fx;
+        Some(top * (1.0 - fy) + bottom * fy)
+    }
 }
 
-/// Options of [`extract_contour`].
+/// Options of [`extract_contour`] and [`track_contour`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ExtractOptions {
@@ -79,6 +110,24 @@ pub struct ExtractOptions {
     pub ray_sigma: f64,
     /// Smallest accepted edge: grey-level rise per mm. Default 8.
     pub min_gradient: f64,
+    /// [`track_contour`] searches each ray within this distance (m) of the
+    /// previous contour. Default 3 mm (at 25 fps, 7.5 cm/s of boundary
+    /// motion).
+    pub track_band: f64,
+    /// Half-length (m) of the window around the coarse edge in which the
+    /// step is fitted; 0 keeps the coarse edge (the paper's method).
+    /// Default 1.5 mm.
+    pub refine_window: f64,
+    /// Half-width (m) of the strip across the ray averaged into each
+    /// refinement sample. Default 2 mm (20 rays on the paper's section are
+    /// ~4 mm apart; measured: p95 6.3 px against 8.0 at 1 mm, and 3 mm is
+    /// no better).
+    pub refine_strip: f64,
+    /// The display's log compression, dB from white to black over grey
+    /// levels 0–255, undone before the step fit; 0 fits the grey levels
+    /// as they are. Default 50 dB (the synthesiser's default); a scanner
+    /// states its own.
+    pub dynamic_range_db: f64,
 }
 
 impl Default for ExtractOptions {
@@ -90,7 +139,85 @@ impl Default for ExtractOptions {
             smoothing_radius: 5,
             ray_sigma: 1.0e-3,
             min_gradient: 8.0,
+            track_band: 3.0e-3,
+            refine_window: 1.5e-3,
+            refine_strip: 2.0e-3,
+            dynamic_range_db: 50.0,
         }
+    }
+}
+
+impl ExtractOptions {
+    /// The options of the paper's method alone: strongest gradient, no
+    /// refinement.
+    pub fn paper() -> Self {
+        Self {
+            refine_window: 0.0,
+            ..Self::default()
+        }
+    }
+
+    fn check(&self, buffer: usize) -> Result<(), FeatureError> {
+        let bad = |name, value, reason| {
+            Err(FeatureError::InvalidOption {
+                name,
+                value,
+                reason,
+            })
+        };
+        if self.rays < 3 || buffer < self.rays {
+            return bad(
+                "rays",
+                self.rays as f64,
+                "at least 3, and a point buffer at least that long",
+            );
+        }
+        if !(self.step > 0.0 && self.step.is_finite()) {
+            return bad("step", self.step, "positive and finite");
+        }
+        if !(self.max_radius > 0.0 && self.max_radius / self.step <= MAX_SAMPLES as f64) {
+            return bad(
+                "max_radius",
+                self.max_radius,
+                "positive, at most 2048 steps",
+            );
+        }
+        if !(self.ray_sigma > 0.0 && 6.0 * self.ray_sigma / self.step < MAX_SAMPLES as f64) {
+            return bad(
+                "ray_sigma",
+                self.ray_sigma,
+                "positive, 6σ within 2048 steps",
+            );
+        }
+        if !self.min_gradient.is_finite() {
+            return bad("min_gradient", self.min_gradient, "finite");
+        }
+        if !(self.track_band > 0.0 && self.track_band.is_finite()) {
+            return bad("track_band", self.track_band, "positive and finite");
+        }
+        if !(self.refine_window >= 0.0 && 4.0 * self.refine_window / self.step < MAX_SAMPLES as f64)
+        {
+            return bad(
+                "refine_window",
+                self.refine_window,
+                "0 (off) or positive, at most 512 steps",
+            );
+        }
+        if !(self.refine_strip >= 0.0 && self.refine_strip / self.step <= 256.0) {
+            return bad(
+                "refine_strip",
+                self.refine_strip,
+                "non-negative, at most 256 steps",
+            );
+        }
+        if !(self.dynamic_range_db >= 0.0 && self.dynamic_range_db <= 200.0) {
+            return bad(
+                "dynamic_range_db",
+                self.dynamic_range_db,
+                "0 (grey levels as they are) to 200 dB",
+            );
+        }
+        Ok(())
     }
 }
 
@@ -98,9 +225,29 @@ impl Default for ExtractOptions {
 const MAX_SAMPLES: usize = 2048;
 
 /// Finds up to `opts.rays` contour points (image plane, m) into `points`,
-/// searching from `centre` (m; e.g. the previous contour's centroid).
-/// Returns how many rays found an edge; the points are in ray order.
-/// Allocates nothing.
+/// searching each ray from `centre` (m; e.g. the previous contour's
+/// centroid) out to `opts.max_radius`. Returns how many rays found an edge;
+/// the points are in ray order. Allocates nothing.
+///
+/// ```
+/// use nalgebra::Point2;
+/// use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
+/// use sonoservo_geometry::PixelMapping;
+/// // A dark disc of radius 1 cm on a bright background, 0.1 mm pixels.
+/// let map = PixelMapping::new(1e-4, -1e-4, 200.0, 200.0)?;
+/// let data: Vec<u8> = (0..400 * 400)
+///     .map(|i| {
+///         let p = map.to_metric(&Point2::new((i % 400) as f64, (i / 400) as f64));
+///         if p.coords.norm() < 0.01 { 60 } else { 180 }
+///     })
+///     .collect();
+/// let image = GrayImage::new(400, 400, &data)?;
+/// let mut points = [Point2::origin(); 20];
+/// let n = extract_contour(&image, &map, &Point2::origin(), &ExtractOptions::default(), &mut points)?;
+/// assert_eq!(n, 20);
+/// assert!(points.iter().all(|p| (p.coords.norm() - 0.01).abs() < 1e-4));
+/// # Ok::<(), sonoservo_features::FeatureError>(())
+/// ```
 pub fn extract_contour(
     image: &GrayImage<'_>,
     mapping: &PixelMapping,
@@ -108,80 +255,456 @@ pub fn extract_contour(
     opts: &ExtractOptions,
     points: &mut [Point2<f64>],
 ) -> Result<usize, FeatureError> {
-    let samples = (opts.max_radius / opts.step).ceil() as usize;
-    if opts.rays < 3
-        || points.len() < opts.rays
-        || !(opts.step > 0.0)
-        || !(opts.max_radius > 0.0)
-        || samples > MAX_SAMPLES
-        || !(opts.ray_sigma > 0.0)
-        || !opts.min_gradient.is_finite()
-    {
-        return Err(FeatureError::InvalidOption {
-            name: "extract options",
-            value: opts.rays as f64,
-            reason: "rays ≥ 3 (and a buffer that big), step, max_radius, ray_sigma positive, ≤ 2048 samples per ray",
-        });
-    }
+    opts.check(points.len())?;
     if !(centre.x.is_finite() && centre.y.is_finite()) {
         return Err(FeatureError::NonFinite { what: "ray origin" });
     }
-    let mut profile = [0.0f64; MAX_SAMPLES];
-    let mut smooth = [0.0f64; MAX_SAMPLES];
-    // The Gaussian along the ray, in samples.
-    let sig = opts.ray_sigma / opts.step;
-    let half = (3.0 * sig).ceil() as usize;
-    if 2 * half + 1 > MAX_SAMPLES {
-        return Err(FeatureError::InvalidOption {
-            name: "ray_sigma",
-            value: opts.ray_sigma,
-            reason: "at most 341 steps (6σ must fit the sample buffer)",
-        });
-    }
-    let mut kernel = [0.0f64; MAX_SAMPLES];
-    for (j, w) in kernel.iter_mut().enumerate().take(2 * half + 1) {
-        *w = (-((j as f64 - half as f64).powi(2)) / (2.0 * sig * sig)).exp();
-    }
+    let rays = Rays::new(image, mapping, opts);
     let mut found = 0;
     for k in 0..opts.rays {
-        let angle = std::f64::consts::TAU * k as f64 / opts.rays as f64;
-        let dir = Vector2::new(angle.cos(), angle.sin());
-        // Sample the smoothed image along the ray until it leaves the image.
+        let dir = ray_direction(k, opts.rays);
+        if let Some(p) = rays.edge(centre, &dir, 0.0, opts.max_radius) {
+            points[found] = p;
+            found += 1;
+        }
+    }
+    Ok(found)
+}
+
+/// Like [`extract_contour`], but from the previous contour (ordered
+/// points, m, at least 3): the rays start at its centroid and each
+/// searches only within [`ExtractOptions::track_band`] of where the ray
+/// crosses the previous contour (the paper's tracked sub-block), so speckle
+/// far from the boundary cannot win. Allocates nothing.
+pub fn track_contour(
+    image: &GrayImage<'_>,
+    mapping: &PixelMapping,
+    previous: &[Point2<f64>],
+    opts: &ExtractOptions,
+    points: &mut [Point2<f64>],
+) -> Result<usize, FeatureError> {
+    opts.check(points.len())?;
+    if previous.len() < 3 {
+        return Err(FeatureError::TooFewPoints {
+            got: previous.len(),
+            min: 3,
+        });
+    }
+    if previous
+        .iter()
+        .any(|p| !(p.x.is_finite() && p.y.is_finite()))
+    {
+        return Err(FeatureError::NonFinite {
+            what: "previous contour point",
+        });
+    }
+    let centre = Point2::from(
+        previous.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / previous.len() as f64,
+    );
+    let rays = Rays::new(image, mapping, opts);
+    let mut found = 0;
+    for k in 0..opts.rays {
+        let dir = ray_direction(k, opts.rays);
+        let Some(r) = polygon_crossing(previous, &centre, &dir) else {
+            continue;
+        };
+        let (from, to) = (
+            (r - opts.track_band).max(0.0),
+            (r + opts.track_band).min(opts.max_radius),
+        );
+        if to <= from {
+            continue;
+        }
+        if let Some(p) = rays.edge(&centre, &dir, from, to) {
+            points[found] = p;
+            found += 1;
+        }
+    }
+    Ok(found)
+}
+
+fn ray_direction(k: usize, rays: usize) -> Vector2<f64> {
+    let angle = std::f64::consts::TAU * k as f64 / rays as f64;
+    Vector2::new(angle.cos(), angle.sin())
+}
+
+/// Distance from `centre` along `dir` to the farthest crossing of the
+/// closed polygon `poly`; `None` if the ray misses it.
+fn polygon_crossing(poly: &[Point2<f64>], centre: &Point2<f64>, dir: &Vector2<f64>) -> Option<f64> {
+    let mut best: Option<f64> = None;
+    for i in 0..poly.len() {
+        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
+        let e = b - a;
+        // centre + t·dir = a + u·e
+        let den = dir.x * (-e.y) + dir.y * e.x;
+        if den.abs() < 1e-300 {
+            continue;
+        }
+        let w = a - centre;
+        let t = (w.x * (-e.y) + w.y * e.x) / den;
+        let u = (dir.x * w.y - dir.y * w.x) / den;
+        // A little slack: the rays often aim at the previous points
+        // themselves, and rounding must not let them pass between edges.
+        if t >= 0.0 && (-1e-9..=1.0 + 1e-9).contains(&u) {
+            best = Some(best.map_or(t, |b: f64| b.max(t)));
+        }
+    }
+    best
+}
+
+/// What every ray of one image shares.
+struct Rays<'i, 'a> {
+    image: &'i GrayImage<'a>,
+    mapping: &'i PixelMapping,
+    opts: &'i ExtractOptions,
+    /// The Gaussian along the ray, in samples, and its half-length.
+    kernel: [f64; MAX_SAMPLES],
+    half: usize,
+    /// Grey level → linear intensity (or the grey level itself).
+    lut: [f64; 256],
+}
+
+impl<'i, 'a> Rays<'i, 'a> {
+    fn new(image: &'i GrayImage<'a>, mapping: &'i PixelMapping, opts: &'i ExtractOptions) -> Self {
+        let sig = opts.ray_sigma / opts.step;
+        let half = (3.0 * sig).ceil() as usize;
+        let mut kernel = [0.0f64; MAX_SAMPLES];
+        for (j, w) in kernel.iter_mut().enumerate().take(2 * half + 1) {
+            *w = (-((j as f64 - half as f64).powi(2)) / (2.0 * sig * sig)).exp();
+        }
+        let mut lut = [0.0f64; 256];
+        for (g, v) in lut.iter_mut().enumerate() {
+            // Intensity is the squared envelope: 10 dB per decade.
+            *v = if opts.dynamic_range_db > 0.0 {
+                10f64.powf((g as f64 / 255.0 - 1.0) * opts.dynamic_range_db / 10.0)
+            } else {
+                g as f64
+            };
+        }
+        Self {
+            image,
+            mapping,
+            opts,
+            kernel,
+            half,
+            lut,
+        }
+    }
+
+    /// The contour point on the ray `centre + t·dir`, `t ∈ [from, to]`.
+    fn edge(
+        &self,
+        centre: &Point2<f64>,
+        dir: &Vector2<f64>,
+        from: f64,
+        to: f64,
+    ) -> Option<Point2<f64>> {
+        let t = self.coarse(centre, dir, from, to)?;
+        let t = if self.opts.refine_window > 0.0 {
+            self.refine(centre, dir, t).unwrap_or(t)
+        } else {
+            t
+        };
+        Some(centre + dir * t)
+    }
+
+    /// The paper's strongest one-directional gradient on `[from, to]`.
+    fn coarse(&self, centre: &Point2<f64>, dir: &Vector2<f64>, from: f64, to: f64) -> Option<f64> {
+        let o = self.opts;
+        let (half, step) = (self.half, o.step);
+        let mut profile = [0.0f64; MAX_SAMPLES];
+        let mut smooth = [0.0f64; MAX_SAMPLES];
+        let samples = (((to - from) / step).floor() as usize + 1).min(MAX_SAMPLES);
         let mut n = 0;
         while n < samples {
-            let p = centre + dir * (n as f64 * opts.step);
-            let px = mapping.to_pixel(&p);
-            match image.smoothed(px.x, px.y, opts.smoothing_radius as isize) {
+            let p = centre + dir * (from + n as f64 * step);
+            let px = self.mapping.to_pixel(&p);
+            match self.image.smoothed(px.x, px.y, o.smoothing_radius as isize) {
                 Some(v) => profile[n] = v,
                 None => break,
             }
             n += 1;
         }
-        if n < 2 * half + 3 {
-            continue;
+        if n < 5 {
+            return None;
         }
-        for i in 0..n {
+        for (i, out) in smooth.iter_mut().enumerate().take(n) {
+            let lo = i.saturating_sub(half);
             let (mut s, mut w) = (0.0, 0.0);
-            for j in i.saturating_sub(half)..(i + half + 1).min(n) {
-                let g = kernel[j + half - i];
-                s += g * profile[j];
+            for (j, v) in profile
+                .iter()
+                .enumerate()
+                .take((i + half + 1).min(n))
+                .skip(lo)
+            {
+                let g = self.kernel[j + half - i];
+                s += g * v;
                 w += g;
             }
-            smooth[i] = s / w;
+            *out = s / w;
         }
         // One-directional gradient: dark inside to bright outside.
         let (mut best, mut at) = (0.0, 0);
         for i in 1..n - 1 {
-            let g = (smooth[i + 1] - smooth[i - 1]) / (2.0 * opts.step * 1e3); // per mm
+            let g = (smooth[i + 1] - smooth[i - 1]) / (2.0 * step * 1e3); // per mm
             if g > best {
                 best = g;
                 at = i;
             }
         }
-        if best >= opts.min_gradient {
-            points[found] = centre + dir * (at as f64 * opts.step);
-            found += 1;
+        (best >= o.min_gradient).then_some(from + at as f64 * step)
+    }
+
+    /// The two-level least-squares step in linear intensity on
+    /// `t0 ± refine_window`, samples averaged across the ray; fitted twice,
+    /// the second window centred on the first fit, on one profile.
+    fn refine(&self, centre: &Point2<f64>, dir: &Vector2<f64>, t0: f64) -> Option<f64> {
+        let o = self.opts;
+        // Half the coarse step along the ray: the fit's resolution. Across
+        // it, samples every 0.2 mm: the lateral speckle is ~4 px wide, so
+        // denser samples add cost, not information.
+        let h = 0.5 * o.step;
+        let m = (o.refine_window / h).round() as usize;
+        // The profile covers 1.5 windows each side, for the re-centred fit.
+        let reach = m + m / 2;
+        let n = 2 * reach + 1;
+        let spacing = 2e-4f64.min(o.refine_strip.max(o.step));
+        let strip = (o.refine_strip / spacing).round() as usize;
+        let t_first = t0 - reach as f64 * h;
+        if t_first <= 0.0 {
+            return None;
+        }
+        // The strip is an arc about the centre, not a straight segment: a
+        // boundary curving round the centre stays at one radius across it
+        // (measured: a straight 2 mm strip pulls a 1 cm circle's edge in
+        // by 0.07 mm, w²/6R).
+        let pc = self.mapping.to_pixel(centre);
+        let mut dirs = [Vector2::zeros(); 2 * 256 + 1];
+        for (j, d) in dirs.iter_mut().enumerate().take(2 * strip + 1) {
+            let phi = (j as f64 - strip as f64) * spacing / t0;
+            let (s, c) = phi.sin_cos();
+            let u = Vector2::new(c * dir.x - s * dir.y, s * dir.x + c * dir.y);
+            // Pixels are affine in the plane: pixel(centre + t·u) = pc + t·d.
+            *d = self.mapping.to_pixel(&(centre + u)) - pc;
+        }
+        let mut cum = [0.0f64; MAX_SAMPLES + 1];
+        for i in 0..n {
+            let t = t_first + i as f64 * h;
+            let mut sum = 0.0;
+            for d in &dirs[..2 * strip + 1] {
+                let p = pc + d * t;
+                sum += self.image.bilinear(p.x, p.y, &self.lut)?;
+            }
+            cum[i + 1] = cum[i] + sum;
+        }
+        // First fit on the central window, then on a window centred on it.
+        let k1 = step_split(&cum, reach - m, reach + m + 1)?;
+        let k2 = step_split(&cum, k1.saturating_sub(m), (k1 + m + 1).min(n))?;
+        Some(t0 + (k2 as f64 - 0.5 - reach as f64) * h)
+    }
+}
+
+/// The split `k` of the samples `lo..hi` (prefix sums `cum`) of the
+/// least-squares two-level step, outside brighter: `k` maximises
+/// `a·b/(a+b)·(outside − inside)²` with `a = k − lo`, `b = hi − k`. Least
+/// squares is unbiased on a symmetric blur in linear intensity (measured: a
+/// likelihood for gamma speckle, like any log-domain score, pulls the edge
+/// to the dark side by ~2 px).
+fn step_split(cum: &[f64], lo: usize, hi: usize) -> Option<usize> {
+    if hi < lo + 4 {
+        return None;
+    }
+    let total = cum[hi] - cum[lo];
+    let (mut best, mut at) = (0.0, None);
+    for k in lo + 2..hi - 1 {
+        let (a, b) = ((k - lo) as f64, (hi - k) as f64);
+        let inside = (cum[k] - cum[lo]) / a;
+        let outside = (total - (cum[k] - cum[lo])) / b;
+        let d = outside - inside;
+        let score = d * d * a * b / (a + b);
+        if d > 0.0 && score > best {
+            best = score;
+            at = Some(k);
         }
     }
-    Ok(found)
+    at
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A dark disc of radius `r` (m) centred at the origin, its linear
+    /// intensity (0.09 inside, 1 outside) blurred radially by a Gaussian
+    /// of σ = `blur` (m), log-compressed over 50 dB; 0.1 mm pixels.
+    fn blurred_disc(r: f64, blur: f64) -> (Vec<u8>, PixelMapping) {
+        let map = PixelMapping::new(1e-4, -1e-4, 200.0, 200.0).unwrap();
+        let phi = |x: f64| 0.5 * (1.0 + erf(x / std::f64::consts::SQRT_2));
+        let data = (0..400 * 400)
+            .map(|i| {
+                let p = map.to_metric(&Point2::new((i % 400) as f64, (i / 400) as f64));
+                let intensity = 0.09 + 0.91 * phi((p.coords.norm() - r) / blur);
+                let db = 10.0 * intensity.log10();
+                ((db + 50.0) / 50.0 * 255.0).round() as u8
+            })
+            .collect();
+        (data, map)
+    }
+
+    /// Abramowitz & Stegun 7.1.26 (|error| < 1.5e-7): enough for a test image.
+    fn erf(x: f64) -> f64 {
+        let t = 1.0 / (1.0 + 0.3275911 * x.abs());
+        let y = 1.0
+            - t * (0.254829592
+                + t * (-0.284496736 + t * (1.421413741 + t * (-1.453152027 + t * 1.061405429))))
+                * (-x * x).exp();
+        y.copysign(x)
+    }
+
+    #[test]
+    fn the_step_fit_removes_the_log_images_inward_bias() {
+        let (data, map) = blurred_disc(0.01, 0.4e-3);
+        let image = GrayImage::new(400, 400, &data).unwrap();
+        let mut pts = [Point2::origin(); 20];
+        let radius = |opts: &ExtractOptions, pts: &mut [Point2<f64>]| {
+            let n = extract_contour(&image, &map, &Point2::origin(), opts, pts).unwrap();
+            assert_eq!(n, 20);
+            pts.iter().map(|p| p.coords.norm()).sum::<f64>() / 20.0
+        };
+        let paper = radius(&ExtractOptions::paper(), &mut pts);
+        let refined = radius(&ExtractOptions::default(), &mut pts);
+        // The log steepens the dark half: the strongest gradient is inside.
+        assert!(paper < 0.01 - 0.2e-3, "paper's edge at {paper}");
+        assert!(
+            (refined - 0.01).abs() < 0.05e-3,
+            "refined edge at {refined}"
+        );
+    }
+
+    #[test]
+    fn tracking_searches_near_the_previous_contour_only() {
+        // Two dark discs' edges, radii 6 mm and 12 mm: tracking from a
+        // contour at 11 mm finds the outer one, whatever the inner edge.
+        let map = PixelMapping::new(1e-4, -1e-4, 200.0, 200.0).unwrap();
+        let data: Vec<u8> = (0..400 * 400)
+            .map(|i| {
+                let r = map
+                    .to_metric(&Point2::new((i % 400) as f64, (i / 400) as f64))
+                    .coords
+                    .norm();
+                if r < 0.006 {
+                    20
+                } else if r < 0.012 {
+                    120
+                } else {
+                    180
+                }
+            })
+            .collect();
+        let image = GrayImage::new(400, 400, &data).unwrap();
+        let previous: Vec<Point2<f64>> = (0..20)
+            .map(|k| Point2::from(ray_direction(k, 20) * 0.011))
+            .collect();
+        let mut pts = [Point2::origin(); 20];
+        let n = track_contour(
+            &image,
+            &map,
+            &previous,
+            &ExtractOptions::default(),
+            &mut pts,
+        )
+        .unwrap();
+        assert_eq!(n, 20);
+        for p in &pts {
+            assert!(
+                (p.coords.norm() - 0.012).abs() < 0.05e-3,
+                "{}",
+                p.coords.norm()
+            );
+        }
+    }
+
+    #[test]
+    fn polygon_crossing_of_a_square() {
+        let sq = [
+            Point2::new(1.0, 1.0),
+            Point2::new(-1.0, 1.0),
+            Point2::new(-1.0, -1.0),
+            Point2::new(1.0, -1.0),
+        ];
+        let t = polygon_crossing(&sq, &Point2::origin(), &Vector2::new(1.0, 0.0)).unwrap();
+        assert!((t - 1.0).abs() < 1e-15);
+        let d = Vector2::new(1.0, 1.0).normalize();
+        let t = polygon_crossing(&sq, &Point2::origin(), &d).unwrap();
+        assert!((t - 2f64.sqrt()).abs() < 1e-12);
+        assert!(polygon_crossing(&sq, &Point2::new(5.0, 0.0), &Vector2::new(1.0, 0.0)).is_none());
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let data = [128u8; 100];
+        let image = GrayImage::new(10, 10, &data).unwrap();
+        let map = PixelMapping::new(1e-4, -1e-4, 5.0, 5.0).unwrap();
+        let mut pts = [Point2::origin(); 20];
+        let o = Point2::origin();
+        for bad in [
+            ExtractOptions {
+                rays: 2,
+                ..Default::default()
+            },
+            ExtractOptions {
+                step: 0.0,
+                ..Default::default()
+            },
+            ExtractOptions {
+                step: f64::NAN,
+                ..Default::default()
+            },
+            ExtractOptions {
+                max_radius: 1.0,
+                ..Default::default()
+            },
+            ExtractOptions {
+                ray_sigma: -1.0,
+                ..Default::default()
+            },
+            ExtractOptions {
+                min_gradient: f64::INFINITY,
+                ..Default::default()
+            },
+            ExtractOptions {
+                track_band: 0.0,
+                ..Default::default()
+            },
+            ExtractOptions {
+                refine_window: f64::NAN,
+                ..Default::default()
+            },
+            ExtractOptions {
+                refine_strip: -1e-3,
+                ..Default::default()
+            },
+            ExtractOptions {
+                dynamic_range_db: 1e3,
+                ..Default::default()
+            },
+        ] {
+            let e = extract_contour(&image, &map, &o, &bad, &mut pts).unwrap_err();
+            assert!(matches!(e, FeatureError::InvalidOption { .. }), "{e}");
+        }
+        let opts = ExtractOptions::default();
+        assert!(extract_contour(&image, &map, &o, &opts, &mut pts[..3]).is_err());
+        assert!(
+            extract_contour(&image, &map, &Point2::new(f64::NAN, 0.0), &opts, &mut pts).is_err()
+        );
+        assert!(track_contour(&image, &map, &[o, o], &opts, &mut pts).is_err());
+        let nan = [o, o, Point2::new(0.0, f64::NAN)];
+        assert!(track_contour(&image, &map, &nan, &opts, &mut pts).is_err());
+        // A flat image: no edge anywhere, every ray dropped.
+        assert_eq!(
+            extract_contour(&image, &map, &o, &opts, &mut pts).unwrap(),
+            0
+        );
+        assert!(GrayImage::new(usize::MAX, 2, &data).is_err());
+    }
 }

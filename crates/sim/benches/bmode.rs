@@ -29,21 +29,47 @@ fn bench(c: &mut Criterion) {
             bch.iter(|| b.render(&egg, black_box(&s_m_o), &mut f).unwrap())
         });
     }
-    // Section V.B on a synthesised frame: 20 rays, smoothing, gradient.
+    // Section V.B on a synthesised frame, 20 rays: the paper's search of
+    // whole rays, the same with the step refinement, and tracking (the
+    // loop's case: a band around the previous contour, refined).
     {
-        use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
+        use sonoservo_features::image::{
+            ExtractOptions, GrayImage, extract_contour, track_contour,
+        };
         let mut b = BMode::new(BModeOptions::default()).unwrap();
         let mut f = b.frame();
         b.render(&egg, &s_m_o, &mut f).unwrap();
-        let centre = sonoservo_geometry::Section::new(&egg, &s_m_o)
+        let section = sonoservo_geometry::Section::new(&egg, &s_m_o).unwrap();
+        let centre = section.interior_point();
+        let previous: Vec<_> = section
+            .contour(20, None)
             .unwrap()
-            .interior_point();
+            .points
+            .iter()
+            .map(|c| c.point)
+            .collect();
         let img = GrayImage::new(f.cols, f.rows, &f.data).unwrap();
         let mut pts = [nalgebra::Point2::origin(); 20];
+        for (name, opts) in [
+            (
+                "contour extraction, paper, whole rays (20)",
+                ExtractOptions::paper(),
+            ),
+            (
+                "contour extraction, refined, whole rays (20)",
+                ExtractOptions::default(),
+            ),
+        ] {
+            c.bench_function(name, |bch| {
+                bch.iter(|| {
+                    extract_contour(&img, &f.mapping, black_box(&centre), &opts, &mut pts).unwrap()
+                })
+            });
+        }
         let opts = ExtractOptions::default();
-        c.bench_function("contour extraction from a 576x768 frame (20 rays)", |bch| {
+        c.bench_function("contour extraction, refined, tracked (20)", |bch| {
             bch.iter(|| {
-                extract_contour(&img, &f.mapping, black_box(&centre), &opts, &mut pts).unwrap()
+                track_contour(&img, &f.mapping, black_box(&previous), &opts, &mut pts).unwrap()
             })
         });
     }
