@@ -191,8 +191,9 @@ fn an_estimator_failure_keeps_the_last_good_estimate_and_says_so() {
     let good = sv.step_contour(&pts, &b_m_s.inverse()).unwrap();
     assert!(good.estimate.is_some() && good.estimation_error.is_none());
     let before = sv.b_m_o();
-    // Too few points for the estimator: it fails, the servo goes on.
-    let out = sv.step_contour(&pts[..7], &b_m_s.inverse()).unwrap();
+    // More points than the estimator holds: it fails, the servo goes on.
+    let too_many = [pts.clone(), pts[..1].to_vec()].concat();
+    let out = sv.step_contour(&too_many, &b_m_s.inverse()).unwrap();
     assert!(out.estimation_error.is_some(), "the failure is reported");
     assert!(out.estimate.is_none());
     assert_eq!(out.b_m_o, before, "the last good estimate is used");

@@ -29,14 +29,20 @@ use crate::pose::{EstimatorOptions, PoseEstimate, Window, count_distinct, estima
 pub struct ContourView {
     /// The robot base in the probe frame.
     pub s_m_b: Isometry3<f64>,
-    /// The same points in the base frame, `sMb⁻¹·[p; 0]`.
+    /// The same points in the base frame, `sMb⁻¹·[p; 0]`; the first
+    /// `count` are this view's.
     points_b: Vec<Point3<f64>>,
+    count: usize,
 }
 
+/// Every view owns `per_view` rows; a view with fewer points (rays
+/// dropped in its image) leaves its last rows zero in the residuals and
+/// the Jacobian, which changes nothing in the least-squares solution and
+/// keeps one workspace size per window length.
 struct ContourProblem<'a> {
     egg: &'a Egg,
     views: &'a [ContourView],
-    rows: usize,
+    per_view: usize,
 }
 
 impl LeastSquaresProblem for ContourProblem<'_> {
@@ -44,21 +50,20 @@ impl LeastSquaresProblem for ContourProblem<'_> {
     type M = Dyn;
 
     fn dims(&self) -> (U6, Dyn) {
-        (U6, Dyn(self.rows))
+        (U6, Dyn(self.views.len() * self.per_view))
     }
 
     fn residuals(&mut self, x: &Vector6<f64>, r: &mut OVector<f64, Dyn>) -> Result<(), Undefined> {
         let o_m_b = pose_from_params(x).inverse();
-        let mut k = 0;
-        for v in self.views {
-            for bp in &v.points_b {
+        r.fill(0.0);
+        for (i, v) in self.views.iter().enumerate() {
+            for (k, bp) in v.points_b[..v.count].iter().enumerate() {
                 let op = o_m_b * bp;
                 let g = self.egg.gradient(&op).norm();
                 if !(g > 0.0) {
                     return Err(Undefined);
                 }
-                r[k] = self.egg.value(&op) / g;
-                k += 1;
+                r[i * self.per_view + k] = self.egg.value(&op) / g;
             }
         }
         Ok(())
@@ -73,9 +78,10 @@ impl LeastSquaresProblem for ContourProblem<'_> {
         let rt = b_m_o.rotation.inverse().to_rotation_matrix().into_inner();
         let t = b_m_o.translation.vector;
         let jl = so3_left_jacobian(&x.fixed_rows::<3>(3).into_owned());
-        let mut k = 0;
-        for v in self.views {
-            for bp in &v.points_b {
+        j.fill(0.0);
+        for (i, v) in self.views.iter().enumerate() {
+            for (k, bp) in v.points_b[..v.count].iter().enumerate() {
+                let k = i * self.per_view + k;
                 let d = bp.coords - t;
                 let op = Point3::from(rt * d);
                 let grad = self.egg.gradient(&op);
@@ -90,7 +96,6 @@ impl LeastSquaresProblem for ContourProblem<'_> {
                     j[(k, c)] = dt[c];
                     j[(k, 3 + c)] = dr[c];
                 }
-                k += 1;
             }
         }
         Ok(())
@@ -99,9 +104,10 @@ impl LeastSquaresProblem for ContourProblem<'_> {
 
 /// The on-line estimator of `bMo` from contour points: as
 /// [`crate::OnlineEstimator`], a sliding window warm-started each control
-/// step, with point-to-surface residuals. Every view holds the same number
-/// of points (`points_per_view`, e.g. the rays), so that buffers are made
-/// once per window length and a full window's update allocates nothing.
+/// step, with point-to-surface residuals. Every view holds up to
+/// `points_per_view` points (e.g. the rays; fewer where an image's rays
+/// found no edge), so that buffers are made once per window length and a
+/// full window's update allocates nothing.
 #[derive(Debug, Clone)]
 pub struct OnlineContourEstimator {
     egg: Egg,
@@ -153,17 +159,18 @@ impl OnlineContourEstimator {
         self.last.as_ref()
     }
 
-    /// Adds the newest image's contour points (image plane, m) taken at
-    /// `sMb` and refines the estimate; on error the estimate is unchanged.
+    /// Adds the newest image's contour points (image plane, m; 1 to
+    /// `points_per_view`) taken at `sMb` and refines the estimate; on error
+    /// the estimate is unchanged.
     pub fn update(
         &mut self,
         s_m_b: &Isometry3<f64>,
         points: &[Point2<f64>],
     ) -> Result<PoseEstimate, EstimationError> {
-        if points.len() != self.points_per_view {
-            return Err(EstimationError::WindowMismatch {
-                poses: self.points_per_view,
-                features: points.len(),
+        if points.is_empty() || points.len() > self.points_per_view {
+            return Err(EstimationError::PointCount {
+                got: points.len(),
+                max: self.points_per_view,
             });
         }
         if !sonoservo_geometry::pose::is_finite(s_m_b)
@@ -173,20 +180,27 @@ impl OnlineContourEstimator {
         }
         let b_m_s = s_m_b.inverse();
         let per_view = self.points_per_view;
-        let v = self.window.newest(|| ContourView {
-            s_m_b: *s_m_b,
-            points_b: vec![Point3::origin(); per_view],
-        });
+        let v = self.window.newest_keyframed(
+            self.opts.keyframes,
+            |v| v.s_m_b,
+            || ContourView {
+                s_m_b: *s_m_b,
+                points_b: vec![Point3::origin(); per_view],
+                count: 0,
+            },
+        );
         v.s_m_b = *s_m_b;
+        v.count = points.len();
         for (q, p) in v.points_b.iter_mut().zip(points) {
             *q = b_m_s * Point3::new(p.x, p.y, 0.0);
         }
         let (views, ws) = self.window.parts(per_view);
-        let (len, rows) = (views.len(), views.len() * per_view);
+        let len = views.len();
+        let rows = views.iter().map(|v| v.count).sum();
         let mut problem = ContourProblem {
             egg: &self.egg,
             views,
-            rows,
+            per_view,
         };
         let report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
         let distinct = count_distinct(views, |v| &v.s_m_b, self.opts.distinct_tolerance);
@@ -247,12 +261,13 @@ mod tests {
                     .iter()
                     .map(|p| s_m_b.inverse() * Point3::new(p.x, p.y, 0.0))
                     .collect(),
+                count: pts.len(),
             })
             .collect();
         let mut problem = ContourProblem {
             egg: &egg,
             views: &cv,
-            rows: 40,
+            per_view: 20,
         };
         // Away from the solution, where f ≠ 0 and the dropped term matters
         // least at small residuals: check at a nearby pose.
@@ -278,6 +293,31 @@ mod tests {
         let e = est.estimate();
         assert!((e.translation.vector - b_m_o.translation.vector).norm() < 1e-10);
         assert!(e.rotation.angle_to(&b_m_o.rotation) < 1e-8);
-        assert!(est.update(&views[0].0, &views[0].1[..5]).is_err());
+        assert!(est.update(&views[0].0, &[]).is_err());
+        let too_many = [views[0].1.clone(), views[0].1.clone()].concat();
+        assert!(est.update(&views[0].0, &too_many).is_err());
+    }
+
+    #[test]
+    fn views_with_dropped_rays_still_give_the_true_pose() {
+        // As if some rays found no edge: 20, 13 and 7 points per view.
+        let (egg, b_m_o, views) = setup();
+        let start =
+            pose_from_rpy(&Vector3::new(-0.005, -0.005, -0.005), &deg(5.0, 10.0, 20.0)).inverse();
+        let opts = EstimatorOptions {
+            window: 3,
+            ..EstimatorOptions::default()
+        };
+        let mut est = OnlineContourEstimator::new(egg, &start, 20, opts).unwrap();
+        for round in 0..6 {
+            for (i, (s_m_b, pts)) in views.iter().enumerate() {
+                let keep = [20, 13, 7][(round + i) % 3];
+                let some: Vec<_> = pts.iter().step_by(20 / keep).take(keep).copied().collect();
+                est.update(s_m_b, &some).unwrap();
+            }
+        }
+        let e = est.estimate();
+        assert!((e.translation.vector - b_m_o.translation.vector).norm() < 1e-10);
+        assert!(e.rotation.angle_to(&b_m_o.rotation) < 1e-8);
     }
 }

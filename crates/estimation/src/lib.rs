@@ -29,8 +29,8 @@ pub use lm::{
     Undefined, Workspace, check_jacobian_fd, minimize, minimize_in,
 };
 pub use pose::{
-    EstimatorOptions, OnlineEstimator, PoseEstimate, Posedness, View, estimate_pose,
-    estimate_pose_in, views_from,
+    EstimatorOptions, KeyframeSpacing, OnlineEstimator, PoseEstimate, Posedness, View,
+    estimate_pose, estimate_pose_in, views_from,
 };
 
 use sonoservo_interaction::InteractionError;
@@ -93,6 +93,14 @@ pub enum EstimationError {
         poses: usize,
         /// Feature vectors given.
         features: usize,
+    },
+    /// A contour view with no points or more than the estimator holds.
+    #[error("a contour view holds 1 to {max} points, got {got}")]
+    PointCount {
+        /// Points given.
+        got: usize,
+        /// The estimator's points per view.
+        max: usize,
     },
     /// No views to estimate from.
     #[error("the estimation window is empty")]

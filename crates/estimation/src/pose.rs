@@ -143,6 +143,33 @@ pub struct EstimatorOptions {
     /// less than in cm. Default 0.01, the paper's centimetres (measured in
     /// the convergence sweep, `docs/robustness.md`).
     pub feature_unit: f64,
+    /// Keyframes instead of a plain sliding window (default: off, the
+    /// paper's window of the latest images). With a spacing, a new image
+    /// replaces the newest one unless that one is at least this far from
+    /// the keyframe before it; so the window holds the newest image and
+    /// `window − 1` keyframes spread along the probe's path. Images of one
+    /// pose repeat one speckle pattern, so their errors do not average;
+    /// keyframes bring other patterns.
+    pub keyframes: Option<KeyframeSpacing>,
+}
+
+/// How far apart (either test) two probe poses are for both to be kept.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeyframeSpacing {
+    /// Distance between the probe origins, m.
+    pub translation: f64,
+    /// Angle between the probe orientations, rad.
+    pub rotation: f64,
+}
+
+impl KeyframeSpacing {
+    /// Whether `a` and `b` are far enough apart.
+    pub fn apart(&self, a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
+        // The probe poses in the base frame: sMb⁻¹.
+        let d = a.inverse() * b;
+        d.translation.vector.norm() >= self.translation || d.rotation.angle() >= self.rotation
+    }
 }
 
 impl Default for EstimatorOptions {
@@ -158,6 +185,7 @@ impl Default for EstimatorOptions {
             max_condition: 1e12,
             distinct_tolerance: 1e-9,
             feature_unit: 0.01,
+            keyframes: None,
         }
     }
 }
@@ -182,6 +210,20 @@ impl EstimatorOptions {
                     value: v,
                     reason: "must be finite and positive",
                 });
+            }
+        }
+        if let Some(k) = self.keyframes {
+            for (name, v) in [
+                ("keyframes.translation", k.translation),
+                ("keyframes.rotation", k.rotation),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(EstimationError::InvalidOption {
+                        name,
+                        value: v,
+                        reason: "must be finite and non-negative",
+                    });
+                }
             }
         }
         Ok(())
@@ -395,6 +437,48 @@ impl<V> Window<V> {
         }
     }
 
+    /// The newest and the one before it, if any.
+    fn last_two(&self) -> (Option<&V>, Option<&V>) {
+        let len = self.views.len();
+        if len == 0 {
+            return (None, None);
+        }
+        let newest = (self.next + self.capacity - 1) % self.capacity;
+        let newest = if len < self.capacity { len - 1 } else { newest };
+        let before = (len >= 2).then(|| {
+            if len < self.capacity {
+                len - 2
+            } else {
+                (newest + self.capacity - 1) % self.capacity
+            }
+        });
+        (Some(&self.views[newest]), before.map(|i| &self.views[i]))
+    }
+
+    /// The slot for a new view at `pose` (of the view, by `pose_of`): with
+    /// keyframes, the newest slot again unless the newest view is `spacing`
+    /// apart from the one before it; else as [`Window::newest`].
+    pub(crate) fn newest_keyframed(
+        &mut self,
+        spacing: Option<KeyframeSpacing>,
+        pose_of: impl Fn(&V) -> Isometry3<f64>,
+        make: impl FnOnce() -> V,
+    ) -> &mut V {
+        if let (Some(k), (Some(newest), Some(before))) = (spacing, self.last_two())
+            && self.capacity > 1
+            && !k.apart(&pose_of(newest), &pose_of(before))
+        {
+            let len = self.views.len();
+            let slot = if len < self.capacity {
+                len - 1
+            } else {
+                (self.next + self.capacity - 1) % self.capacity
+            };
+            return &mut self.views[slot];
+        }
+        self.newest(make)
+    }
+
     /// The slot of the newest view: a new one made by `make` while the
     /// window grows, else the oldest, overwritten by the caller.
     pub(crate) fn newest(&mut self, make: impl FnOnce() -> V) -> &mut V {
@@ -489,11 +573,61 @@ impl OnlineEstimator {
         if !view.is_finite() {
             return Err(EstimationError::NonFiniteView { index: 0 });
         }
-        *self.window.newest(|| view) = view;
+        *self
+            .window
+            .newest_keyframed(self.opts.keyframes, |v| v.s_m_b, || view) = view;
         let (views, ws) = self.window.parts(9);
         let est = solve(&self.egg, views, &self.x, &self.opts, ws)?;
         self.x = est.x;
         self.last = Some(est);
         Ok(est)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn keyframes_keep_poses_apart_and_the_newest() {
+        let k = Some(KeyframeSpacing {
+            translation: 1e-3,
+            rotation: 1.0f64.to_radians(),
+        });
+        let at = |x: f64| Isometry3::translation(x, 0.0, 0.0);
+        let sorted = |w: &Window<Isometry3<f64>>| {
+            let mut xs: Vec<f64> = w.views.iter().map(|v| v.translation.x * 1e4).collect();
+            xs.sort_by(f64::total_cmp);
+            xs
+        };
+        // Steps of 0.4 mm: an image is kept once the next one arrives if it
+        // is 1 mm from the keyframe before it; else the next replaces it.
+        let mut w: Window<Isometry3<f64>> = Window::new(3);
+        for i in 0..12 {
+            let p = at(i as f64 * 0.4e-3);
+            *w.newest_keyframed(k, |v| *v, || p) = p;
+        }
+        let xs = sorted(&w);
+        assert_eq!(xs.len(), 3);
+        assert!((xs[2] - 44.0).abs() < 1e-9, "the newest is kept: {xs:?}");
+        assert!(xs[1] - xs[0] >= 10.0 - 1e-9, "keyframes 1 mm apart: {xs:?}");
+        // Without keyframes: the latest three images.
+        let mut w: Window<Isometry3<f64>> = Window::new(3);
+        for i in 0..12 {
+            let p = at(i as f64 * 0.4e-3);
+            *w.newest_keyframed(None, |v| *v, || p) = p;
+        }
+        let xs = sorted(&w);
+        assert!(
+            (xs[0] - 36.0).abs() < 1e-9 && (xs[2] - 44.0).abs() < 1e-9,
+            "{xs:?}"
+        );
+        // A rotation alone is spacing enough.
+        let r = |deg: f64| Isometry3::rotation(nalgebra::Vector3::z() * deg.to_radians());
+        let mut w: Window<Isometry3<f64>> = Window::new(3);
+        for d in [0.0, 1.5, 3.0] {
+            *w.newest_keyframed(k, |v| *v, || r(d)) = r(d);
+        }
+        assert_eq!(w.views.len(), 3);
     }
 }

@@ -499,9 +499,124 @@ impl<'i, 'a> Rays<'i, 'a> {
         }
         // First fit on the central window, then on a window centred on it.
         let k1 = step_split(&cum, reach - m, reach + m + 1)?;
-        let k2 = step_split(&cum, k1.saturating_sub(m), (k1 + m + 1).min(n))?;
-        Some(t0 + (k2 as f64 - 0.5 - reach as f64) * h)
+        let (lo, hi) = (k1.saturating_sub(m), (k1 + m + 1).min(n));
+        let k2 = step_split(&cum, lo, hi)?;
+        // Then the blurred step by quasi-likelihood on the same window.
+        let mut profile = [0.0f64; MAX_SAMPLES];
+        let per = (2 * strip + 1) as f64;
+        for (i, p) in profile.iter_mut().enumerate().take(n) {
+            *p = (cum[i + 1] - cum[i]) / per;
+        }
+        let (lo, hi) = (k2.saturating_sub(m), (k2 + m + 1).min(n));
+        let at = blurred_step(&profile[..n], lo, hi, k2).unwrap_or(k2 as f64 - 0.5);
+        Some(t_first + at * h)
     }
+}
+
+/// The edge of a blurred step, `μ(i) = a + (b − a)·Φ((i − i₀)/σ)`, fitted to
+/// the samples `lo..hi` of `x` by the quasi-likelihood of speckle intensity
+/// (variance ∝ μ², as for gamma-distributed intensity:
+/// maximise `−Σ ln μ + x/μ`), by damped Fisher scoring from the two-level
+/// split `k`. Returns `i₀` in samples; `None` if the fit leaves its bounds
+/// or does not settle.
+///
+/// Why a model of the blur: a sharp step fitted to a blurred edge is biased
+/// by any score that does not weigh both sides alike (measured at the
+/// paper's desired view: least squares on intensity +0.08 mm outwards,
+/// log-domain scores −0.2 mm inwards). With the blur in the model, the
+/// likelihood is unbiased and weighs the dark and the bright side by their
+/// own noise.
+fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
+    use nalgebra::{Matrix4, Vector4};
+    let len = hi.checked_sub(lo)?;
+    if len < 8 || k <= lo || k >= hi {
+        return None;
+    }
+    let mean = |r: std::ops::Range<usize>| x[r.clone()].iter().sum::<f64>() / r.len() as f64;
+    let mut th = Vector4::new(mean(lo..k), mean(k..hi), k as f64 - 0.5, 4.0);
+    let sigma_max = len as f64 / 4.0;
+    let ok = |t: &Vector4<f64>| {
+        t[0] > 0.0
+            && t[1] > t[0]
+            && t[2] > lo as f64
+            && t[2] < (hi - 1) as f64
+            && t[3] >= 0.3
+            && t[3] <= sigma_max
+    };
+    if !ok(&th) {
+        return None;
+    }
+    let loglik = |t: &Vector4<f64>| {
+        let mut l = 0.0;
+        for (i, xi) in x.iter().enumerate().take(hi).skip(lo) {
+            let mu = t[0] + (t[1] - t[0]) * normal_cdf((i as f64 - t[2]) / t[3]);
+            l -= mu.ln() + xi / mu;
+        }
+        l
+    };
+    let mut l = loglik(&th);
+    let mut lambda = 1e-3;
+    for _ in 0..30 {
+        let (mut a, mut g) = (Matrix4::zeros(), Vector4::zeros());
+        for (i, xi) in x.iter().enumerate().take(hi).skip(lo) {
+            let z = (i as f64 - th[2]) / th[3];
+            let (cdf, pdf) = (
+                normal_cdf(z),
+                (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt(),
+            );
+            let mu = th[0] + (th[1] - th[0]) * cdf;
+            let d = th[1] - th[0];
+            let j = Vector4::new(1.0 - cdf, cdf, -d * pdf / th[3], -d * pdf * z / th[3]);
+            let w = 1.0 / (mu * mu);
+            a += j * j.transpose() * w;
+            g += j * (w * (xi - mu));
+        }
+        let mut accepted = false;
+        while lambda < 1e8 {
+            let mut damped = a;
+            for c in 0..4 {
+                damped[(c, c)] *= 1.0 + lambda;
+            }
+            let step = damped.cholesky()?.solve(&g);
+            let mut trial = th + step;
+            // σ is kept in its box (a sharp edge sits on the lower bound).
+            trial[3] = trial[3].clamp(0.3, sigma_max);
+            if ok(&trial) {
+                let lt = loglik(&trial);
+                if lt >= l {
+                    let done = step[2].abs() < 1e-3 || lt - l <= 1e-10 * l.abs();
+                    th = trial;
+                    l = lt;
+                    lambda = (lambda / 3.0).max(1e-9);
+                    accepted = true;
+                    if done {
+                        return Some(th[2]);
+                    }
+                    break;
+                }
+            }
+            lambda *= 4.0;
+        }
+        if !accepted {
+            // No better point nearby: a maximum (or a flat ridge).
+            return Some(th[2]);
+        }
+    }
+    // Still climbing slowly: the best point so far beats the sharp step.
+    Some(th[2])
+}
+
+/// The standard normal distribution function (Abramowitz & Stegun 7.1.26,
+/// |error| < 1.5e-7, ample for an edge fit).
+fn normal_cdf(z: f64) -> f64 {
+    let x = z / std::f64::consts::SQRT_2;
+    let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let erf = 1.0 - poly * (-x * x).exp();
+    0.5 * (1.0 + erf.copysign(x))
 }
 
 /// The split `k` of the samples `lo..hi` (prefix sums `cum`) of the
@@ -706,5 +821,76 @@ mod tests {
             0
         );
         assert!(GrayImage::new(usize::MAX, 2, &data).is_err());
+    }
+}
+
+#[cfg(test)]
+mod blurred_step_tests {
+    use super::*;
+
+    /// A small xorshift generator: these tests need no more.
+    struct XorShift(u64);
+    impl XorShift {
+        fn uniform(&mut self) -> f64 {
+            self.0 ^= self.0 << 13;
+            self.0 ^= self.0 >> 7;
+            self.0 ^= self.0 << 17;
+            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+        /// Gamma(shape `looks`, mean 1): the mean of `looks` exponentials.
+        fn speckle(&mut self, looks: usize) -> f64 {
+            (0..looks).map(|_| -self.uniform().ln()).sum::<f64>() / looks as f64
+        }
+    }
+
+    /// Profiles across a blurred edge with gamma speckle (0.09 → 1, as
+    /// the synthesised egg): the sharp two-level split is biased towards
+    /// the bright side, the blurred-step likelihood is not.
+    #[test]
+    fn the_blurred_step_likelihood_is_unbiased_where_the_split_is_not() {
+        let mut rng = XorShift(0x1234_5678_9abc_def1);
+        for &(sigma, looks) in &[(6.0, 4usize), (3.0, 4), (10.0, 4), (6.0, 2), (6.0, 16)] {
+            let (truth, n, trials) = (30.3, 61, 1000);
+            let (mut split_bias, mut ml_bias) = (0.0, 0.0);
+            for _ in 0..trials {
+                let x: Vec<f64> = (0..n)
+                    .map(|i| {
+                        let mu = 0.09 + 0.91 * normal_cdf((i as f64 - truth) / sigma);
+                        mu * rng.speckle(looks)
+                    })
+                    .collect();
+                let mut cum = vec![0.0; n + 1];
+                for i in 0..n {
+                    cum[i + 1] = cum[i] + x[i];
+                }
+                let k = step_split(&cum, 0, n).unwrap();
+                split_bias += (k as f64 - 0.5 - truth) / trials as f64;
+                ml_bias += (blurred_step(&x, 0, n, k).unwrap() - truth) / trials as f64;
+            }
+            // Measured (samples): split 0.47–2.5, likelihood 0.05–0.31 (a
+            // log-domain least squares with the same model: −0.03–0.29,
+            // noisier; not kept).
+            assert!(
+                split_bias > 0.4,
+                "σ {sigma}, {looks} looks: split bias {split_bias}"
+            );
+            assert!(
+                ml_bias.abs() < 0.35,
+                "σ {sigma}, {looks} looks: bias {ml_bias}"
+            );
+            assert!(ml_bias.abs() < split_bias / 2.0);
+        }
+    }
+
+    #[test]
+    fn normal_cdf_is_accurate() {
+        for (z, p) in [
+            (0.0, 0.5),
+            (1.0, 0.841_344_746),
+            (-1.96, 0.024_997_895),
+            (3.0, 0.998_650_102),
+        ] {
+            assert!((normal_cdf(z) - p).abs() < 2e-7, "Φ({z})");
+        }
     }
 }

@@ -53,6 +53,11 @@ pub struct BModeOptions {
     pub dynamic_range_db: f64,
     /// Seed of the phantom.
     pub seed: u64,
+    /// Speckle (default). Without it a frame shows the expected envelope
+    /// `√E|envelope|²` ([`BMode::expected_intensity`]): the same boundary
+    /// blur, no speckle noise, to tell what the noise does from what the
+    /// geometry does (slower; it allocates).
+    pub speckle: bool,
 }
 
 impl Default for BModeOptions {
@@ -71,6 +76,7 @@ impl Default for BModeOptions {
             inside_echogenicity: 0.3,
             dynamic_range_db: 50.0,
             seed: 1,
+            speckle: true,
         }
     }
 }
@@ -222,6 +228,19 @@ impl BMode {
         let map = PlaneMap::new(s_m_o).map_err(|e| SimError::Invalid(e.to_string()))?;
         if out.data.len() != self.re.len() {
             return Err(SimError::Invalid("frame buffer of the wrong size".into()));
+        }
+        if !self.opts.speckle {
+            let expected = self.expected_intensity(egg, s_m_o)?;
+            let dr = self.opts.dynamic_range_db as f32;
+            let top = self.background_rms * 10f32.powf(15.0 / 20.0);
+            for (i, v) in expected.iter().enumerate() {
+                let e = v.max(0.0).sqrt();
+                self.envelope[i] = e;
+                let db = 20.0 * (e / top).max(1e-12).log10();
+                out.data[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0) as u8;
+            }
+            out.mapping = self.mapping;
+            return Ok(());
         }
         let o = &self.opts;
         let (rows, cols) = (o.rows, o.cols);

@@ -1,14 +1,100 @@
 //! Measurement models: what the servo "sees" at the true probe pose.
 
 use nalgebra::{Isometry3, Point2};
-use sonoservo_features::{Features, GradientOneOptions, features, gradient_one_fit_ordered};
+use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour, track_contour};
+use sonoservo_features::{
+    Features, GradientOneOptions, MIN_FIT_POINTS, features, gradient_one_fit_ordered,
+};
 use sonoservo_geometry::{ContourPoint, Egg, Section};
 
 use crate::SimError;
+use crate::bmode::{BMode, Frame};
 use crate::rng::Rng;
 use crate::scenario::Noise;
 
-/// A source of feature measurements. (B-mode images will be one more kind.)
+/// The B-mode measurement's state: the synthesiser, the frame it renders,
+/// and the tracked contour.
+#[derive(Debug, Clone)]
+pub struct ImageTracker {
+    /// The synthesiser.
+    pub synth: BMode,
+    /// The last frame.
+    pub frame: Frame,
+    /// Extraction options.
+    pub extract: ExtractOptions,
+    /// Fit options.
+    pub fit: GradientOneOptions,
+    /// The contour points found in the last frame (the first `count`).
+    pub points: Vec<Point2<f64>>,
+    /// How many of `points` the last frame gave.
+    pub count: usize,
+    /// How many frames were searched along whole rays (the first, and
+    /// re-detections after a lost track).
+    pub detections: usize,
+}
+
+impl ImageTracker {
+    /// A tracker on the frames of `synth`.
+    pub fn new(synth: BMode, extract: ExtractOptions) -> Self {
+        let frame = synth.frame();
+        Self {
+            synth,
+            frame,
+            points: vec![Point2::origin(); extract.rays],
+            extract,
+            fit: GradientOneOptions::default(),
+            count: 0,
+            detections: 0,
+        }
+    }
+
+    /// Renders the frame at `sMo` and finds the contour in it: tracked
+    /// from the last contour, or searched along whole rays from `seed`
+    /// (the operator's click inside the section) for the first frame and
+    /// whenever tracking found fewer than [`MIN_FIT_POINTS`] edges.
+    pub fn observe(
+        &mut self,
+        egg: &Egg,
+        s_m_o: &Isometry3<f64>,
+        seed: impl FnOnce() -> Result<Point2<f64>, SimError>,
+    ) -> Result<&[Point2<f64>], SimError> {
+        self.synth.render(egg, s_m_o, &mut self.frame)?;
+        let f = &self.frame;
+        let image = GrayImage::new(f.cols, f.rows, &f.data)
+            .map_err(|e| SimError::Measurement(e.to_string()))?;
+        let mut found = 0;
+        if self.count >= 3 {
+            let previous: &[Point2<f64>] = &self.points[..self.count];
+            // The extractor writes into a copy: previous and new contours
+            // share one buffer otherwise.
+            let mut next = [Point2::origin(); MAX_RAYS];
+            let n = track_contour(&image, &f.mapping, previous, &self.extract, &mut next)
+                .map_err(|e| SimError::Measurement(e.to_string()))?;
+            self.points[..n].copy_from_slice(&next[..n]);
+            found = n;
+        }
+        if found < MIN_FIT_POINTS {
+            let centre = seed()?;
+            found = extract_contour(&image, &f.mapping, &centre, &self.extract, &mut self.points)
+                .map_err(|e| SimError::Measurement(e.to_string()))?;
+            self.detections += 1;
+        }
+        self.count = found;
+        if found < MIN_FIT_POINTS {
+            self.count = 0;
+            return Err(SimError::Measurement(format!(
+                "{found} of {} rays found an edge in the image (at least {MIN_FIT_POINTS} needed)",
+                self.extract.rays
+            )));
+        }
+        Ok(&self.points[..found])
+    }
+}
+
+/// The most rays of a B-mode measurement.
+pub const MAX_RAYS: usize = 360;
+
+/// A source of feature measurements.
 #[derive(Debug, Clone)]
 pub enum Measurement {
     /// Exact features from the geometry.
@@ -33,6 +119,9 @@ pub enum Measurement {
         /// Noisy points.
         points: Vec<Point2<f64>>,
     },
+    /// Contour points extracted from synthesised B-mode frames (section
+    /// V.B), then a Gradient-one fit for the features.
+    Image(Box<ImageTracker>),
 }
 
 impl Measurement {
@@ -50,6 +139,19 @@ impl Measurement {
         }
     }
 
+    /// The B-mode measurement: frames from `synth`, contours by `extract`.
+    pub fn image(synth: BMode, extract: ExtractOptions) -> Result<Self, SimError> {
+        if extract.rays > MAX_RAYS {
+            return Err(SimError::Invalid(format!(
+                "{} rays: at most {MAX_RAYS}",
+                extract.rays
+            )));
+        }
+        Ok(Measurement::Image(Box::new(ImageTracker::new(
+            synth, extract,
+        ))))
+    }
+
     /// The features seen at the true pose `sMo`.
     pub fn measure(&mut self, egg: &Egg, s_m_o: &Isometry3<f64>) -> Result<Features, SimError> {
         if let Measurement::Exact = self {
@@ -58,10 +160,12 @@ impl Measurement {
             return features(section.cubic()).map_err(|e| SimError::Measurement(e.to_string()));
         }
         self.contour_points(egg, s_m_o)?;
-        let Measurement::NoisyContour { fit, points, .. } = self else {
-            return Err(SimError::Measurement("no contour model".into()));
+        let (fit, points) = match self {
+            Measurement::NoisyContour { fit, points, .. } => (*fit, &points[..]),
+            Measurement::Image(t) => (t.fit, &t.points[..t.count]),
+            Measurement::Exact => return Err(SimError::Measurement("no contour model".into())),
         };
-        let f = gradient_one_fit_ordered(points, fit)
+        let f = gradient_one_fit_ordered(points, &fit)
             .map_err(|e| SimError::Measurement(e.to_string()))?;
         features(&f.cubic).map_err(|e| SimError::Measurement(e.to_string()))
     }
@@ -74,6 +178,15 @@ impl Measurement {
         egg: &Egg,
         s_m_o: &Isometry3<f64>,
     ) -> Result<&[Point2<f64>], SimError> {
+        if let Measurement::Image(t) = self {
+            // The operator's click: a point inside the section (the
+            // simulator knows it; a clinician points at the tumour).
+            return t.observe(egg, s_m_o, || {
+                Section::new(egg, s_m_o)
+                    .map(|s| s.interior_point())
+                    .map_err(|e| SimError::SectionLost(e.to_string()))
+            });
+        }
         let Measurement::NoisyContour {
             amplitude,
             noise,

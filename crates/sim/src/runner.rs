@@ -9,8 +9,10 @@ use sonoservo_geometry::{Egg, pose::se3_exp, section_coefficients};
 use sonoservo_interaction::Conditioning;
 
 use crate::SimError;
+use crate::bmode::{BMode, BModeOptions};
 use crate::measure::Measurement;
 use crate::scenario::{MeasurementSpec, Scenario};
+use sonoservo_features::image::ExtractOptions;
 
 /// One control period.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -142,13 +144,22 @@ pub fn run_until(
         residuals: scenario.estimation.residuals,
         watchdog: scenario.control.watchdog.unwrap_or_default(),
         contour_points: match scenario.measurement {
-            MeasurementSpec::NoisyContour { rays, .. } => rays.get(),
+            MeasurementSpec::NoisyContour { rays, .. } | MeasurementSpec::Bmode { rays, .. } => {
+                rays.get()
+            }
             MeasurementSpec::Exact => 20,
         },
         ..ServoOptions::default()
     };
     opts.estimator = EstimatorOptions {
         window: scenario.estimation.window.get(),
+        keyframes: scenario
+            .estimation
+            .keyframes
+            .map(|k| sonoservo_estimation::KeyframeSpacing {
+                translation: k.translation.0 * u.length.metres(),
+                rotation: k.rotation.0 * u.angle.radians(),
+            }),
         ..opts.estimator
     };
     opts.estimator.lm.max_iterations = scenario.estimation.max_iterations.get();
@@ -184,6 +195,26 @@ pub fn run_until(
             distribution,
             seed,
         ),
+        MeasurementSpec::Bmode {
+            rays,
+            seed,
+            speckle,
+        } => {
+            // Frames are identical on one core or all; all is faster.
+            let synth = BMode::new(BModeOptions {
+                seed,
+                speckle,
+                ..BModeOptions::default()
+            })?
+            .with_all_cores();
+            Measurement::image(
+                synth,
+                ExtractOptions {
+                    rays: rays.get(),
+                    ..ExtractOptions::default()
+                },
+            )?
+        }
     };
     let dt = scenario.control.dt.0;
     let arrival = scenario.arrival();

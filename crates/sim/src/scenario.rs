@@ -140,6 +140,10 @@ pub struct EstimationSpec {
     /// unscaled, 10 iterations do not even halve the first residual.
     #[serde(default)]
     pub damping: Option<sonoservo_estimation::Damping>,
+    /// Keep keyframes this far apart (file units: length and angle) in the
+    /// window instead of the latest images (absent: the latest images).
+    #[serde(default)]
+    pub keyframes: Option<ArrivalSpec>,
 }
 
 fn two() -> NonZeroUsize {
@@ -210,13 +214,14 @@ pub struct ControlSpec {
     pub arrival: Option<ArrivalSpec>,
 }
 
-/// The arrival tolerance.
+/// A distance between two probe poses, in translation and rotation: the
+/// arrival tolerance, or the spacing of keyframes.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ArrivalSpec {
-    /// Position tolerance, file length unit.
+    /// Translation, file length unit.
     pub translation: Positive,
-    /// Orientation tolerance, file angle unit.
+    /// Rotation, file angle unit.
     pub rotation: Positive,
 }
 
@@ -276,6 +281,29 @@ pub enum MeasurementSpec {
         /// Seed of the noise.
         seed: u64,
     },
+    /// Synthesised B-mode frames (`crate::bmode`, default options: the
+    /// paper's 576 × 768 capture over 8 × 8 cm), contour points extracted
+    /// from each (section V.B, tracked, refined), then a Gradient-one fit
+    /// for the features.
+    Bmode {
+        /// Rays per image (default 20).
+        #[serde(default = "default_rays")]
+        rays: NonZeroUsize,
+        /// Seed of the scatterer phantom.
+        seed: u64,
+        /// Speckle (default true); false renders the expected envelope, the
+        /// same blur without speckle noise (`BModeOptions::speckle`).
+        #[serde(default = "yes")]
+        speckle: bool,
+    },
+}
+
+fn yes() -> bool {
+    true
+}
+
+fn default_rays() -> NonZeroUsize {
+    NonZeroUsize::new(20).unwrap_or(NonZeroUsize::MIN)
 }
 
 /// A scenario file's content.
@@ -356,12 +384,26 @@ impl Scenario {
             .validate()
             .map_err(|e| fail("control.adaptive_gain", e.to_string()))?;
         if self.estimation.residuals == sonoservo_control::Residuals::Contour
-            && !matches!(self.measurement, MeasurementSpec::NoisyContour { .. })
+            && matches!(self.measurement, MeasurementSpec::Exact)
         {
             return Err(fail(
                 "estimation.residuals",
-                "contour residuals need measurement.kind = \"noisy_contour\" (noise_px may be 0)"
+                "contour residuals need measurement.kind = \"noisy_contour\" (noise_px may be 0) or \"bmode\""
                     .into(),
+            ));
+        }
+        if let MeasurementSpec::Bmode { rays, .. } = self.measurement
+            && !(sonoservo_features::MIN_FIT_POINTS..=crate::measure::MAX_RAYS)
+                .contains(&rays.get())
+        {
+            return Err(fail(
+                "measurement.rays",
+                format!(
+                    "{} rays: {} to {} are supported",
+                    rays,
+                    sonoservo_features::MIN_FIT_POINTS,
+                    crate::measure::MAX_RAYS
+                ),
             ));
         }
         if let MeasurementSpec::NoisyContour { rays, noise_px, .. } = self.measurement {
@@ -492,6 +534,10 @@ pub fn builtin() -> Vec<(&'static str, &'static str)> {
         (
             "task3-robust.toml",
             include_str!("../scenarios/task3-robust.toml"),
+        ),
+        (
+            "task2-bmode.toml",
+            include_str!("../scenarios/task2-bmode.toml"),
         ),
     ]
 }

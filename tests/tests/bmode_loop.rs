@@ -1,0 +1,67 @@
+//! Issue 7's closed loop: the paper's task 2 with the features measured
+//! from synthesised B-mode frames (`scenarios/task2-bmode.toml`).
+
+use sonoservo_sim::scenario::{MeasurementSpec, builtin};
+use sonoservo_sim::{Outcome, Scenario, run};
+
+fn task2_bmode(speckle: bool) -> Scenario {
+    let (name, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task2-bmode.toml")
+        .expect("built-in scenario");
+    let mut s = Scenario::from_toml(name, text).expect("valid scenario");
+    let MeasurementSpec::Bmode { speckle: sp, .. } = &mut s.measurement else {
+        panic!("task2-bmode measures from B-mode frames");
+    };
+    *sp = speckle;
+    s
+}
+
+/// Without speckle the frames keep all the image formation's blur (PSF,
+/// slice thickness, log compression): the chain from frame to twist is
+/// right when the probe arrives. Measured: 0.023 cm, 0.20° after 300 steps.
+#[test]
+fn task2_on_speckle_free_frames_arrives() {
+    let r = run(&task2_bmode(false), |_| {}).expect("the run starts");
+    let s = r.summary();
+    println!("{s:?}");
+    assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
+    assert!(
+        s.final_translation_error_cm < 0.05,
+        "{} cm",
+        s.final_translation_error_cm
+    );
+    assert!(
+        s.final_rotation_error_deg < 0.5,
+        "{}°",
+        s.final_rotation_error_deg
+    );
+}
+
+/// With speckle the loop converges and never loses the section, but the
+/// issue's goal (≤ 0.05 cm, ≤ 0.5°) is NOT met: measured 0.136 cm and
+/// 1.73° (seed 1; seeds 2–4 of the 600-step run: 0.08–0.14 cm,
+/// 1.4–1.8°). The limit is the speckle's frozen pattern at the final pose
+/// (`docs/bmode.md`). The bounds below hold the measurement so that a
+/// regression shows; they are not the goal.
+#[test]
+fn task2_on_speckled_frames_converges_near_the_goal() {
+    let r = run(&task2_bmode(true), |_| {}).expect("the run starts");
+    let s = r.summary();
+    println!("{s:?}");
+    assert!(!matches!(s.outcome, Outcome::Failed(_)), "{:?}", s.outcome);
+    assert_eq!(s.iterations, 300);
+    assert!(
+        s.final_translation_error_cm < 0.2,
+        "{} cm",
+        s.final_translation_error_cm
+    );
+    assert!(
+        s.final_rotation_error_deg < 2.5,
+        "{}°",
+        s.final_rotation_error_deg
+    );
+    // From 1.72 cm and 25.9° away, without the velocity spikes of window 2.
+    assert!(s.peak_linear_cm_s < 1.5, "{} cm/s", s.peak_linear_cm_s);
+    assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
+}
