@@ -127,3 +127,100 @@ proptest! {
         }
     }
 }
+
+/// A valid 8-bit grey PNG or PGM of a small dark disc, then mutated:
+/// bytes overwritten, cut short or inserted.
+fn mutated_image() -> impl Strategy<Value = Vec<u8>> {
+    let (w, h) = (24u32, 18u32);
+    let data: Vec<u8> = (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as f64 - 12.0, (i / w) as f64 - 9.0);
+            if x * x + y * y < 25.0 { 40 } else { 200 }
+        })
+        .collect();
+    let png_bytes = sonoservo_sim::bmode::png_bytes(&sonoservo_sim::bmode::Frame {
+        rows: h as usize,
+        cols: w as usize,
+        data: data.clone(),
+        mapping: PixelMapping::new(1e-3, -1e-3, 12.0, 9.0).unwrap(),
+    })
+    .unwrap();
+    let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
+    pgm.extend_from_slice(&data);
+    let bases = [png_bytes, pgm];
+    (
+        0usize..2,
+        proptest::collection::vec((any::<usize>(), any::<u8>(), 0u8..3), 0..6),
+    )
+        .prop_map(move |(b, edits)| {
+            let mut v = bases[b].clone();
+            for (at, byte, kind) in edits {
+                if v.is_empty() {
+                    break;
+                }
+                let i = at % v.len();
+                match kind {
+                    0 => v[i] = byte,
+                    1 => v.truncate(i),
+                    _ => v.insert(i, byte),
+                }
+            }
+            v
+        })
+}
+
+proptest! {
+    #![proptest_config(sonoservo_tests::config(2000))]
+
+    /// Image files: a frame or one line that names the file; and a frame
+    /// that decodes goes through the extractor without a panic, from any
+    /// ray origin and pixel mapping.
+    #[test]
+    fn image_files_never_panic(bytes in mutated_image(),
+                               cx in any_f64(), cy in any_f64(),
+                               sx in any_f64(), sy in any_f64()) {
+        use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour, track_contour};
+        match sonoservo_sim::image_io::decode_image(&bytes, "fuzz.img") {
+            Ok(f) => {
+                prop_assert_eq!(f.data.len(), f.width * f.height);
+                let img = GrayImage::new(f.width, f.height, &f.data).unwrap();
+                let maps = [PixelMapping::new(1e-3, -1e-3, 12.0, 9.0).ok(), PixelMapping::new(sx, sy, 12.0, 9.0).ok()];
+                for map in maps.into_iter().flatten() {
+                    let mut pts = [Point2::origin(); 20];
+                    let opts = ExtractOptions { max_radius: 0.02, ..ExtractOptions::default() };
+                    let _ = extract_contour(&img, &map, &Point2::new(cx, cy), &opts, &mut pts);
+                    let prev = [Point2::new(cx, cy), Point2::new(0.004, 0.0), Point2::new(0.0, 0.004)];
+                    let _ = track_contour(&img, &map, &prev, &opts, &mut pts);
+                }
+            }
+            Err(e) => {
+                let msg = e.to_string();
+                prop_assert!(msg.starts_with("fuzz.img: "), "{}", msg);
+                prop_assert_eq!(msg.lines().count(), 1, "{}", msg);
+            }
+        }
+    }
+
+    /// Random, blank, saturated and tiny images straight to the extractor.
+    #[test]
+    fn raw_images_never_panic(w in 0usize..40, h in 0usize..40, fill in prop_oneof![Just(0u8), Just(255u8), any::<u8>()],
+                              noise in proptest::collection::vec(any::<u8>(), 0..64),
+                              cx in any_f64(), cy in any_f64()) {
+        use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
+        let mut data = vec![fill; w * h];
+        for (i, v) in noise.iter().enumerate() {
+            if !data.is_empty() {
+                let k = (i * 7919) % data.len();
+                data[k] = *v;
+            }
+        }
+        match GrayImage::new(w, h, &data) {
+            Ok(img) => {
+                let map = PixelMapping::new(1e-3, -1e-3, w as f64 / 2.0, h as f64 / 2.0).unwrap();
+                let mut pts = [Point2::origin(); 20];
+                let _ = extract_contour(&img, &map, &Point2::new(cx, cy), &ExtractOptions::default(), &mut pts);
+            }
+            Err(e) => prop_assert!(w < 3 || h < 3, "{}", e),
+        }
+    }
+}

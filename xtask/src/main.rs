@@ -3,8 +3,10 @@
 //! - `tidy`: checks the layering of the workspace (a layer crate depends only
 //!   on layers below it) and that every crate inherits the workspace lints.
 //! - `fuzz [--cases N] [--seed S]`: the hostile-input properties
-//!   (`tests/tests/hostile.rs`: geometry, features, fits, scenario files)
-//!   with N cases each (default 40 000: 120 000 generated inputs), from seed
+//!   (`tests/tests/hostile.rs`: geometry, features, fits, scenario files,
+//!   image files and raw images)
+//!   with N cases each (default 40 000: 200 000 generated inputs over five
+//!   properties), from seed
 //!   S (default: the clock), in release mode. CI runs them with fewer cases.
 //! - `budget`: runs the control-loop benchmarks (criterion, short) and prints
 //!   one table: stage, median, share of the 40 ms loop budget (25 fps).

@@ -6,6 +6,8 @@
 //! - `sonoservo views`: the paper's built-in views (SPEC.md):
 //!   for the desired probe pose and each task's initial pose, whether the
 //!   image plane cuts the egg, how deeply, and the 9 features.
+//! - `sonoservo render`: a synthesised B-mode frame; `sonoservo extract`:
+//!   the contour, features and an overlay from a PNG or PGM frame.
 //! - `sonoservo inspect`: one egg and probe pose in full: coefficients,
 //!   features, `L_s` and its conditioning, as a table or JSON.
 //!
@@ -14,6 +16,7 @@
 
 use std::process::ExitCode;
 
+mod extract;
 mod inspect;
 mod render;
 mod run;
@@ -42,6 +45,13 @@ commands:
   render [--pose TX,TY,TZ,R,P,Y] [--seed S] [--out FILE.png|.pgm]
             the B-mode frame (576x768) the probe sees at a pose (cm, deg;
             default: the desired view)
+  extract IMAGE [--mapping SX,SY,IXC,IYC] [--at COL,ROW] [--rays N]
+        [--overlay FILE.png] [--json]
+            the contour in an 8-bit grayscale PNG or PGM frame (rays from
+            --at, default the darkest 2 mm square), the features of the
+            fitted cubic, and an overlay PNG (default IMAGE-overlay.png);
+            --mapping in mm per pixel and pixels (default: the synthesiser's
+            576x768 frame)
   views     the paper's desired and initial views: section depth and
             features s = a_ij/a30
   inspect   one view in full: coefficients, features, L_s, singular values
@@ -145,13 +155,36 @@ fn show_views() -> Result<(), String> {
     Ok(())
 }
 
+/// No backtrace ever reaches the user: a reader that closes the pipe early
+/// (`sonoservo views | head`) ends the program quietly, and any other panic
+/// is one line that says it is a bug.
+fn quiet_panics() {
+    std::panic::set_hook(Box::new(|info| {
+        let payload = info.payload();
+        let msg = payload
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .or_else(|| payload.downcast_ref::<&str>().copied())
+            .unwrap_or("no message");
+        if msg.contains("Broken pipe") {
+            std::process::exit(0);
+        }
+        let at = info
+            .location()
+            .map_or(String::new(), |l| format!(" at {}:{}", l.file(), l.line()));
+        eprintln!("error: internal error{at}: {msg} (a bug: please report it)");
+    }));
+}
+
 fn main() -> ExitCode {
+    quiet_panics();
     let args: Vec<String> = std::env::args().skip(1).collect();
     let result = match args.first().map(String::as_str) {
         None => run::run(&[]),
         Some("run") => run::run(&args[1..]),
         Some("sweep") => sweep::run(&args[1..]),
         Some("render") => render::run(&args[1..]),
+        Some("extract") => extract::run(&args[1..]),
         Some("views") if args.len() == 1 => show_views(),
         Some("inspect") => inspect::run(&args[1..]),
         Some("-h" | "--help") => {

@@ -95,6 +95,52 @@ fn render_writes_a_png_frame() {
 }
 
 #[test]
+fn extract_finds_the_contour_in_a_rendered_frame() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-extract-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for ext in ["png", "pgm"] {
+        let frame = dir.join(format!("frame.{ext}"));
+        let overlay = dir.join(format!("overlay-{ext}.png"));
+        let (ok, _, err) = run(&["render", "--out", frame.to_str().unwrap()]);
+        assert!(ok, "{err}");
+        let (ok, out, err) = run(&[
+            "extract",
+            frame.to_str().unwrap(),
+            "--json",
+            "--overlay",
+            overlay.to_str().unwrap(),
+        ]);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).expect("valid JSON");
+        // The desired view: the section's points are 1.5-3 cm from the seed.
+        let found = v["found"].as_u64().unwrap();
+        assert!(found >= 16, "{found} of 20 rays");
+        assert_eq!(v["points_px"].as_array().unwrap().len() as u64, found);
+        assert_eq!(v["features_cm"].as_array().unwrap().len(), 9);
+        let bytes = std::fs::read(&overlay).unwrap();
+        assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    }
+    // Hostile files: one clear line each, a failure, no backtrace.
+    let cases: [(&str, &[u8]); 5] = [
+        ("empty.png", b""),
+        ("text.png", b"hello"),
+        ("cut.png", b"\x89PNG\r\n\x1a\n\x00\x00\x00\x0dIHDR\x00"),
+        ("cut.pgm", b"P5 768 576 255 \x01\x02"),
+        ("tiny.pgm", b"P2 1 1 255 7"),
+    ];
+    for (name, bytes) in cases {
+        let f = dir.join(name);
+        std::fs::write(&f, bytes).unwrap();
+        let (ok, _, err) = run(&["extract", f.to_str().unwrap()]);
+        assert!(!ok, "{name} should fail");
+        assert_eq!(err.trim_end().lines().count(), 1, "{name}: {err}");
+        assert!(err.starts_with("error: ") && err.contains(name), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn views_shows_the_paper_views() {
     let (ok, out, err) = run(&["views"]);
     assert!(ok, "{err}");
@@ -139,6 +185,11 @@ fn bad_input_is_one_clear_line_and_a_failure() {
         &["sweep", "--bogus"],
         &["render", "--out", "frame.jpg"],
         &["render", "--pose", "1,2,3"],
+        &["extract"],
+        &["extract", "/nonexistent/frame.png"],
+        &["extract", "a.png", "b.png"],
+        &["extract", "a.png", "--rays", "3"],
+        &["extract", "a.png", "--mapping", "0,1,2,3"],
     ] {
         let (ok, _, err) = run(args);
         assert!(!ok, "{args:?} should fail");

@@ -14,10 +14,13 @@
 //!   with its reason), and a summary;
 //! - [`report`]: CSV logs, SVG plots in the paper's layout and an HTML report;
 //! - [`sweep`]: the convergence basin by Monte Carlo over random starts, in parallel;
+//! - [`bmode`]: B-mode frame synthesis; [`image_io`]: PNG/PGM input and
+//!   contour overlays;
 //! - [`Rng`]: the seeded noise source.
 #![deny(missing_docs)]
 
 pub mod bmode;
+pub mod image_io;
 pub mod measure;
 pub mod report;
 mod rng;
@@ -53,6 +56,14 @@ pub enum SimError {
     /// Features could not be measured.
     #[error("measurement failed: {0}")]
     Measurement(String),
+    /// An image file is malformed, truncated, too large or unsupported.
+    #[error("{file}: {message}")]
+    Image {
+        /// The file.
+        file: String,
+        /// What is wrong.
+        message: String,
+    },
     /// Reading or writing a file failed.
     #[error("{path}: {message}")]
     Io {

@@ -91,6 +91,42 @@ impl ImageTracker {
     }
 }
 
+/// A frame the servo saw, with what was found in it: for the report's
+/// overlays (the paper's Fig. 8).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameSnapshot {
+    /// The control step.
+    pub iteration: usize,
+    /// The frame.
+    pub frame: crate::image_io::GrayFrame,
+    /// Its pixel mapping.
+    pub mapping: sonoservo_geometry::PixelMapping,
+    /// The contour points found (image plane, m).
+    pub points: Vec<Point2<f64>>,
+    /// The cubic fitted to them, if the fit succeeded.
+    pub cubic: Option<sonoservo_geometry::Cubic>,
+}
+
+impl ImageTracker {
+    /// The last frame and what was found in it.
+    pub fn snapshot(&self, iteration: usize) -> FrameSnapshot {
+        let points = self.points[..self.count].to_vec();
+        FrameSnapshot {
+            iteration,
+            frame: crate::image_io::GrayFrame {
+                width: self.frame.cols,
+                height: self.frame.rows,
+                data: self.frame.data.clone(),
+            },
+            mapping: self.frame.mapping,
+            cubic: gradient_one_fit_ordered(&points, &self.fit)
+                .ok()
+                .map(|f| f.cubic),
+            points,
+        }
+    }
+}
+
 /// The most rays of a B-mode measurement.
 pub const MAX_RAYS: usize = 360;
 

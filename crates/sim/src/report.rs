@@ -559,6 +559,10 @@ pub fn write_run(run: &Run, dir: &Path, log_written: bool) -> Result<PathBuf, Si
     for (name, svg) in plots(run) {
         write_atomic(&folder.join(name), svg.as_bytes())?;
     }
+    for (name, f) in frame_files(run) {
+        let png = crate::image_io::overlay_png(&f.frame, &f.mapping, &f.points, f.cubic.as_ref())?;
+        write_atomic(&folder.join(name), &png)?;
+    }
     let meta = RunMeta {
         software: concat!("sonoservo-sim ", env!("CARGO_PKG_VERSION")),
         scenario: &run.scenario,
@@ -571,6 +575,14 @@ pub fn write_run(run: &Run, dir: &Path, log_written: bool) -> Result<PathBuf, Si
     })?;
     write_atomic(&folder.join("run.json"), json.as_bytes())?;
     Ok(folder)
+}
+
+/// The overlay files of a run's frames: the first and the last.
+fn frame_files(run: &Run) -> Vec<(String, &crate::measure::FrameSnapshot)> {
+    run.frames
+        .iter()
+        .map(|f| (format!("frame_{:04}.png", f.iteration), f))
+        .collect()
 }
 
 /// What `run.json` records, so that every output can be reproduced.
@@ -669,6 +681,19 @@ pub fn write_html(runs: &[Run], dir: &Path, version: &str) -> Result<(), SimErro
             let _ = write!(h, "<img src=\"{n}/{file}\" alt=\"{file}\">");
         }
         h += "</div>";
+        let frames = frame_files(r);
+        if !frames.is_empty() {
+            h += "<p>The B-mode frames at the first and the last step: contour points found (red) and the cubic fitted to them (green), as in the paper's Fig. 8.</p><div>";
+            for (file, f) in frames {
+                let _ = write!(
+                    h,
+                    "<figure style=\"display:inline-block\"><img src=\"{n}/{file}\" alt=\"{file}\"><figcaption>step {}: {} points</figcaption></figure>",
+                    f.iteration,
+                    f.points.len()
+                );
+            }
+            h += "</div>";
+        }
     }
     h += "</body></html>\n";
     write_atomic(&dir.join("report.html"), h.as_bytes())

@@ -92,6 +92,10 @@ pub struct Run {
     pub b_m_o_true: Isometry3<f64>,
     /// The initial estimate of `bMo` (the truth when it is known).
     pub b_m_o_initial: Isometry3<f64>,
+    /// The first and the last frame, when the features come from B-mode
+    /// frames (not serialised: the report draws them).
+    #[serde(skip)]
+    pub frames: Vec<crate::measure::FrameSnapshot>,
 }
 
 fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
@@ -220,6 +224,7 @@ pub fn run_until(
     let arrival = scenario.arrival();
     let mut records = Vec::with_capacity(scenario.control.max_iterations.get());
     let mut outcome = Outcome::IterationLimit;
+    let mut frames = Vec::new();
     for k in 0..scenario.control.max_iterations.get() {
         let s_m_b = b_m_s.inverse();
         let s_m_o = s_m_b * b_m_o;
@@ -276,6 +281,9 @@ pub fn run_until(
             l_condition: Conditioning::of(&out.l_current).condition_number,
             estimate_residual: out.estimate.map_or(0.0, |e| e.residual_norm),
         };
+        if let (0, Measurement::Image(t)) = (k, &meas) {
+            frames.push(t.snapshot(k));
+        }
         let go_on = on_record(&rec);
         records.push(rec);
         if !go_on {
@@ -296,7 +304,13 @@ pub fn run_until(
         }
         b_m_s *= se3_exp(&(out.twist * dt));
     }
+    if let (Measurement::Image(t), Some(last)) = (&meas, records.last())
+        && last.iteration > 0
+    {
+        frames.push(t.snapshot(last.iteration));
+    }
     Ok(Run {
+        frames,
         scenario: scenario.clone(),
         records,
         outcome,
