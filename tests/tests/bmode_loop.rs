@@ -19,7 +19,8 @@ fn task2_bmode(speckle: bool) -> Scenario {
 
 /// Without speckle the frames keep all the image formation's blur (PSF,
 /// slice thickness, log compression): the chain from frame to twist is
-/// right when the probe arrives. Measured: 0.023 cm, 0.20° after 300 steps.
+/// right when the probe arrives. Measured: 0.0026 cm, 0.093° after 300
+/// steps.
 #[test]
 fn task2_on_speckle_free_frames_arrives() {
     let r = run(&task2_bmode(false), |_| {}).expect("the run starts");
@@ -39,9 +40,9 @@ fn task2_on_speckle_free_frames_arrives() {
 }
 
 /// With speckle the loop converges and never loses the section, but the
-/// issue's goal (≤ 0.05 cm, ≤ 0.5°) is NOT met: measured 0.136 cm and
-/// 1.73° (seed 1; seeds 2–4 of the 600-step run: 0.08–0.14 cm,
-/// 1.4–1.8°). The limit is the speckle's frozen pattern at the final pose
+/// issue's goal (≤ 0.05 cm, ≤ 0.5°) is NOT met for the orientation:
+/// measured 0.039 cm and 1.12° (seed 1; seeds 2–4: 0.083, 0.085, 0.008 cm
+/// and 1.09°, 1.47°, 0.81°). The limit is the speckle at the final poses
 /// (`docs/bmode.md`). The bounds below hold the measurement so that a
 /// regression shows; they are not the goal.
 #[test]

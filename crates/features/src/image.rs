@@ -501,14 +501,18 @@ impl<'i, 'a> Rays<'i, 'a> {
         let k1 = step_split(&cum, reach - m, reach + m + 1)?;
         let (lo, hi) = (k1.saturating_sub(m), (k1 + m + 1).min(n));
         let k2 = step_split(&cum, lo, hi)?;
-        // Then the blurred step by quasi-likelihood on the same window.
-        let mut profile = [0.0f64; MAX_SAMPLES];
-        let per = (2 * strip + 1) as f64;
-        for (i, p) in profile.iter_mut().enumerate().take(n) {
-            *p = (cum[i + 1] - cum[i]) / per;
+        // Then the blurred step by quasi-likelihood on the same window, in
+        // bins of two samples (one coarse step): the speckle is correlated
+        // over more than that, so finer bins cost time, not information.
+        let (lo, hi) = (k2.saturating_sub(m) / 2, (k2 + m + 1).min(n) / 2);
+        let mut bins = [0.0f64; MAX_SAMPLES / 2];
+        let per = 2.0 * (2 * strip + 1) as f64;
+        for (b, v) in bins.iter_mut().enumerate().take(hi).skip(lo) {
+            *v = (cum[2 * b + 2] - cum[2 * b]) / per;
         }
-        let (lo, hi) = (k2.saturating_sub(m), (k2 + m + 1).min(n));
-        let at = blurred_step(&profile[..n], lo, hi, k2).unwrap_or(k2 as f64 - 0.5);
+        // Bin b covers samples 2b and 2b + 1: its centre is sample 2b + ½.
+        let at =
+            blurred_step(&bins[..hi], lo, hi, k2 / 2).map_or(k2 as f64 - 0.5, |b| 2.0 * b + 0.5);
         Some(t_first + at * h)
     }
 }
@@ -533,6 +537,8 @@ fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
         return None;
     }
     let mean = |r: std::ops::Range<usize>| x[r.clone()].iter().sum::<f64>() / r.len() as f64;
+    // σ starts at 4 samples (0.4 mm in the bins of `refine`, about the
+    // lateral beam width; measured: 2 gives twice the bias at low looks).
     let mut th = Vector4::new(mean(lo..k), mean(k..hi), k as f64 - 0.5, 4.0);
     let sigma_max = len as f64 / 4.0;
     let ok = |t: &Vector4<f64>| {
@@ -560,10 +566,7 @@ fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
         let (mut a, mut g) = (Matrix4::zeros(), Vector4::zeros());
         for (i, xi) in x.iter().enumerate().take(hi).skip(lo) {
             let z = (i as f64 - th[2]) / th[3];
-            let (cdf, pdf) = (
-                normal_cdf(z),
-                (-0.5 * z * z).exp() / (2.0 * std::f64::consts::PI).sqrt(),
-            );
+            let (cdf, pdf) = normal_cdf_pdf(z);
             let mu = th[0] + (th[1] - th[0]) * cdf;
             let d = th[1] - th[0];
             let j = Vector4::new(1.0 - cdf, cdf, -d * pdf / th[3], -d * pdf * z / th[3]);
@@ -584,7 +587,9 @@ fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
             if ok(&trial) {
                 let lt = loglik(&trial);
                 if lt >= l {
-                    let done = step[2].abs() < 1e-3 || lt - l <= 1e-10 * l.abs();
+                    // Converged when a step that damping did not shrink moves the
+                    // edge by under 2 % of a sample.
+                    let done = lambda < 1.0 && (step[2].abs() < 0.02 || lt - l <= 1e-12 * l.abs());
                     th = trial;
                     l = lt;
                     lambda = (lambda / 3.0).max(1e-9);
@@ -609,14 +614,24 @@ fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
 /// The standard normal distribution function (Abramowitz & Stegun 7.1.26,
 /// |error| < 1.5e-7, ample for an edge fit).
 fn normal_cdf(z: f64) -> f64 {
+    normal_cdf_pdf(z).0
+}
+
+/// Φ(z) and φ(z), sharing their one exponential `exp(−z²/2)`.
+#[inline]
+fn normal_cdf_pdf(z: f64) -> (f64, f64) {
+    let e = (-0.5 * z * z).exp();
     let x = z / std::f64::consts::SQRT_2;
     let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
     let poly = t
         * (0.254_829_592
             + t * (-0.284_496_736
                 + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
-    let erf = 1.0 - poly * (-x * x).exp();
-    0.5 * (1.0 + erf.copysign(x))
+    let erf = 1.0 - poly * e;
+    (
+        0.5 * (1.0 + erf.copysign(x)),
+        e * (0.5 * std::f64::consts::FRAC_2_SQRT_PI / std::f64::consts::SQRT_2),
+    )
 }
 
 /// The split `k` of the samples `lo..hi` (prefix sums `cum`) of the

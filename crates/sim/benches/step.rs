@@ -1,7 +1,7 @@
 //! The whole control step, measurement to twist, and how its cost grows
-//! with the number of rays and the estimation window. (From a B-mode frame
-//! once images exist; here from the contour, as the image processing will
-//! deliver it.)
+//! with the number of rays and the estimation window: from a B-mode frame
+//! (contour tracking in a caller-owned frame, then the servo), and from the
+//! contour points as an extraction delivers them.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
@@ -90,6 +90,81 @@ fn bench(c: &mut Criterion) {
                 })
             },
         );
+    }
+    // From a frame: tracking (20 rays, refined) → contour estimator →
+    // predicted features → ESM. The frame is the scanner's buffer, made
+    // before; the window is the paper's 2 images, and 25 keyframes as in
+    // scenarios/task2-bmode.toml (filled from 25 poses, then the newest
+    // replaced each step).
+    {
+        use sonoservo_features::image::{
+            ExtractOptions, GrayImage, extract_contour, track_contour,
+        };
+        use sonoservo_sim::bmode::{BMode, BModeOptions};
+        let mut synth = BMode::new(BModeOptions::default()).unwrap();
+        let mut frame = synth.frame();
+        synth.render(&s.egg, &s_m_o, &mut frame).unwrap();
+        let image = GrayImage::new(frame.cols, frame.rows, &frame.data).unwrap();
+        let xo = ExtractOptions::default();
+        let seed = sonoservo_geometry::Section::new(&s.egg, &s_m_o)
+            .unwrap()
+            .interior_point();
+        let mut previous = [nalgebra::Point2::origin(); 20];
+        let n0 = extract_contour(&image, &frame.mapping, &seed, &xo, &mut previous).unwrap();
+        let n0 = track_contour(
+            &image,
+            &frame.mapping,
+            &previous[..n0].to_vec(),
+            &xo,
+            &mut previous,
+        )
+        .unwrap();
+        let mut points = [nalgebra::Point2::origin(); 20];
+        for (name, window, keyframes) in [
+            (
+                "whole step from a 576x768 frame: track, contour estimation (window 2), ESM",
+                2,
+                false,
+            ),
+            (
+                "whole step from a 576x768 frame: track, contour estimation (25 keyframes), ESM",
+                25,
+                true,
+            ),
+        ] {
+            let mut sv = servo(&s, Residuals::Contour, window, 20);
+            if keyframes {
+                let mut opts = *sv.options();
+                opts.estimator.keyframes = Some(sonoservo_estimation::KeyframeSpacing {
+                    translation: 1e-3,
+                    rotation: 1f64.to_radians(),
+                });
+                sv = Servo::new(s.egg, s.desired, &s.b_m_o, opts).unwrap();
+                // Views 2 mm apart fill the window.
+                for k in 0..window {
+                    let moved = Isometry3::translation(2e-3 * k as f64, 0.0, 0.0) * s_m_b;
+                    sv.command(None, Some(&previous[..n0]), &moved);
+                }
+            }
+            for _ in 0..3 {
+                sv.command(None, Some(&previous[..n0]), &s_m_b);
+            }
+            c.bench_function(name, |b| {
+                b.iter(|| {
+                    let n = track_contour(
+                        black_box(&image),
+                        &frame.mapping,
+                        &previous[..n0],
+                        &xo,
+                        &mut points,
+                    )
+                    .unwrap();
+                    let cmd = sv.command(None, Some(&points[..n]), &s_m_b);
+                    sv.reset();
+                    cmd
+                })
+            });
+        }
     }
     // Robust chain: contour points → contour estimator → predicted features → servo.
     let mut g = c.benchmark_group("whole step, contour estimation: rays");
