@@ -362,11 +362,21 @@ struct Rays<'i, 'a> {
     half: usize,
     /// Grey level → linear intensity (or the grey level itself).
     lut: [f64; 256],
+    /// The coarse search's step along the ray, m.
+    coarse_step: f64,
 }
 
 impl<'i, 'a> Rays<'i, 'a> {
     fn new(image: &'i GrayImage<'a>, mapping: &'i PixelMapping, opts: &'i ExtractOptions) -> Self {
-        let sig = opts.ray_sigma / opts.step;
+        // With the refinement after it, the coarse search needs only to
+        // land within its window: twice the step is enough (measured: the
+        // same errors, 0.13 ms less per frame).
+        let coarse_step = if opts.refine_window > 0.0 {
+            2.0 * opts.step
+        } else {
+            opts.step
+        };
+        let sig = opts.ray_sigma / coarse_step;
         let half = (3.0 * sig).ceil() as usize;
         let mut kernel = [0.0f64; MAX_SAMPLES];
         for (j, w) in kernel.iter_mut().enumerate().take(2 * half + 1) {
@@ -388,6 +398,7 @@ impl<'i, 'a> Rays<'i, 'a> {
             kernel,
             half,
             lut,
+            coarse_step,
         }
     }
 
@@ -411,7 +422,7 @@ impl<'i, 'a> Rays<'i, 'a> {
     /// The paper's strongest one-directional gradient on `[from, to]`.
     fn coarse(&self, centre: &Point2<f64>, dir: &Vector2<f64>, from: f64, to: f64) -> Option<f64> {
         let o = self.opts;
-        let (half, step) = (self.half, o.step);
+        let (half, step) = (self.half, self.coarse_step);
         let mut profile = [0.0f64; MAX_SAMPLES];
         let mut smooth = [0.0f64; MAX_SAMPLES];
         let samples = (((to - from) / step).floor() as usize + 1).min(MAX_SAMPLES);
@@ -460,15 +471,16 @@ impl<'i, 'a> Rays<'i, 'a> {
     /// the second window centred on the first fit, on one profile.
     fn refine(&self, centre: &Point2<f64>, dir: &Vector2<f64>, t0: f64) -> Option<f64> {
         let o = self.opts;
-        // Half the coarse step along the ray: the fit's resolution. Across
-        // it, samples every 0.2 mm: the lateral speckle is ~4 px wide, so
-        // denser samples add cost, not information.
-        let h = 0.5 * o.step;
+        // Samples every step along the ray (0.1 mm; the likelihood fit is
+        // continuous) and every 0.3 mm across it: the speckle is correlated
+        // over about that (measured: 0.05 mm along and 0.2 mm across give
+        // the same errors at 1.5× the cost).
+        let h = o.step;
         let m = (o.refine_window / h).round() as usize;
         // The profile covers 1.5 windows each side, for the re-centred fit.
         let reach = m + m / 2;
         let n = 2 * reach + 1;
-        let spacing = 2e-4f64.min(o.refine_strip.max(o.step));
+        let spacing = 3e-4f64.min(o.refine_strip.max(o.step));
         let strip = (o.refine_strip / spacing).round() as usize;
         let t_first = t0 - reach as f64 * h;
         if t_first <= 0.0 {
@@ -501,18 +513,14 @@ impl<'i, 'a> Rays<'i, 'a> {
         let k1 = step_split(&cum, reach - m, reach + m + 1)?;
         let (lo, hi) = (k1.saturating_sub(m), (k1 + m + 1).min(n));
         let k2 = step_split(&cum, lo, hi)?;
-        // Then the blurred step by quasi-likelihood on the same window, in
-        // bins of two samples (one coarse step): the speckle is correlated
-        // over more than that, so finer bins cost time, not information.
-        let (lo, hi) = (k2.saturating_sub(m) / 2, (k2 + m + 1).min(n) / 2);
-        let mut bins = [0.0f64; MAX_SAMPLES / 2];
-        let per = 2.0 * (2 * strip + 1) as f64;
-        for (b, v) in bins.iter_mut().enumerate().take(hi).skip(lo) {
-            *v = (cum[2 * b + 2] - cum[2 * b]) / per;
+        // Then the blurred step by quasi-likelihood on the same window.
+        let (lo, hi) = (k2.saturating_sub(m), (k2 + m + 1).min(n));
+        let mut profile = [0.0f64; MAX_SAMPLES];
+        let per = (2 * strip + 1) as f64;
+        for (i, v) in profile.iter_mut().enumerate().take(hi).skip(lo) {
+            *v = (cum[i + 1] - cum[i]) / per;
         }
-        // Bin b covers samples 2b and 2b + 1: its centre is sample 2b + ½.
-        let at =
-            blurred_step(&bins[..hi], lo, hi, k2 / 2).map_or(k2 as f64 - 0.5, |b| 2.0 * b + 0.5);
+        let at = blurred_step(&profile[..hi], lo, hi, k2).unwrap_or(k2 as f64 - 0.5);
         Some(t_first + at * h)
     }
 }

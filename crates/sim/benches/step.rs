@@ -111,14 +111,8 @@ fn bench(c: &mut Criterion) {
             .interior_point();
         let mut previous = [nalgebra::Point2::origin(); 20];
         let n0 = extract_contour(&image, &frame.mapping, &seed, &xo, &mut previous).unwrap();
-        let n0 = track_contour(
-            &image,
-            &frame.mapping,
-            &previous[..n0].to_vec(),
-            &xo,
-            &mut previous,
-        )
-        .unwrap();
+        let first = previous;
+        let n0 = track_contour(&image, &frame.mapping, &first[..n0], &xo, &mut previous).unwrap();
         let mut points = [nalgebra::Point2::origin(); 20];
         for (name, window, keyframes) in [
             (
