@@ -14,7 +14,7 @@
 //! 8-bit frame. Linear-array geometry: image columns are beams along x, rows
 //! are depths along −y, through eq. 1's pixel mapping.
 
-use nalgebra::{Isometry3, Point2};
+use nalgebra::{Isometry3, Point2, Point3, Vector3};
 use serde::{Deserialize, Serialize};
 use sonoservo_geometry::{Egg, PixelMapping, PlaneMap};
 
@@ -252,31 +252,35 @@ impl BMode {
         let weights: [f64; ELEVATION_SAMPLES] = std::array::from_fn(elevation_weight);
         // 1. Scattering: per pixel, the lattice scatterers across the slice.
         let box_ = egg.half_extents();
+        // In lattice units (q = p/h + ½, floored to the scatterer's index),
+        // stepped along the row: one add per coordinate per sample.
+        let box_q = box_ * inv_h;
+        let h = o.scatterer_spacing;
         let scatter_row = |r: usize, re: &mut [f32], im: &mut [f32]| {
             let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
             let (ph_s, ph_c) = (two_k * y).sin_cos();
+            let x0 = o.x_range.0;
+            let dx = (o.x_range.1 - o.x_range.0) / (cols - 1) as f64;
+            let base = map.to_object(&Point2::new(x0, y)).coords;
+            let step = (map.to_object(&Point2::new(x0 + dx, y)).coords - base) * inv_h;
+            let mut q: [Vector3<f64>; ELEVATION_SAMPLES] =
+                std::array::from_fn(|k| (base + n * offsets[k]) * inv_h + Vector3::repeat(0.5));
             for c in 0..cols {
-                let x = o.x_range.0 + (o.x_range.1 - o.x_range.0) * c as f64 / (cols - 1) as f64;
-                let base = map.to_object(&Point2::new(x, y));
                 let (mut ar, mut ai) = (0.0f64, 0.0f64);
                 for k in 0..ELEVATION_SAMPLES {
-                    let p = base + n * offsets[k];
-                    let h = hash(
-                        floor_i64(p.x * inv_h + 0.5),
-                        floor_i64(p.y * inv_h + 0.5),
-                        floor_i64(p.z * inv_h + 0.5),
-                        o.seed,
-                    );
-                    let u = (h >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
-                    let v = ((h << 21) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+                    let qk = q[k];
+                    let hsh = hash(floor_i64(qk.x), floor_i64(qk.y), floor_i64(qk.z), o.seed);
+                    let u = (hsh >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+                    let v = ((hsh << 21) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
                     // The egg's box first: most of the field is far outside.
-                    let inside = p.x.abs() < box_.x
-                        && p.y.abs() < box_.y
-                        && p.z.abs() < box_.z
-                        && egg.contains(&p);
+                    let inside = (qk.x - 0.5).abs() < box_q.x
+                        && (qk.y - 0.5).abs() < box_q.y
+                        && (qk.z - 0.5).abs() < box_q.z
+                        && egg.contains(&Point3::from((qk - Vector3::repeat(0.5)) * h));
                     let echo = if inside { o.inside_echogenicity } else { 1.0 };
                     ar += weights[k] * echo * u;
                     ai += weights[k] * echo * v;
+                    q[k] += step;
                 }
                 // Two-way phase of the depth.
                 re[c] = (ar * ph_c - ai * ph_s) as f32;
@@ -310,10 +314,13 @@ impl BMode {
         // `dynamic_range_db` below white; the background sits at mid-grey.
         let dr = o.dynamic_range_db as f32;
         let top = self.background_rms * 10f32.powf(15.0 / 20.0);
+        // 20·log10(e/top) as 10·log10(e²) − 20·log10(top): one logarithm,
+        // no hypot.
+        let top_db = 20.0 * top.log10();
         for i in 0..rows * cols {
-            let e = self.re[i].hypot(self.im[i]);
-            self.envelope[i] = e;
-            let db = 20.0 * (e / top).max(1e-12).log10();
+            let e2 = self.re[i] * self.re[i] + self.im[i] * self.im[i];
+            self.envelope[i] = e2.sqrt();
+            let db = 10.0 * e2.max(1e-30).log10() - top_db;
             out.data[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0) as u8;
         }
         out.mapping = self.mapping;
