@@ -199,3 +199,47 @@ fn an_estimator_failure_keeps_the_last_good_estimate_and_says_so() {
     assert_eq!(out.b_m_o, before, "the last good estimate is used");
     assert_eq!(sv.b_m_o(), before);
 }
+
+#[test]
+fn the_section_guard_halves_twists_that_leave_the_egg() {
+    use sonoservo_control::SectionGuard;
+    let egg = Egg::paper();
+    let b_m_o = o_m_b().inverse();
+    let guard = SectionGuard {
+        period: 0.04,
+        min_depth: 0.05,
+        halvings: 6,
+    };
+    let depth =
+        |s_m_b: &Isometry3<f64>| Section::new(&egg, &(s_m_b * b_m_o)).map_or(0.0, |s| s.depth());
+    // Slide the desired view along the probe's z until the plane is shallow.
+    let s_m_b0 = desired_pose() * o_m_b();
+    let mut dz = 0.0;
+    let s_m_b = loop {
+        let p = Isometry3::translation(0.0, 0.0, dz) * s_m_b0;
+        if depth(&p) < 0.08 {
+            break p;
+        }
+        dz += 2e-4;
+    };
+    let d0 = depth(&s_m_b);
+    assert!(d0 > 0.03, "a shallow section ({d0})");
+    // The direction along the probe's z that makes the section shallower.
+    let away = {
+        let v = Vector6::new(0.0, 0.0, 0.05, 0.0, 0.0, 0.0);
+        let next = sonoservo_geometry::pose::se3_exp(&(-v * 0.04)) * s_m_b;
+        if depth(&next) < d0 { v } else { -v }
+    };
+    let (v, f) = guard.apply(&egg, &s_m_b, &b_m_o, away);
+    assert!(f < 1.0, "halved ({f})");
+    assert_eq!(v, away * f);
+    let next = sonoservo_geometry::pose::se3_exp(&(-v * 0.04)) * s_m_b;
+    assert!(
+        depth(&next) >= d0.min(0.05) || f == 0.5f64.powi(6),
+        "{}",
+        depth(&next)
+    );
+    // Towards the egg, nothing changes.
+    let (v, f) = guard.apply(&egg, &s_m_b, &b_m_o, -away);
+    assert_eq!((v, f), (-away, 1.0));
+}

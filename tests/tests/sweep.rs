@@ -45,3 +45,35 @@ fn sweep_is_reproducible_and_classifies_every_start() {
     );
     assert_eq!(sweep(&base, &a).unwrap(), results, "runs are deterministic");
 }
+
+/// Issue 6's basin target, in full: 200 starts up to 2 cm and 20°, ESM
+/// with the task-2 estimate error and on-line estimation (contour
+/// residuals, predicted features, the section guard of task3-robust.toml,
+/// no noise): ≥ 99 % of the starts whose plane meets the egg arrive.
+/// Measured: 99.5 % (197 of 198; 98.5 % without the guard).
+#[test]
+fn the_robust_method_arrives_from_99_percent_of_the_basin() {
+    let spec = SweepSpec {
+        starts: 200,
+        max_translation: 0.02,
+        max_rotation: 20f64.to_radians(),
+        seed: 1,
+    };
+    let (name, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task3-robust.toml")
+        .unwrap();
+    let mut sc = Scenario::from_toml(name, text).unwrap();
+    sc.control.max_iterations = std::num::NonZeroUsize::new(1000).unwrap();
+    if let sonoservo_sim::scenario::MeasurementSpec::NoisyContour { noise_px, .. } =
+        &mut sc.measurement
+    {
+        *noise_px = 0.0;
+    }
+    assert!(sc.control.section_guard.is_some());
+    let results = sweep(&sc, &starts(&spec)).unwrap();
+    let rate = success_rate(&results);
+    println!("{:?}", counts(&results));
+    assert!(rate >= 0.99, "success {rate}");
+    assert!(results.iter().all(|r| r.class != Class::FalseConvergence));
+}

@@ -101,7 +101,7 @@ fn fuzz(args: &[String]) -> ExitCode {
 }
 
 /// The loop's stages: (crate, bench, criterion full id, label).
-const STAGES: [(&str, &str, &str, &str); 10] = [
+const STAGES: [(&str, &str, &str, &str); 13] = [
     (
         "sonoservo-features",
         "fit",
@@ -161,6 +161,24 @@ const STAGES: [(&str, &str, &str, &str); 10] = [
         "step",
         "whole step, contour estimation: rays/20",
         "whole step, robust chain, 20 rays",
+    ),
+    (
+        "sonoservo-sim",
+        "step",
+        "whole step from a 576x768 frame: track, contour estimation (window 2), ESM",
+        "whole step from a frame, window 2",
+    ),
+    (
+        "sonoservo-sim",
+        "step",
+        "whole step from a 576x768 frame: track, contour estimation (25 keyframes), ESM",
+        "whole step from a frame, 25 keyframes",
+    ),
+    (
+        "sonoservo-sim",
+        "bmode",
+        "contour extraction, refined, tracked (20)",
+        "contour extraction from a frame (tracked, 20 rays)",
     ),
 ];
 

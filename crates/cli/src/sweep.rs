@@ -43,6 +43,19 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
     }
     let mut esm_w10 = esm.clone();
     esm_w10.estimation.window = NonZeroUsize::new(10).ok_or("10")?;
+    // Keyframes 1 mm or 1 degree apart (task2-bmode.toml's choice).
+    let keyframes = |mut s: Scenario, window: usize| -> Result<Scenario, String> {
+        s.estimation.window = NonZeroUsize::new(window).ok_or("window")?;
+        s.estimation.keyframes = Some(sonoservo_sim::scenario::ArrivalSpec {
+            translation: sonoservo_sim::scenario::Positive(0.1),
+            rotation: sonoservo_sim::scenario::Positive(1.0),
+        });
+        Ok(s)
+    };
+    let contour_keyframes = keyframes(contour_exact.clone(), 10)?;
+    let mut contour_no_guard = contour_exact.clone();
+    contour_no_guard.control.section_guard = None;
+    let robust_keyframes = keyframes(robust.clone(), 10)?;
     Ok(vec![
         ("esm-online".into(), esm),
         ("esm-known-bMo".into(), known),
@@ -52,6 +65,9 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
         ("esm-online-marquardt".into(), esm_marquardt),
         ("esm-online-window10".into(), esm_w10),
         ("esm-online-contour".into(), contour_exact),
+        ("contour-keyframes".into(), contour_keyframes),
+        ("contour-no-guard".into(), contour_no_guard),
+        ("noise-robust-keyframes".into(), robust_keyframes),
     ])
 }
 

@@ -23,8 +23,8 @@ mod servo;
 
 pub use law::{Gain, InteractionChoice, Saturation};
 pub use servo::{
-    Command, Desired, Residuals, Servo, ServoOptions, StepOutput, StopReason, TaskFeatures,
-    Watchdog,
+    Command, Desired, Residuals, SectionGuard, Servo, ServoOptions, StepOutput, StopReason,
+    TaskFeatures, Watchdog,
 };
 
 use sonoservo_estimation::EstimationError;

@@ -49,6 +49,53 @@ pub enum Residuals {
     Contour,
 }
 
+/// Keeps the image plane in the object: before a twist is returned, the
+/// probe's pose one period later is predicted with the estimated `bMo`, and
+/// while the plane would cut the egg less deeply than `min_depth` (or
+/// miss it) the twist is halved, at most `halvings` times. Off by default
+/// (the paper has no such guard); measured in `docs/robustness.md`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SectionGuard {
+    /// The control period the twist is applied for, s.
+    pub period: f64,
+    /// The shallowest section accepted ([`sonoservo_geometry::Section::depth`]:
+    /// 1 through the widest section's centre, 0 tangent). A step from a
+    /// shallower section must not make it shallower still.
+    pub min_depth: f64,
+    /// The most halvings of the twist.
+    pub halvings: u32,
+}
+
+impl SectionGuard {
+    /// The twist `v` at the robot pose `sMb` with the estimate `bMo`,
+    /// halved until the plane one period later keeps its depth; and the
+    /// factor applied.
+    pub fn apply(
+        &self,
+        egg: &Egg,
+        s_m_b: &Isometry3<f64>,
+        b_m_o: &Isometry3<f64>,
+        v: Vector6<f64>,
+    ) -> (Vector6<f64>, f64) {
+        let depth = |s_m_o: &Isometry3<f64>| {
+            sonoservo_geometry::Section::new(egg, s_m_o).map_or(0.0, |s| s.depth())
+        };
+        let floor = self.min_depth.min(depth(&(s_m_b * b_m_o)));
+        let (mut v, mut f) = (v, 1.0);
+        for _ in 0..self.halvings {
+            // bMs' = bMs·exp(v·dt), so sMb' = exp(−v·dt)·sMb.
+            let next = sonoservo_geometry::pose::se3_exp(&(-v * self.period)) * s_m_b * b_m_o;
+            if depth(&next) >= floor {
+                break;
+            }
+            v *= 0.5;
+            f *= 0.5;
+        }
+        (v, f)
+    }
+}
+
 /// The divergence watchdog of [`Servo::command`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -160,6 +207,9 @@ pub struct ServoOptions {
     pub contour_points: usize,
     /// The divergence watchdog of [`Servo::command`].
     pub watchdog: Watchdog,
+    /// Halve twists that would take the plane out of the object (off by
+    /// default).
+    pub section_guard: Option<SectionGuard>,
 }
 
 impl Default for ServoOptions {
@@ -177,6 +227,7 @@ impl Default for ServoOptions {
             residuals: Residuals::Features,
             contour_points: 20,
             watchdog: Watchdog::default(),
+            section_guard: None,
         }
     }
 }
@@ -190,6 +241,8 @@ pub struct StepOutput {
     pub unlimited: Vector6<f64>,
     /// The factor the limits applied (1 = none).
     pub saturation_factor: f64,
+    /// The factor the section guard applied (1 = none, or no guard).
+    pub section_factor: f64,
     /// The task function `e = C·(s − s*)`, features in
     /// [`ServoOptions::feature_unit`].
     pub e: Vector6<f64>,
@@ -476,10 +529,15 @@ impl Servo {
             &e,
         )?;
         let (twist, saturation_factor) = self.opts.saturation.apply(&unlimited);
+        let (twist, section_factor) = match self.opts.section_guard {
+            Some(g) => g.apply(&self.egg, s_m_b, &b_m_o, twist),
+            None => (twist, 1.0),
+        };
         Ok(StepOutput {
             twist,
             unlimited,
             saturation_factor,
+            section_factor,
             converged: e.norm() <= self.opts.convergence_threshold,
             e,
             lambda,

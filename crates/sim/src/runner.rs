@@ -138,23 +138,30 @@ pub fn run_until(
         (true, Some(p)) => p.to_isometry(&u).inverse(),
         _ => b_m_o,
     };
-    let mut opts = ServoOptions {
-        interaction: scenario.control.law.choice(),
-        gain: scenario.gain(),
-        saturation: scenario.saturation(),
-        estimate_online: scenario.estimation.online,
-        convergence_threshold: scenario.control.convergence.0,
-        task_features: scenario.control.task_features,
-        residuals: scenario.estimation.residuals,
-        watchdog: scenario.control.watchdog.unwrap_or_default(),
-        contour_points: match scenario.measurement {
-            MeasurementSpec::NoisyContour { rays, .. } | MeasurementSpec::Bmode { rays, .. } => {
-                rays.get()
-            }
-            MeasurementSpec::Exact => 20,
-        },
-        ..ServoOptions::default()
-    };
+    let mut opts =
+        ServoOptions {
+            interaction: scenario.control.law.choice(),
+            gain: scenario.gain(),
+            saturation: scenario.saturation(),
+            estimate_online: scenario.estimation.online,
+            convergence_threshold: scenario.control.convergence.0,
+            task_features: scenario.control.task_features,
+            residuals: scenario.estimation.residuals,
+            watchdog: scenario.control.watchdog.unwrap_or_default(),
+            section_guard: scenario.control.section_guard.map(|g| {
+                sonoservo_control::SectionGuard {
+                    period: scenario.control.dt.0,
+                    min_depth: g.min_depth.0,
+                    halvings: g.halvings,
+                }
+            }),
+            contour_points: match scenario.measurement {
+                MeasurementSpec::NoisyContour { rays, .. }
+                | MeasurementSpec::Bmode { rays, .. } => rays.get(),
+                MeasurementSpec::Exact => 20,
+            },
+            ..ServoOptions::default()
+        };
     opts.estimator = EstimatorOptions {
         window: scenario.estimation.window.get(),
         keyframes: scenario

@@ -207,6 +207,10 @@ pub struct ControlSpec {
     /// `sonoservo_control::Watchdog`).
     #[serde(default)]
     pub watchdog: Option<sonoservo_control::Watchdog>,
+    /// Halve twists that would take the image plane out of the egg within
+    /// one period (absent: no guard, the paper). The period is `dt`.
+    #[serde(default)]
+    pub section_guard: Option<SectionGuardSpec>,
     /// How close to the desired probe pose counts as arrived, in the file's
     /// units (default 0.05 cm and 0.5°): a run whose `e` vanishes farther
     /// away is a false convergence, not a success.
@@ -223,6 +227,22 @@ pub struct ArrivalSpec {
     pub translation: Positive,
     /// Rotation, file angle unit.
     pub rotation: Positive,
+}
+
+/// The section guard's parameters (`sonoservo_control::SectionGuard`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SectionGuardSpec {
+    /// The shallowest section depth accepted (0 tangent … 1 through the
+    /// widest section's centre).
+    pub min_depth: Positive,
+    /// The most halvings of a twist (default 6).
+    #[serde(default = "six")]
+    pub halvings: u32,
+}
+
+fn six() -> u32 {
+    6
 }
 
 /// The adaptive gain's parameters.
