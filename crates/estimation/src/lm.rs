@@ -331,25 +331,34 @@ where
     for k in 0..n.min(m) {
         let (head, tail) = a.split_at_mut((k + 1) * m);
         let col = &mut head[k * m + k..(k + 1) * m];
-        let scale = col.iter().fold(0.0f64, |s, v| s.max(v.abs()));
-        if scale == 0.0 {
-            continue;
-        }
-        let norm = scale * col.iter().map(|v| (v / scale).powi(2)).sum::<f64>().sqrt();
-        let alpha = if col[0] > 0.0 { -norm } else { norm };
+        // The plain sum of squares, unless it under- or overflows: then
+        // the scaled one (one pass and no divisions in the usual case).
+        let ss = col.iter().map(|v| v * v).sum::<f64>();
+        let norm = if ss.is_finite() && ss > 1e-280 {
+            ss.sqrt()
+        } else {
+            let scale = col.iter().fold(0.0f64, |s, v| s.max(v.abs()));
+            if scale == 0.0 {
+                continue;
+            }
+            scale * col.iter().map(|v| (v / scale).powi(2)).sum::<f64>().sqrt()
+        };
+        let x0 = col[0];
+        let alpha = if x0 > 0.0 { -norm } else { norm };
         col[0] -= alpha;
-        // ‖v‖² = 2·(‖x‖² − x₀·α) = 2·norm·(norm + |x₀|).
-        let vnorm2 = col.iter().map(|v| v * v).sum::<f64>();
-        if vnorm2 > 0.0 {
+        // ‖v‖² = ‖x‖² − x₀² + (x₀ − α)² = 2·norm·(norm + |x₀|).
+        let vnorm2 = 2.0 * norm * (norm + x0.abs());
+        if vnorm2 > 0.0 && vnorm2.is_finite() {
+            let two_over = 2.0 / vnorm2;
             for j in 0..n - k - 1 {
                 let cj = &mut tail[j * m + k..(j + 1) * m];
-                let f = 2.0 * col.iter().zip(cj.iter()).map(|(v, c)| v * c).sum::<f64>() / vnorm2;
+                let f = two_over * col.iter().zip(cj.iter()).map(|(v, c)| v * c).sum::<f64>();
                 for (c, v) in cj.iter_mut().zip(col.iter()) {
                     *c -= f * v;
                 }
             }
             let bk = &mut b[k..m];
-            let f = 2.0 * col.iter().zip(bk.iter()).map(|(v, c)| v * c).sum::<f64>() / vnorm2;
+            let f = two_over * col.iter().zip(bk.iter()).map(|(v, c)| v * c).sum::<f64>();
             for (c, v) in bk.iter_mut().zip(col.iter()) {
                 *c -= f * v;
             }
