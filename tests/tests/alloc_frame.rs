@@ -1,6 +1,6 @@
 //! The control step from a B-mode frame allocates nothing once warmed up:
 //! contour tracking in a caller-owned frame, the contour estimator (window
-//! of 10 keyframes, as `scenarios/task2-bmode.toml`) and the law, 1000
+//! of 10 keyframes and Huber weights, as `scenarios/task2-bmode.toml`) and the law, 1000
 //! steps under a counting global allocator.
 
 use nalgebra::{Isometry3, Point2};
@@ -33,6 +33,7 @@ fn a_thousand_steps_from_frames_allocate_nothing() {
         rotation: 1f64.to_radians(),
     });
     opts.estimator.lm.damping = Damping::Marquardt;
+    opts.estimator.huber = Some(5e-5);
     let mut servo = Servo::new(
         egg,
         Desired {

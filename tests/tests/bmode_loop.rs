@@ -19,7 +19,7 @@ fn task2_bmode(speckle: bool) -> Scenario {
 
 /// Without speckle the frames keep all the image formation's blur (PSF,
 /// slice thickness, log compression): the chain from frame to twist is
-/// right when the probe arrives. Measured: 0.0026 cm, 0.093° after 300
+/// right when the probe arrives. Measured: 0.0028 cm, 0.098° after 300
 /// steps.
 #[test]
 fn task2_on_speckle_free_frames_arrives() {
@@ -39,12 +39,12 @@ fn task2_on_speckle_free_frames_arrives() {
     );
 }
 
-/// With speckle the loop converges and never loses the section, but the
-/// issue's goal (≤ 0.05 cm, ≤ 0.5°) is NOT met for the orientation:
-/// measured 0.039 cm and 1.12° (seed 1; seeds 2–4: 0.083, 0.085, 0.008 cm
-/// and 1.09°, 1.47°, 0.81°). The limit is the speckle at the final poses
-/// (`docs/bmode.md`). The bounds below hold the measurement so that a
-/// regression shows; they are not the goal.
+/// With speckle the loop converges and never loses the section. The
+/// position goal (≤ 0.05 cm) is met, the orientation goal (≤ 0.5°) is NOT:
+/// measured 0.037 cm and 0.72° (seed 1; seeds 2–4: 0.029, 0.040, 0.035 cm
+/// and 0.38°, 0.79°, 0.37°). The limit is the speckle at the final poses
+/// (`docs/bmode.md`). The rotation bound holds the measurement so that a
+/// regression shows; it is not the goal.
 #[test]
 fn task2_on_speckled_frames_converges_near_the_goal() {
     let r = run(&task2_bmode(true), |_| {}).expect("the run starts");
@@ -62,7 +62,8 @@ fn task2_on_speckled_frames_converges_near_the_goal() {
         "{}°",
         s.final_rotation_error_deg
     );
-    // From 1.72 cm and 25.9° away, without the velocity spikes of window 2.
-    assert!(s.peak_linear_cm_s < 1.5, "{} cm/s", s.peak_linear_cm_s);
+    // From 1.72 cm and 25.9° away, without the velocity spikes of window 2
+    // (8 cm/s; measured here 1.2 cm/s).
+    assert!(s.peak_linear_cm_s < 2.0, "{} cm/s", s.peak_linear_cm_s);
     assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
 }

@@ -33,6 +33,8 @@ pub struct ContourView {
     /// `count` are this view's.
     points_b: Vec<Point3<f64>>,
     count: usize,
+    /// √w per point: 1 for plain least squares, Huber's otherwise.
+    sqrt_w: Vec<f64>,
 }
 
 /// Every view owns `per_view` rows; a view with fewer points (rays
@@ -63,7 +65,7 @@ impl LeastSquaresProblem for ContourProblem<'_> {
                 if !(g > 0.0) {
                     return Err(Undefined);
                 }
-                r[i * self.per_view + k] = self.egg.value(&op) / g;
+                r[i * self.per_view + k] = v.sqrt_w[k] * self.egg.value(&op) / g;
             }
         }
         Ok(())
@@ -80,8 +82,8 @@ impl LeastSquaresProblem for ContourProblem<'_> {
         let jl = so3_left_jacobian(&x.fixed_rows::<3>(3).into_owned());
         j.fill(0.0);
         for (i, v) in self.views.iter().enumerate() {
-            for (k, bp) in v.points_b[..v.count].iter().enumerate() {
-                let k = i * self.per_view + k;
+            for (p, bp) in v.points_b[..v.count].iter().enumerate() {
+                let k = i * self.per_view + p;
                 let d = bp.coords - t;
                 let op = Point3::from(rt * d);
                 let grad = self.egg.gradient(&op);
@@ -89,7 +91,7 @@ impl LeastSquaresProblem for ContourProblem<'_> {
                 if !(g > 0.0) {
                     return Err(Undefined);
                 }
-                let n = grad / g;
+                let n = grad * (v.sqrt_w[p] / g);
                 let dt = -(rt.transpose() * n); // (−Rᵀ)ᵀ n
                 let dr = (rt * skew(&d) * jl).transpose() * n;
                 for c in 0..3 {
@@ -187,12 +189,29 @@ impl OnlineContourEstimator {
                 s_m_b: *s_m_b,
                 points_b: vec![Point3::origin(); per_view],
                 count: 0,
+                sqrt_w: vec![1.0; per_view],
             },
         );
         v.s_m_b = *s_m_b;
         v.count = points.len();
         for (q, p) in v.points_b.iter_mut().zip(points) {
             *q = b_m_s * Point3::new(p.x, p.y, 0.0);
+        }
+        if let Some(delta) = self.opts.huber {
+            // Huber's weights at the estimate before this update.
+            let o_m_b = pose_from_params(&self.x).inverse();
+            for v in self.window.views_mut() {
+                for (w, bp) in v.sqrt_w.iter_mut().zip(&v.points_b[..v.count]) {
+                    let op = o_m_b * bp;
+                    let g = self.egg.gradient(&op).norm();
+                    let d = (self.egg.value(&op) / g).abs();
+                    *w = if d > delta && d.is_finite() {
+                        (delta / d).sqrt()
+                    } else {
+                        1.0
+                    };
+                }
+            }
         }
         let (views, ws) = self.window.parts(per_view);
         let len = views.len();
@@ -262,6 +281,7 @@ mod tests {
                     .map(|p| s_m_b.inverse() * Point3::new(p.x, p.y, 0.0))
                     .collect(),
                 count: pts.len(),
+                sqrt_w: vec![1.0; pts.len()],
             })
             .collect();
         let mut problem = ContourProblem {
@@ -319,5 +339,38 @@ mod tests {
         let e = est.estimate();
         assert!((e.translation.vector - b_m_o.translation.vector).norm() < 1e-10);
         assert!(e.rotation.angle_to(&b_m_o.rotation) < 1e-8);
+    }
+
+    #[test]
+    fn huber_weights_resist_an_outlying_point() {
+        // Two exact views, one point of each pushed 3 mm off its section.
+        let (egg, b_m_o, mut views) = setup();
+        for (_, pts) in views.iter_mut() {
+            pts[3].x += 3e-3;
+        }
+        let error = |huber: Option<f64>| {
+            let opts = EstimatorOptions {
+                huber,
+                ..EstimatorOptions::default()
+            };
+            let mut est = OnlineContourEstimator::new(egg, &b_m_o, 20, opts).unwrap();
+            for _ in 0..20 {
+                for (s_m_b, pts) in &views {
+                    est.update(s_m_b, pts).unwrap();
+                }
+            }
+            let e = est.estimate();
+            (e.translation.vector - b_m_o.translation.vector).norm()
+        };
+        let (plain, robust) = (error(None), error(Some(5e-5)));
+        assert!(robust < plain / 5.0, "plain {plain} m, Huber {robust} m");
+        assert!(
+            EstimatorOptions {
+                huber: Some(-1.0),
+                ..EstimatorOptions::default()
+            }
+            .validate()
+            .is_err()
+        );
     }
 }

@@ -151,6 +151,11 @@ pub struct EstimatorOptions {
     /// pose repeat one speckle pattern, so their errors do not average;
     /// keyframes bring other patterns.
     pub keyframes: Option<KeyframeSpacing>,
+    /// Huber's threshold (m) on the contour residuals (absent: plain least
+    /// squares). Points farther from the surface than this weigh
+    /// `threshold/distance`, the weights taken at the estimate before each
+    /// update (one reweighting per image).
+    pub huber: Option<f64>,
 }
 
 /// How far apart (either test) two probe poses are for both to be kept.
@@ -186,6 +191,7 @@ impl Default for EstimatorOptions {
             distinct_tolerance: 1e-9,
             feature_unit: 0.01,
             keyframes: None,
+            huber: None,
         }
     }
 }
@@ -211,6 +217,15 @@ impl EstimatorOptions {
                     reason: "must be finite and positive",
                 });
             }
+        }
+        if let Some(h) = self.huber
+            && !(h.is_finite() && h > 0.0)
+        {
+            return Err(EstimationError::InvalidOption {
+                name: "huber",
+                value: h,
+                reason: "must be finite and positive",
+            });
         }
         if let Some(k) = self.keyframes {
             for (name, v) in [
@@ -435,6 +450,11 @@ impl<V> Window<V> {
             capacity,
             workspaces: (0..capacity).map(|_| None).collect(),
         }
+    }
+
+    /// Every view, to update in place.
+    pub(crate) fn views_mut(&mut self) -> &mut [V] {
+        &mut self.views
     }
 
     /// The newest and the one before it, if any.

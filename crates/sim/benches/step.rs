@@ -93,8 +93,8 @@ fn bench(c: &mut Criterion) {
     }
     // From a frame: tracking (20 rays, refined) → contour estimator →
     // predicted features → ESM. The frame is the scanner's buffer, made
-    // before; the window is the paper's 2 images, and 25 keyframes as in
-    // scenarios/task2-bmode.toml (filled from 25 poses, then the newest
+    // before; the window is the paper's 2 images, and 25 keyframes with
+    // Huber weights as in scenarios/task2-bmode.toml (filled from 25 poses, then the newest
     // replaced each step).
     {
         use sonoservo_features::image::{
@@ -133,6 +133,7 @@ fn bench(c: &mut Criterion) {
                     translation: 1e-3,
                     rotation: 1f64.to_radians(),
                 });
+                opts.estimator.huber = Some(5e-5);
                 sv = Servo::new(s.egg, s.desired, &s.b_m_o, opts).unwrap();
                 // Views 2 mm apart fill the window.
                 for k in 0..window {

@@ -171,6 +171,7 @@ pub fn run_until(
                 translation: k.translation.0 * u.length.metres(),
                 rotation: k.rotation.0 * u.angle.radians(),
             }),
+        huber: scenario.estimation.huber.map(|h| h.0 * u.length.metres()),
         ..opts.estimator
     };
     opts.estimator.lm.max_iterations = scenario.estimation.max_iterations.get();

@@ -144,6 +144,10 @@ pub struct EstimationSpec {
     /// window instead of the latest images (absent: the latest images).
     #[serde(default)]
     pub keyframes: Option<ArrivalSpec>,
+    /// Huber's threshold on the contour residuals, file length unit
+    /// (absent: plain least squares).
+    #[serde(default)]
+    pub huber: Option<Positive>,
 }
 
 fn two() -> NonZeroUsize {
