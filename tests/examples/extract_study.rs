@@ -97,10 +97,7 @@ fn main() {
                 .unwrap()
                 .contour(20, None)
                 .unwrap()
-                .points
-                .iter()
-                .map(|c| c.point)
-                .collect();
+                .positions();
         let prev_centre = Point2::from(prev.iter().map(|p| p.coords).sum::<Vector2<f64>>() / 20.0);
         let centre = section.contour(20, None).unwrap().centroid();
         // The exact section, densely, in pixels: the distance to the curve.

@@ -64,6 +64,31 @@ pub fn task2_displacement() -> Isometry3<f64> {
     pose_from_rpy(&cm([1.6, -0.5, -0.4]), &deg([10.0, 20.0, 15.0]))
 }
 
+/// A servo for the paper's task 2 (egg, desired view, the initial estimate
+/// of `bMo`) with `opts`, and the initial robot pose `bMs₀`.
+pub fn task2_servo(
+    opts: sonoservo_control::ServoOptions,
+) -> (sonoservo_control::Servo, Isometry3<f64>) {
+    let egg = Egg::paper();
+    let b_m_o = o_m_b().inverse();
+    let b_m_s_star = b_m_o * desired_pose().inverse();
+    let s_star = sonoservo_features::features(
+        &sonoservo_geometry::section_coefficients(&egg, &desired_pose()).expect("the desired view"),
+    )
+    .expect("its features");
+    let servo = sonoservo_control::Servo::new(
+        egg,
+        sonoservo_control::Desired {
+            features: s_star,
+            b_m_s: b_m_s_star,
+        },
+        &o_m_b_initial_estimate().inverse(),
+        opts,
+    )
+    .expect("a valid servo");
+    (servo, b_m_s_star * task2_displacement().inverse())
+}
+
 /// SPEC.md's check value of `s` at [`desired_pose`], in centimetre units.
 pub const DESIRED_FEATURES_CM: [f64; 9] = [
     -0.818995, 14.331279, 0.175613, 0.124596, -2.997602, 10.817435, 28.161288, -0.729808, 30.293548,

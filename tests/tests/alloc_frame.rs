@@ -4,13 +4,12 @@
 //! steps under a counting global allocator.
 
 use nalgebra::{Isometry3, Point2};
-use sonoservo_control::{Desired, Residuals, Servo, ServoOptions, TaskFeatures};
+use sonoservo_control::{Residuals, ServoOptions, TaskFeatures};
 use sonoservo_estimation::{Damping, KeyframeSpacing};
-use sonoservo_features::features;
 use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour, track_contour};
-use sonoservo_geometry::{Egg, Section, section_coefficients};
+use sonoservo_geometry::{Egg, Section};
 use sonoservo_sim::bmode::{BMode, BModeOptions};
-use sonoservo_tests::{desired_pose, o_m_b, o_m_b_initial_estimate, task2_displacement};
+use sonoservo_tests::{desired_pose, o_m_b};
 
 #[global_allocator]
 static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
@@ -19,8 +18,6 @@ static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
 fn a_thousand_steps_from_frames_allocate_nothing() {
     let egg = Egg::paper();
     let b_m_o = o_m_b().inverse();
-    let b_m_s_star = b_m_o * desired_pose().inverse();
-    let s_star = features(&section_coefficients(&egg, &desired_pose()).unwrap()).unwrap();
     let mut opts = ServoOptions {
         residuals: Residuals::Contour,
         task_features: TaskFeatures::Predicted,
@@ -34,19 +31,10 @@ fn a_thousand_steps_from_frames_allocate_nothing() {
     });
     opts.estimator.lm.damping = Damping::Marquardt;
     opts.estimator.huber = Some(5e-5);
-    let mut servo = Servo::new(
-        egg,
-        Desired {
-            features: s_star,
-            b_m_s: b_m_s_star,
-        },
-        &o_m_b_initial_estimate().inverse(),
-        opts,
-    )
-    .unwrap();
+    let (mut servo, start) = sonoservo_tests::task2_servo(opts);
+    let b_m_s_star = b_m_o * desired_pose().inverse();
     // Four frames along the task-2 path, rendered beforehand: the
     // scanner's buffers.
-    let start = b_m_s_star * task2_displacement().inverse();
     let poses: Vec<Isometry3<f64>> = (0..4)
         .map(|k| start.lerp_slerp(&b_m_s_star, k as f64 / 4.0))
         .collect();

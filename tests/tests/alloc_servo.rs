@@ -2,12 +2,11 @@
 //! of task 2 (on-line estimation, ESM) under a counting global allocator,
 //! measurement by a noisy contour into caller-owned buffers included.
 
-use sonoservo_control::{Desired, Servo, ServoOptions};
-use sonoservo_features::features;
-use sonoservo_geometry::{Egg, pose::se3_exp, section_coefficients};
+use sonoservo_control::ServoOptions;
+use sonoservo_geometry::{Egg, pose::se3_exp};
 use sonoservo_sim::measure::Measurement;
 use sonoservo_sim::scenario::Noise;
-use sonoservo_tests::{desired_pose, o_m_b, o_m_b_initial_estimate, task2_displacement};
+use sonoservo_tests::o_m_b;
 
 #[global_allocator]
 static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
@@ -16,19 +15,7 @@ static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
 fn a_thousand_servo_steps_allocate_nothing() {
     let egg = Egg::paper();
     let b_m_o = o_m_b().inverse();
-    let b_m_s_star = b_m_o * desired_pose().inverse();
-    let s_star = features(&section_coefficients(&egg, &desired_pose()).unwrap()).unwrap();
-    let mut servo = Servo::new(
-        egg,
-        Desired {
-            features: s_star,
-            b_m_s: b_m_s_star,
-        },
-        &o_m_b_initial_estimate().inverse(),
-        ServoOptions::default(),
-    )
-    .unwrap();
-    let mut b_m_s = b_m_s_star * task2_displacement().inverse();
+    let (mut servo, mut b_m_s) = sonoservo_tests::task2_servo(ServoOptions::default());
     let mut exact = Measurement::Exact;
     let mut noisy = Measurement::noisy_contour(20, 1e-6, Noise::Uniform, 7);
     let mut step = |b_m_s: &mut nalgebra::Isometry3<f64>, m: &mut Measurement| {

@@ -235,10 +235,7 @@ fn extracted_contour_points_match_the_exact_section() {
                 .unwrap()
                 .contour(20, None)
                 .unwrap()
-                .points
-                .iter()
-                .map(|c| c.point)
-                .collect();
+                .positions();
         let origin = Point2::from(
             previous
                 .iter()

@@ -9,24 +9,10 @@ use sonoservo_control::{
 };
 use sonoservo_features::{Features, features};
 use sonoservo_geometry::{Egg, Section, pose::se3_exp, section_coefficients};
-use sonoservo_tests::{desired_pose, o_m_b, o_m_b_initial_estimate, task2_displacement};
+use sonoservo_tests::{desired_pose, o_m_b};
 
 fn servo(opts: ServoOptions) -> (Servo, Isometry3<f64>) {
-    let egg = Egg::paper();
-    let b_m_o = o_m_b().inverse();
-    let s_star = features(&section_coefficients(&egg, &desired_pose()).unwrap()).unwrap();
-    let b_m_s_star = b_m_o * desired_pose().inverse();
-    let s = Servo::new(
-        egg,
-        Desired {
-            features: s_star,
-            b_m_s: b_m_s_star,
-        },
-        &o_m_b_initial_estimate().inverse(),
-        opts,
-    )
-    .unwrap();
-    (s, b_m_s_star * task2_displacement().inverse())
+    sonoservo_tests::task2_servo(opts)
 }
 
 fn seen(b_m_s: &Isometry3<f64>) -> Features {

@@ -41,13 +41,7 @@ fn bench(c: &mut Criterion) {
         b.render(&egg, &s_m_o, &mut f).unwrap();
         let section = sonoservo_geometry::Section::new(&egg, &s_m_o).unwrap();
         let centre = section.interior_point();
-        let previous: Vec<_> = section
-            .contour(20, None)
-            .unwrap()
-            .points
-            .iter()
-            .map(|c| c.point)
-            .collect();
+        let previous: Vec<_> = section.contour(20, None).unwrap().positions();
         let img = GrayImage::new(f.cols, f.rows, &f.data).unwrap();
         let mut pts = [nalgebra::Point2::origin(); 20];
         for (name, opts) in [
