@@ -316,3 +316,92 @@ fn extracted_contour_points_match_the_exact_section() {
         refined.1
     );
 }
+
+/// The curvilinear array (the paper's probe kind): speckle statistics in
+/// the beams' grid, black outside the sector after scan conversion, the
+/// same frame on one core or all, and the contour found in it.
+#[test]
+fn convex_frames_scan_convert_the_beams() {
+    use sonoservo_features::image::{ExtractOptions, GrayImage, track_contour};
+    use sonoservo_sim::bmode::ConvexArray;
+    let opts = BModeOptions {
+        convex: Some(ConvexArray::default()),
+        ..BModeOptions::default()
+    };
+    let egg = Egg::paper();
+    // Homogeneous speckle, in the polar envelope.
+    let mut b = BMode::new(opts).unwrap();
+    let mut f = b.frame();
+    let far = Translation3::new(0.0, 0.0, 0.1) * desired_pose();
+    b.render(&egg, &Isometry3::from(far), &mut f).unwrap();
+    let (rows, cols) = (f.rows, f.cols);
+    let env = b.envelope();
+    let mut e = Vec::new();
+    for r in 20..rows - 20 {
+        for c in 40..cols - 40 {
+            e.push(env[r * cols + c] as f64);
+        }
+    }
+    let (m, s) = stats(&e);
+    println!("convex: envelope mean/std {:.3}", m / s);
+    assert!((m / s - 1.913).abs() <= 0.1, "mean/std {}", m / s);
+    // Outside the 60° sector (the top corners) black, inside not.
+    b.render(&egg, &desired_pose(), &mut f).unwrap();
+    assert_eq!(f.data[0], 0);
+    assert_eq!(f.data[cols - 1], 0);
+    let centre = f.data[(rows / 2) * cols + cols / 2];
+    assert!(centre > 0, "inside the sector");
+    let mut p = BMode::new(opts).unwrap().with_all_cores();
+    let mut fp = p.frame();
+    p.render(&egg, &desired_pose(), &mut fp).unwrap();
+    assert_eq!(f, fp, "all cores give the same frame");
+    // The contour, tracked from the exact one 1 mm away.
+    let section = Section::new(&egg, &desired_pose()).unwrap();
+    let previous = Section::new(
+        &egg,
+        &(Isometry3::translation(1e-3, 0.0, 0.0) * desired_pose()),
+    )
+    .unwrap()
+    .contour(20, None)
+    .unwrap()
+    .positions();
+    let img = GrayImage::new(f.cols, f.rows, &f.data).unwrap();
+    let mut pts = [Point2::origin(); 20];
+    let n = track_contour(
+        &img,
+        &f.mapping,
+        &previous,
+        &ExtractOptions::default(),
+        &mut pts,
+    )
+    .unwrap();
+    let dense: Vec<Point2<f64>> = section
+        .contour(3600, None)
+        .unwrap()
+        .positions()
+        .iter()
+        .map(|p| f.mapping.to_pixel(p))
+        .collect();
+    let mut errs: Vec<f64> = pts[..n]
+        .iter()
+        .map(|p| {
+            let q = f.mapping.to_pixel(p);
+            dense
+                .iter()
+                .map(|d| (d - q).norm())
+                .fold(f64::INFINITY, f64::min)
+        })
+        .collect();
+    errs.sort_by(f64::total_cmp);
+    println!(
+        "convex: {n} of 20 points, distance to the section median {:.2} px, max {:.2} px",
+        errs[errs.len() / 2],
+        errs[errs.len() - 1]
+    );
+    assert!(n >= 16, "{n} points");
+    assert!(
+        errs[errs.len() / 2] <= 2.0,
+        "median {} px",
+        errs[errs.len() / 2]
+    );
+}

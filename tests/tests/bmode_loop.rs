@@ -40,11 +40,12 @@ fn task2_on_speckle_free_frames_arrives() {
 }
 
 /// With speckle the loop converges and never loses the section. The
-/// position goal (≤ 0.05 cm) is met, the orientation goal (≤ 0.5°) is NOT:
-/// measured 0.037 cm and 0.72° (seed 1; seeds 2–4: 0.029, 0.040, 0.035 cm
-/// and 0.38°, 0.79°, 0.37°). The limit is the speckle at the final poses
-/// (`docs/bmode.md`). The rotation bound holds the measurement so that a
-/// regression shows; it is not the goal.
+/// position goal (≤ 0.05 cm) is met; the orientation goal (≤ 0.5°) is met
+/// on three phantoms of four but NOT on this one: measured 0.037 cm and
+/// 0.67° (seed 1; seeds 2–4: 0.012, 0.016, 0.026 cm and 0.18°, 0.41°,
+/// 0.43°). The limit is the speckle at the final poses (`docs/bmode.md`).
+/// The rotation bound holds the measurement so that a regression shows; it
+/// is not the goal.
 #[test]
 fn task2_on_speckled_frames_converges_near_the_goal() {
     let r = run(&task2_bmode(true), |_| {}).expect("the run starts");
@@ -62,8 +63,31 @@ fn task2_on_speckled_frames_converges_near_the_goal() {
         "{}°",
         s.final_rotation_error_deg
     );
-    // From 1.72 cm and 25.9° away, without the velocity spikes of window 2
-    // (8 cm/s; measured here 1.2 cm/s).
-    assert!(s.peak_linear_cm_s < 2.0, "{} cm/s", s.peak_linear_cm_s);
+    // From 1.72 cm and 25.9° away, within the scenario's 2 cm/s limit
+    // (measured 0.71 cm/s).
+    assert!(
+        s.peak_linear_cm_s <= 2.0 + 1e-9,
+        "{} cm/s",
+        s.peak_linear_cm_s
+    );
     assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
+}
+
+/// The curvilinear probe (`task2-bmode-convex.toml`): measured 0.039 cm and
+/// 0.40°, settled within the goal.
+#[test]
+fn task2_on_convex_probe_frames_settles() {
+    let (name, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task2-bmode-convex.toml")
+        .expect("built-in scenario");
+    let sc = Scenario::from_toml(name, text).expect("valid scenario");
+    let s = run(&sc, |_| {}).expect("the run starts").summary();
+    println!("{s:?}");
+    assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
+    assert!(
+        s.peak_linear_cm_s <= 2.0 + 1e-9,
+        "{} cm/s",
+        s.peak_linear_cm_s
+    );
 }

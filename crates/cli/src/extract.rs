@@ -23,18 +23,25 @@ fn numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>, String> {
     Ok(v)
 }
 
-/// The centre of the darkest 2 × 2 mm square (a hypoechoic target), by an
-/// integral image over a grid of 4-pixel steps.
+/// The centre of the darkest 2 × 2 mm square (a hypoechoic target), by
+/// integral images over a grid of 4-pixel steps. Squares holding black
+/// (0) pixels are skipped: outside a convex probe's sector, not tissue.
 fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
     let (w, h) = (frame.width, frame.height);
     let mut integral = vec![0u64; (w + 1) * (h + 1)];
+    let mut zeros = vec![0u64; (w + 1) * (h + 1)];
     for r in 0..h {
-        let mut row = 0u64;
+        let (mut row, mut zrow) = (0u64, 0u64);
         for c in 0..w {
             row += frame.data[r * w + c] as u64;
+            zrow += u64::from(frame.data[r * w + c] == 0);
             integral[(r + 1) * (w + 1) + c + 1] = integral[r * (w + 1) + c + 1] + row;
+            zeros[(r + 1) * (w + 1) + c + 1] = zeros[r * (w + 1) + c + 1] + zrow;
         }
     }
+    let boxed = |t: &[u64], r0: usize, r1: usize, c0: usize, c1: usize| {
+        t[r1 * (w + 1) + c1] + t[r0 * (w + 1) + c0] - t[r0 * (w + 1) + c1] - t[r1 * (w + 1) + c0]
+    };
     let o = map.to_pixel(&Point2::origin());
     let one_mm = map.to_pixel(&Point2::new(1e-3, 1e-3)) - o;
     let (hx, hy) = (
@@ -45,9 +52,10 @@ fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
     for r in (hy..h - hy).step_by(4) {
         for c in (hx..w - hx).step_by(4) {
             let (r0, r1, c0, c1) = (r - hy, r + hy, c - hx, c + hx);
-            let s = integral[r1 * (w + 1) + c1] + integral[r0 * (w + 1) + c0]
-                - integral[r0 * (w + 1) + c1]
-                - integral[r1 * (w + 1) + c0];
+            if boxed(&zeros, r0, r1, c0, c1) > 0 {
+                continue;
+            }
+            let s = boxed(&integral, r0, r1, c0, c1);
             let mean = s as f64 / ((r1 - r0) * (c1 - c0)) as f64;
             if mean < best {
                 best = mean;

@@ -42,9 +42,10 @@ commands:
             and 20 deg) for the ESM law with on-line estimation, with bMo
             known, the classical law, and +/-1 px noise (the paper's method
             and the robust one); CSV per configuration, success-rate plot
-  render [--pose TX,TY,TZ,R,P,Y] [--seed S] [--out FILE.png|.pgm]
+  render [--pose TX,TY,TZ,R,P,Y] [--seed S] [--convex] [--out FILE.png|.pgm]
             the B-mode frame (576x768) the probe sees at a pose (cm, deg;
-            default: the desired view)
+            default: the desired view); --convex: a curvilinear array
+            (60 mm radius, 60 deg sector) instead of the linear one
   extract IMAGE [--mapping SX,SY,IXC,IYC] [--at COL,ROW] [--rays N]
         [--overlay FILE.png] [--json]
             the contour in an 8-bit grayscale PNG or PGM frame (rays from

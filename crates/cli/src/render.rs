@@ -13,6 +13,7 @@ pub(crate) fn run(args: &[String]) -> Result<(), String> {
     let mut out = PathBuf::from("frame.png");
     let mut pose = None;
     let mut seed = 1;
+    let mut convex = None;
     let mut it = args.iter();
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -40,6 +41,7 @@ pub(crate) fn run(args: &[String]) -> Result<(), String> {
                     &deg([v[3], v[4], v[5]]),
                 ));
             }
+            "--convex" => convex = Some(sonoservo_sim::bmode::ConvexArray::default()),
             other => {
                 return Err(format!(
                     "render: unknown option {other:?} (see sonoservo --help)"
@@ -50,6 +52,7 @@ pub(crate) fn run(args: &[String]) -> Result<(), String> {
     let s_m_o = pose.unwrap_or_else(desired_pose);
     let mut b = BMode::new(BModeOptions {
         seed,
+        convex,
         ..BModeOptions::default()
     })
     .map_err(|e| e.to_string())?;

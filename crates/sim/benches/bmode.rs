@@ -67,6 +67,17 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    {
+        let mut b = BMode::new(BModeOptions {
+            convex: Some(sonoservo_sim::bmode::ConvexArray::default()),
+            ..BModeOptions::default()
+        })
+        .unwrap();
+        let mut f = b.frame();
+        c.bench_function("B-mode frame 576x768, convex array, one core", |bch| {
+            bch.iter(|| b.render(&egg, black_box(&s_m_o), &mut f).unwrap())
+        });
+    }
     let mut b = BMode::new(BModeOptions::default())
         .unwrap()
         .with_all_cores();

@@ -58,6 +58,31 @@ pub struct BModeOptions {
     /// blur, no speckle noise, to tell what the noise does from what the
     /// geometry does (slower; it allocates).
     pub speckle: bool,
+    /// A curvilinear (convex) array instead of the linear one (default):
+    /// beams fan out from the centre of curvature, the image is formed
+    /// along them and scan-converted to the frame. Not with `speckle = false`.
+    pub convex: Option<ConvexArray>,
+}
+
+/// A curvilinear array, like the paper's 5–10 MHz probe: its face is an arc
+/// of `radius` about a centre above the image origin, and its beams fan out
+/// over `sector` (full angle, rad), each covering the frame's depth range.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ConvexArray {
+    /// Radius of curvature of the face, m (the SonoSite C60's 60 mm).
+    pub radius: f64,
+    /// Angle between the outermost beams, rad.
+    pub sector: f64,
+}
+
+impl Default for ConvexArray {
+    fn default() -> Self {
+        Self {
+            radius: 0.06,
+            sector: 60f64.to_radians(),
+        }
+    }
 }
 
 impl Default for BModeOptions {
@@ -77,6 +102,7 @@ impl Default for BModeOptions {
             dynamic_range_db: 50.0,
             seed: 1,
             speckle: true,
+            convex: None,
         }
     }
 }
@@ -115,6 +141,21 @@ pub struct BMode {
     background_rms: f32,
     /// Spread the scattering over the cores (rayon); off by default.
     parallel: bool,
+    /// Convex arrays: the lateral kernel per depth sample (the beams
+    /// spread, so a fixed beam width spans fewer beams with depth), and the
+    /// scan conversion per pixel: the polar sample's index and weights
+    /// (`u32::MAX` outside the sector).
+    convex: Option<ConvexTables>,
+}
+
+#[derive(Debug, Clone)]
+struct ConvexTables {
+    lateral: Vec<Vec<f32>>,
+    /// (sin, cos) of each beam's angle.
+    beams: Vec<(f64, f64)>,
+    scan: Vec<(u32, f32, f32)>,
+    /// The display in the polar grid, before scan conversion.
+    polar: Vec<f32>,
 }
 
 fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
@@ -175,7 +216,76 @@ impl BMode {
         let kl: f64 = lateral.iter().map(|v| (*v as f64).powi(2)).sum();
         let background_rms = ((2.0 / 3.0) * ew * ka * kl).sqrt() as f32;
         let n = opts.rows * opts.cols;
+        let (axial, convex, background_rms) = match opts.convex {
+            None => (axial, None, background_rms),
+            Some(c) => {
+                if !(c.radius.is_finite() && c.radius > 0.0 && c.sector > 0.0 && c.sector < 3.0) {
+                    return Err(SimError::Invalid(
+                        "convex array: radius > 0 and 0 < sector < 3 rad".into(),
+                    ));
+                }
+                if !opts.speckle {
+                    return Err(SimError::Invalid(
+                        "convex array: speckle-free frames are for the linear array only".into(),
+                    ));
+                }
+                let (rows, cols) = (opts.rows, opts.cols);
+                let depth = (opts.y_range.1 - opts.y_range.0).abs();
+                let d_rho = depth / (rows - 1) as f64;
+                let d_theta = c.sector / (cols - 1) as f64;
+                let axial = gaussian_kernel(opts.axial_sigma / d_rho);
+                // Each depth's lateral kernel, scaled to unit energy so that
+                // the speckle's brightness does not change with depth.
+                let lateral: Vec<Vec<f32>> = (0..rows)
+                    .map(|r| {
+                        let rho = c.radius + d_rho * r as f64;
+                        let k = gaussian_kernel(opts.lateral_sigma / (rho * d_theta));
+                        let e = k.iter().map(|v| v * v).sum::<f32>().sqrt();
+                        k.iter().map(|v| v / e).collect()
+                    })
+                    .collect();
+                let scan = (0..n)
+                    .map(|i| {
+                        let p =
+                            mapping.to_metric(&Point2::new((i % cols) as f64, (i / cols) as f64));
+                        // Polar about the centre of curvature at (0, R).
+                        let (dx, dy) = (p.x, c.radius - p.y);
+                        let (rho, theta) = (dx.hypot(dy), dx.atan2(dy));
+                        let fr = (rho - c.radius) / d_rho;
+                        let fc = (theta + 0.5 * c.sector) / d_theta;
+                        if !(fr >= 0.0
+                            && fc >= 0.0
+                            && fr < (rows - 1) as f64
+                            && fc < (cols - 1) as f64)
+                        {
+                            return (u32::MAX, 0.0, 0.0);
+                        }
+                        let (r0, c0) = (fr as usize, fc as usize);
+                        (
+                            (r0 * cols + c0) as u32,
+                            (fr - r0 as f64) as f32,
+                            (fc - c0 as f64) as f32,
+                        )
+                    })
+                    .collect();
+                let ka: f64 = axial.iter().map(|v| (*v as f64).powi(2)).sum();
+                let rms = ((2.0 / 3.0) * ew * ka).sqrt() as f32;
+                (
+                    axial,
+                    Some(ConvexTables {
+                        beams: (0..cols)
+                            .map(|b| (-0.5 * c.sector + d_theta * b as f64).sin_cos())
+                            .collect(),
+                        lateral,
+                        scan,
+                        polar: vec![0.0; n],
+                    }),
+                    rms,
+                )
+            }
+        };
         Ok(Self {
+            convex,
             opts,
             mapping,
             axial,
@@ -254,8 +364,17 @@ impl BMode {
         let box_ = egg.half_extents();
         // In lattice units (q = p/h + ½, floored to the scatterer's index),
         // stepped along the row: one add per coordinate per sample.
-        let box_q = box_ * inv_h;
-        let h = o.scatterer_spacing;
+        let scatter = Scatter {
+            egg,
+            box_q: box_ * inv_h,
+            h: o.scatterer_spacing,
+            seed: o.seed,
+            inside: o.inside_echogenicity,
+            weights,
+        };
+        if let (Some(c), Some(_)) = (o.convex, &self.convex) {
+            return self.render_convex(&map, &scatter, c, out);
+        }
         let scatter_row = |r: usize, re: &mut [f32], im: &mut [f32]| {
             let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
             let (ph_s, ph_c) = (two_k * y).sin_cos();
@@ -266,21 +385,9 @@ impl BMode {
             let mut q: [Vector3<f64>; ELEVATION_SAMPLES] =
                 std::array::from_fn(|k| (base + n * offsets[k]) * inv_h + Vector3::repeat(0.5));
             for c in 0..cols {
-                let (mut ar, mut ai) = (0.0f64, 0.0f64);
-                for k in 0..ELEVATION_SAMPLES {
-                    let qk = q[k];
-                    let hsh = hash(floor_i64(qk.x), floor_i64(qk.y), floor_i64(qk.z), o.seed);
-                    let u = (hsh >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
-                    let v = ((hsh << 21) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
-                    // The egg's box first: most of the field is far outside.
-                    let inside = (qk.x - 0.5).abs() < box_q.x
-                        && (qk.y - 0.5).abs() < box_q.y
-                        && (qk.z - 0.5).abs() < box_q.z
-                        && egg.contains(&Point3::from((qk - Vector3::repeat(0.5)) * h));
-                    let echo = if inside { o.inside_echogenicity } else { 1.0 };
-                    ar += weights[k] * echo * u;
-                    ai += weights[k] * echo * v;
-                    q[k] += step;
+                let (ar, ai) = scatter.at(&q);
+                for qk in q.iter_mut() {
+                    *qk += step;
                 }
                 // Two-way phase of the depth.
                 re[c] = (ar * ph_c - ai * ph_s) as f32;
@@ -402,8 +509,20 @@ fn convolve_columns(src: &[f32], dst: &mut [f32], rows: usize, cols: usize, k: &
 }
 
 fn convolve_rows(src: &[f32], dst: &mut [f32], rows: usize, cols: usize, k: &[f32]) {
-    let half = k.len() / 2;
+    convolve_rows_with(src, dst, rows, cols, |_| k)
+}
+
+/// Row `r` convolved with `kernel(r)`.
+fn convolve_rows_with<'k>(
+    src: &[f32],
+    dst: &mut [f32],
+    rows: usize,
+    cols: usize,
+    kernel: impl Fn(usize) -> &'k [f32],
+) {
     for r in 0..rows {
+        let k = kernel(r);
+        let half = k.len() / 2;
         let s = &src[r * cols..(r + 1) * cols];
         let d = &mut dst[r * cols..(r + 1) * cols];
         d.fill(0.0);
@@ -423,6 +542,135 @@ fn convolve_rows(src: &[f32], dst: &mut [f32], rows: usize, cols: usize, k: &[f3
                 *o += w * v;
             }
         }
+    }
+}
+
+/// What the scattering pass needs per point: the phantom and the egg.
+struct Scatter<'a> {
+    egg: &'a Egg,
+    /// The egg's half extents, in lattice units.
+    box_q: Vector3<f64>,
+    /// Lattice spacing, m.
+    h: f64,
+    seed: u64,
+    inside: f64,
+    weights: [f64; ELEVATION_SAMPLES],
+}
+
+impl Scatter<'_> {
+    /// The complex amplitude (re, im) of the scatterers at the elevation
+    /// samples `q` (lattice units, `p/h + ½`), weighted by the slice
+    /// profile and the echogenicity.
+    #[inline]
+    fn at(&self, q: &[Vector3<f64>; ELEVATION_SAMPLES]) -> (f64, f64) {
+        let (mut ar, mut ai) = (0.0f64, 0.0f64);
+        for (qk, w) in q.iter().zip(&self.weights) {
+            let hsh = hash(floor_i64(qk.x), floor_i64(qk.y), floor_i64(qk.z), self.seed);
+            let u = (hsh >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            let v = ((hsh << 21) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            // The egg's box first: most of the field is far outside.
+            let inside = (qk.x - 0.5).abs() < self.box_q.x
+                && (qk.y - 0.5).abs() < self.box_q.y
+                && (qk.z - 0.5).abs() < self.box_q.z
+                && self
+                    .egg
+                    .contains(&Point3::from((qk - Vector3::repeat(0.5)) * self.h));
+            let echo = if inside { self.inside } else { 1.0 };
+            ar += w * echo * u;
+            ai += w * echo * v;
+        }
+        (ar, ai)
+    }
+}
+
+impl BMode {
+    /// The convex array: scatterers along each beam (sample `r` at radius
+    /// `R + r·Δρ`, beam `b` at angle `−sector/2 + b·Δθ`), the axial PSF
+    /// along the beams, the lateral PSF across them (its width in beams
+    /// shrinking with depth), envelope and log compression in the polar
+    /// grid, then bilinear scan conversion to the frame; outside the
+    /// sector is black.
+    fn render_convex(
+        &mut self,
+        map: &PlaneMap,
+        scatter: &Scatter<'_>,
+        c: ConvexArray,
+        out: &mut Frame,
+    ) -> Result<(), SimError> {
+        let o = self.opts;
+        let (rows, cols) = (o.rows, o.cols);
+        let Some(tables) = self.convex.as_mut() else {
+            return Err(SimError::Invalid("no convex tables".into()));
+        };
+        let d_rho = (o.y_range.1 - o.y_range.0).abs() / (rows - 1) as f64;
+        let inv_h = 1.0 / o.scatterer_spacing;
+        let two_k = 4.0 * std::f64::consts::PI * o.centre_frequency / o.sound_speed;
+        let n = map.normal();
+        let offsets: [f64; ELEVATION_SAMPLES] =
+            std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
+        let beams = &tables.beams;
+        let scatter_row = |r: usize, re: &mut [f32], im: &mut [f32]| {
+            let rho = c.radius + d_rho * r as f64;
+            let (ph_s, ph_c) = (two_k * (rho - c.radius)).sin_cos();
+            for (b, &(st, ct)) in beams.iter().enumerate() {
+                let base = map
+                    .to_object(&Point2::new(rho * st, c.radius - rho * ct))
+                    .coords;
+                let q: [Vector3<f64>; ELEVATION_SAMPLES] =
+                    std::array::from_fn(|k| (base + n * offsets[k]) * inv_h + Vector3::repeat(0.5));
+                let (ar, ai) = scatter.at(&q);
+                re[b] = (ar * ph_c - ai * ph_s) as f32;
+                im[b] = (ar * ph_s + ai * ph_c) as f32;
+            }
+        };
+        if self.parallel {
+            use rayon::prelude::*;
+            self.re
+                .par_chunks_mut(cols)
+                .zip(self.im.par_chunks_mut(cols))
+                .enumerate()
+                .for_each(|(r, (re, im))| scatter_row(r, re, im));
+        } else {
+            for (r, (re, im)) in self
+                .re
+                .chunks_mut(cols)
+                .zip(self.im.chunks_mut(cols))
+                .enumerate()
+            {
+                scatter_row(r, re, im);
+            }
+        }
+        convolve_columns(&self.re, &mut self.tmp_re, rows, cols, &self.axial);
+        convolve_columns(&self.im, &mut self.tmp_im, rows, cols, &self.axial);
+        convolve_rows_with(&self.tmp_re, &mut self.re, rows, cols, |r| {
+            &tables.lateral[r]
+        });
+        convolve_rows_with(&self.tmp_im, &mut self.im, rows, cols, |r| {
+            &tables.lateral[r]
+        });
+        let dr = o.dynamic_range_db as f32;
+        let top_db = 20.0 * (self.background_rms * 10f32.powf(15.0 / 20.0)).log10();
+        for i in 0..rows * cols {
+            let e2 = self.re[i] * self.re[i] + self.im[i] * self.im[i];
+            self.envelope[i] = e2.sqrt();
+            let db = 10.0 * e2.max(1e-30).log10() - top_db;
+            tables.polar[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0);
+        }
+        // Scan conversion of the displayed (log-compressed) values, as
+        // scanners do.
+        let p = &tables.polar;
+        for (px, &(i, fr, fc)) in out.data.iter_mut().zip(&tables.scan) {
+            *px = if i == u32::MAX {
+                0
+            } else {
+                let i = i as usize;
+                let top = p[i] * (1.0 - fc) + p[i + 1] * fc;
+                let bottom = p[i + cols] * (1.0 - fc) + p[i + cols + 1] * fc;
+                (top * (1.0 - fr) + bottom * fr).round() as u8
+            };
+        }
+        out.mapping = self.mapping;
+        Ok(())
     }
 }
 

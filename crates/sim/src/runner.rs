@@ -211,11 +211,13 @@ pub fn run_until(
             rays,
             seed,
             speckle,
+            convex,
         } => {
             // Frames are identical on one core or all; all is faster.
             let synth = BMode::new(BModeOptions {
                 seed,
                 speckle,
+                convex: convex.then(crate::bmode::ConvexArray::default),
                 ..BModeOptions::default()
             })?
             .with_all_cores();

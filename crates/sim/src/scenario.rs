@@ -319,6 +319,10 @@ pub enum MeasurementSpec {
         /// same blur without speckle noise (`BModeOptions::speckle`).
         #[serde(default = "yes")]
         speckle: bool,
+        /// A curvilinear array (60 mm radius, 60° sector, as the paper's
+        /// probe) instead of the linear one (default false).
+        #[serde(default)]
+        convex: bool,
     },
 }
 
@@ -562,6 +566,10 @@ pub fn builtin() -> Vec<(&'static str, &'static str)> {
         (
             "task2-bmode.toml",
             include_str!("../scenarios/task2-bmode.toml"),
+        ),
+        (
+            "task2-bmode-convex.toml",
+            include_str!("../scenarios/task2-bmode-convex.toml"),
         ),
     ]
 }
