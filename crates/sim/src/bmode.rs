@@ -394,23 +394,7 @@ impl BMode {
                 im[c] = (ar * ph_s + ai * ph_c) as f32;
             }
         };
-        if self.parallel {
-            use rayon::prelude::*;
-            self.re
-                .par_chunks_mut(cols)
-                .zip(self.im.par_chunks_mut(cols))
-                .enumerate()
-                .for_each(|(r, (re, im))| scatter_row(r, re, im));
-        } else {
-            for (r, (re, im)) in self
-                .re
-                .chunks_mut(cols)
-                .zip(self.im.chunks_mut(cols))
-                .enumerate()
-            {
-                scatter_row(r, re, im);
-            }
-        }
+        each_row(&mut self.re, &mut self.im, cols, self.parallel, scatter_row);
         // 2. Axial (along rows) then lateral (along columns) PSF envelopes.
         convolve_columns(&self.re, &mut self.tmp_re, rows, cols, &self.axial);
         convolve_columns(&self.im, &mut self.tmp_im, rows, cols, &self.axial);
@@ -545,6 +529,28 @@ fn convolve_rows_with<'k>(
     }
 }
 
+/// `row(r, re_r, im_r)` for every row of the two buffers, on all cores
+/// (rayon) or on one; the rows are independent, so the result is the same.
+fn each_row(
+    re: &mut [f32],
+    im: &mut [f32],
+    cols: usize,
+    parallel: bool,
+    row: impl Fn(usize, &mut [f32], &mut [f32]) + Sync,
+) {
+    if parallel {
+        use rayon::prelude::*;
+        re.par_chunks_mut(cols)
+            .zip(im.par_chunks_mut(cols))
+            .enumerate()
+            .for_each(|(r, (a, b))| row(r, a, b));
+    } else {
+        for (r, (a, b)) in re.chunks_mut(cols).zip(im.chunks_mut(cols)).enumerate() {
+            row(r, a, b);
+        }
+    }
+}
+
 /// What the scattering pass needs per point: the phantom and the egg.
 struct Scatter<'a> {
     egg: &'a Egg,
@@ -623,23 +629,7 @@ impl BMode {
                 im[b] = (ar * ph_s + ai * ph_c) as f32;
             }
         };
-        if self.parallel {
-            use rayon::prelude::*;
-            self.re
-                .par_chunks_mut(cols)
-                .zip(self.im.par_chunks_mut(cols))
-                .enumerate()
-                .for_each(|(r, (re, im))| scatter_row(r, re, im));
-        } else {
-            for (r, (re, im)) in self
-                .re
-                .chunks_mut(cols)
-                .zip(self.im.chunks_mut(cols))
-                .enumerate()
-            {
-                scatter_row(r, re, im);
-            }
-        }
+        each_row(&mut self.re, &mut self.im, cols, self.parallel, scatter_row);
         convolve_columns(&self.re, &mut self.tmp_re, rows, cols, &self.axial);
         convolve_columns(&self.im, &mut self.tmp_im, rows, cols, &self.axial);
         convolve_rows_with(&self.tmp_re, &mut self.re, rows, cols, |r| {
