@@ -26,7 +26,7 @@ mod pose;
 pub use contour::{ContourView, OnlineContourEstimator};
 pub use lm::{
     Damping, JacobianCheck, LeastSquaresProblem, LmDims, LmOptions, LmReport, Termination,
-    Undefined, Workspace, check_jacobian_fd, minimize, minimize_in,
+    Undefined, Workspace, check_jacobian_fd, minimize, minimize_in, solve_linear_in,
 };
 pub use pose::{
     EstimatorOptions, KeyframeSpacing, OnlineEstimator, PoseEstimate, Posedness, View,
@@ -102,6 +102,9 @@ pub enum EstimationError {
         /// The estimator's points per view.
         max: usize,
     },
+    /// A linear least-squares system whose matrix is rank-deficient.
+    #[error("the system is singular (rank-deficient matrix)")]
+    SingularSystem,
     /// No views to estimate from.
     #[error("the estimation window is empty")]
     EmptyWindow,

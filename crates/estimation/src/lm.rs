@@ -315,6 +315,24 @@ fn givens_push<N: Dim>(
     }
 }
 
+/// `Σ aᵢbᵢ` with four partial sums, which the compiler can keep in vector
+/// registers (a single running sum must be added in order, one at a time).
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f64; 4];
+    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for k in 0..4 {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}
+
 /// QR of `J` against `r` by Householder reflections, in place in `ws.j`:
 /// `‖J·h + r‖² = ‖R·h + z‖² + const`. (Householder needs one square root
 /// per column where Givens needs one per entry: 3× faster on the pose
@@ -333,7 +351,7 @@ where
         let col = &mut head[k * m + k..(k + 1) * m];
         // The plain sum of squares, unless it under- or overflows: then
         // the scaled one (one pass and no divisions in the usual case).
-        let ss = col.iter().map(|v| v * v).sum::<f64>();
+        let ss = dot(col, col);
         let norm = if ss.is_finite() && ss > 1e-280 {
             ss.sqrt()
         } else {
@@ -352,13 +370,13 @@ where
             let two_over = 2.0 / vnorm2;
             for j in 0..n - k - 1 {
                 let cj = &mut tail[j * m + k..(j + 1) * m];
-                let f = two_over * col.iter().zip(cj.iter()).map(|(v, c)| v * c).sum::<f64>();
+                let f = two_over * dot(col, cj);
                 for (c, v) in cj.iter_mut().zip(col.iter()) {
                     *c -= f * v;
                 }
             }
             let bk = &mut b[k..m];
-            let f = two_over * col.iter().zip(bk.iter()).map(|(v, c)| v * c).sum::<f64>();
+            let f = two_over * dot(col, bk);
             for (c, v) in bk.iter_mut().zip(col.iter()) {
                 *c -= f * v;
             }
@@ -430,6 +448,56 @@ where
         }
     }
     Ok(())
+}
+
+/// The linear least-squares solution `x = argmin ‖A·x − b‖` by the
+/// solver's own QR (Householder, in place in `ws`, no allocation), e.g.
+/// for a Gauss–Newton step outside the LM loop. `A` is `m × n` with
+/// `m ≥ n`; an error for mismatched sizes, non-finite entries or a
+/// rank-deficient `A`.
+///
+/// ```
+/// use nalgebra::{Dyn, OMatrix, OVector, U2};
+/// use sonoservo_estimation::{Workspace, solve_linear_in};
+/// // Fit y = a + b·t to three points.
+/// let a = OMatrix::<f64, Dyn, U2>::from_row_slice(&[1.0, 0.0, 1.0, 1.0, 1.0, 2.0]);
+/// let b = OVector::<f64, Dyn>::from_column_slice(&[1.0, 3.0, 5.0]);
+/// let mut ws = Workspace::new(U2, Dyn(3));
+/// let x = solve_linear_in(&a, &b, &mut ws)?;
+/// assert!((x[0] - 1.0).abs() < 1e-12 && (x[1] - 2.0).abs() < 1e-12);
+/// # Ok::<(), sonoservo_estimation::EstimationError>(())
+/// ```
+pub fn solve_linear_in<'w, N: Dim, M: Dim>(
+    a: &OMatrix<f64, M, N>,
+    b: &OVector<f64, M>,
+    ws: &'w mut Workspace<N, M>,
+) -> Result<&'w OVector<f64, N>, EstimationError>
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    let (m, n) = a.shape_generic();
+    if !ws.fits(n, m) || b.len() != a.nrows() || a.nrows() < a.ncols() {
+        return Err(EstimationError::DimensionMismatch {
+            parameters: a.ncols(),
+            residuals: b.len(),
+        });
+    }
+    check_jacobian(a)?;
+    check_residuals(b)?;
+    ws.j.copy_from(a);
+    // The LM's step h minimises ‖J·h + r‖: with r = −b, h = x.
+    ws.r.copy_from(b);
+    ws.r.neg_mut();
+    factor(ws);
+    let scale = ws.rf.diagonal().amax();
+    if !(scale > 0.0) || ws.rf.diagonal().iter().any(|d| d.abs() <= 1e-14 * scale) {
+        return Err(EstimationError::SingularSystem);
+    }
+    ws.d.fill(0.0);
+    if !damped_step(ws, 0.0) {
+        return Err(EstimationError::SingularSystem);
+    }
+    Ok(&ws.h)
 }
 
 /// Minimises `½‖r(x)‖²` from `x0`, allocating its own buffers.
@@ -702,5 +770,37 @@ mod tests {
                 assert_eq!(ws.rf[(a, b)], 0.0);
             }
         }
+    }
+
+    #[test]
+    fn linear_least_squares_matches_the_svd() {
+        use nalgebra::{Dyn, U6};
+        // A tall, well-conditioned system with a non-zero residual.
+        let m = 40;
+        let a = OMatrix::<f64, Dyn, U6>::from_fn(m, |r, c| {
+            ((r * 7 + c * 13) % 11) as f64 - 5.0 + 0.1 * (r as f64).sin()
+        });
+        let b = OVector::<f64, Dyn>::from_fn(m, |r, _| (r as f64 * 0.37).cos());
+        let mut ws = Workspace::new(U6, Dyn(m));
+        let x = *solve_linear_in(&a, &b, &mut ws).unwrap();
+        let svd = a.clone().svd(true, true);
+        let reference = svd.solve(&b, 1e-12).unwrap();
+        assert!(
+            (x - reference).norm() < 1e-12 * reference.norm(),
+            "{x} vs {reference}"
+        );
+        // Rank-deficient: two equal columns.
+        let mut bad = a.clone();
+        let c0 = bad.column(0).into_owned();
+        bad.set_column(1, &c0);
+        assert!(matches!(
+            solve_linear_in(&bad, &b, &mut ws),
+            Err(EstimationError::SingularSystem)
+        ));
+        let short = OVector::<f64, Dyn>::zeros(m - 1);
+        assert!(solve_linear_in(&a, &short, &mut ws).is_err());
+        let mut nan = a.clone();
+        nan[(3, 2)] = f64::NAN;
+        assert!(solve_linear_in(&nan, &b, &mut ws).is_err());
     }
 }
