@@ -15,22 +15,28 @@ fn stats(v: &[f64]) -> (f64, f64) {
 /// = 1.913, and 20·log10 of it has a standard deviation of 5.57 dB.
 /// Measured over a whole homogeneous frame (the plane 10 cm from the egg):
 /// see the printed values; both within the bounds below.
-#[test]
-fn homogeneous_speckle_is_rayleigh() {
-    let mut b = BMode::new(BModeOptions::default()).unwrap();
+/// The envelope of a frame whose plane misses the egg (homogeneous
+/// speckle), away from the borders where the kernels are cut.
+fn homogeneous_envelope(opts: BModeOptions) -> Vec<f64> {
+    let mut b = BMode::new(opts).unwrap();
     let mut f = b.frame();
     let far = Translation3::new(0.0, 0.0, 0.1) * desired_pose();
     b.render(&Egg::paper(), &Isometry3::from(far), &mut f)
         .unwrap();
     let (rows, cols) = (f.rows, f.cols);
     let env = b.envelope();
-    // Away from the borders, where the kernels are cut.
     let mut e = Vec::new();
     for r in 20..rows - 20 {
         for c in 40..cols - 40 {
             e.push(env[r * cols + c] as f64);
         }
     }
+    e
+}
+
+#[test]
+fn homogeneous_speckle_is_rayleigh() {
+    let e = homogeneous_envelope(BModeOptions::default());
     let (m, s) = stats(&e);
     let db: Vec<f64> = e.iter().map(|x| 20.0 * x.log10()).collect();
     let (_, sdb) = stats(&db);
@@ -330,22 +336,13 @@ fn convex_frames_scan_convert_the_beams() {
     };
     let egg = Egg::paper();
     // Homogeneous speckle, in the polar envelope.
-    let mut b = BMode::new(opts).unwrap();
-    let mut f = b.frame();
-    let far = Translation3::new(0.0, 0.0, 0.1) * desired_pose();
-    b.render(&egg, &Isometry3::from(far), &mut f).unwrap();
-    let (rows, cols) = (f.rows, f.cols);
-    let env = b.envelope();
-    let mut e = Vec::new();
-    for r in 20..rows - 20 {
-        for c in 40..cols - 40 {
-            e.push(env[r * cols + c] as f64);
-        }
-    }
-    let (m, s) = stats(&e);
+    let (m, s) = stats(&homogeneous_envelope(opts));
     println!("convex: envelope mean/std {:.3}", m / s);
     assert!((m / s - 1.913).abs() <= 0.1, "mean/std {}", m / s);
     // Outside the 60° sector (the top corners) black, inside not.
+    let mut b = BMode::new(opts).unwrap();
+    let mut f = b.frame();
+    let (rows, cols) = (f.rows, f.cols);
     b.render(&egg, &desired_pose(), &mut f).unwrap();
     assert_eq!(f.data[0], 0);
     assert_eq!(f.data[cols - 1], 0);

@@ -37,6 +37,15 @@ pub struct ContourView {
     sqrt_w: Vec<f64>,
 }
 
+/// The first-order signed distance of `op` (object frame) to the egg's
+/// surface, `f/‖∇f‖`, m: the residual, and what Huber's weights measure.
+/// `None` where the gradient vanishes.
+#[inline]
+fn surface_distance(egg: &Egg, op: &Point3<f64>) -> Option<f64> {
+    let g = egg.gradient(op).norm();
+    (g > 0.0).then(|| egg.value(op) / g)
+}
+
 /// Every view owns `per_view` rows; a view with fewer points (rays
 /// dropped in its image) leaves its last rows zero in the residuals and
 /// the Jacobian, which changes nothing in the least-squares solution and
@@ -60,12 +69,8 @@ impl LeastSquaresProblem for ContourProblem<'_> {
         r.fill(0.0);
         for (i, v) in self.views.iter().enumerate() {
             for (k, bp) in v.points_b[..v.count].iter().enumerate() {
-                let op = o_m_b * bp;
-                let g = self.egg.gradient(&op).norm();
-                if !(g > 0.0) {
-                    return Err(Undefined);
-                }
-                r[i * self.per_view + k] = v.sqrt_w[k] * self.egg.value(&op) / g;
+                let d = surface_distance(self.egg, &(o_m_b * bp)).ok_or(Undefined)?;
+                r[i * self.per_view + k] = v.sqrt_w[k] * d;
             }
         }
         Ok(())
@@ -202,13 +207,9 @@ impl OnlineContourEstimator {
             let o_m_b = pose_from_params(&self.x).inverse();
             for v in self.window.views_mut() {
                 for (w, bp) in v.sqrt_w.iter_mut().zip(&v.points_b[..v.count]) {
-                    let op = o_m_b * bp;
-                    let g = self.egg.gradient(&op).norm();
-                    let d = (self.egg.value(&op) / g).abs();
-                    *w = if d > delta && d.is_finite() {
-                        (delta / d).sqrt()
-                    } else {
-                        1.0
+                    *w = match surface_distance(&self.egg, &(o_m_b * bp)) {
+                        Some(d) if d.abs() > delta => (delta / d.abs()).sqrt(),
+                        _ => 1.0,
                     };
                 }
             }
