@@ -47,17 +47,51 @@ fn main() {
             true,
         ),
         (
-            "step, intensity, strip 1 mm",
+            "arc about the centre, strip 2 mm",
             ExtractOptions {
-                refine_strip: 1e-3,
+                follow_contour: false,
+                refine_strip: 2e-3,
                 ..d
             },
             true,
         ),
         (
-            "step, intensity, strip 3 mm",
+            "arc about the centre, strip 4 mm",
+            ExtractOptions {
+                follow_contour: false,
+                refine_strip: 4e-3,
+                ..d
+            },
+            true,
+        ),
+        (
+            "shaped strip 2 mm",
+            ExtractOptions {
+                refine_strip: 2e-3,
+                ..d
+            },
+            true,
+        ),
+        (
+            "shaped strip 3 mm",
             ExtractOptions {
                 refine_strip: 3e-3,
+                ..d
+            },
+            true,
+        ),
+        (
+            "shaped strip 4 mm",
+            ExtractOptions {
+                refine_strip: 4e-3,
+                ..d
+            },
+            true,
+        ),
+        (
+            "shaped strip 6 mm",
+            ExtractOptions {
+                refine_strip: 6e-3,
                 ..d
             },
             true,

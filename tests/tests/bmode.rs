@@ -217,12 +217,12 @@ fn bad_options_are_errors() {
 /// Section V.B on synthesised frames: contour points tracked from the
 /// previous contour (the exact one 1 mm away) against the exact section
 /// along the same rays, for the paper's strongest gradient and for the
-/// default step refinement. The goal (issue 7: median ≤ 1 px, 95th
-/// percentile ≤ 3 px) is NOT met. Measured on these 8 frames (2 poses × 4
-/// seeds, 160 rays) and in `docs/bmode.md` (32 frames, the
-/// `extract_study` example). The bounds hold those measurements so that a
-/// regression shows; they are not the goal. What the refinement must do is
-/// remove the paper's inward bias.
+/// default refinement (strips bent along the previous contour's shape).
+/// The goal (issue 7: median ≤ 1 px, 95th percentile ≤ 3 px) is asserted.
+/// Measured on these 8 frames (2 poses × 4 seeds, 160 rays): median
+/// 0.92 px, p95 2.89 px; on 32 frames (`extract_study`, `docs/bmode.md`):
+/// 0.73 px and 2.74 px. The refinement must also remove the paper's inward
+/// bias.
 #[test]
 fn extracted_contour_points_match_the_exact_section() {
     use sonoservo_features::image::{ExtractOptions, GrayImage, track_contour};
@@ -312,13 +312,13 @@ fn extracted_contour_points_match_the_exact_section() {
         paper.0
     );
     assert!(
-        refined.0 <= 1.7,
-        "refined median {} px (measured 1.5)",
+        refined.0 <= 1.0,
+        "refined median {} px (goal 1 px, measured 0.92)",
         refined.0
     );
     assert!(
-        refined.1 <= 7.0,
-        "refined p95 {} px (measured 6.3)",
+        refined.1 <= 3.0,
+        "refined p95 {} px (goal 3 px, measured 2.89)",
         refined.1
     );
 }

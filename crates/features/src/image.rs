@@ -11,10 +11,12 @@
 //! 2. **Refinement** (ours, measured in `docs/bmode.md`): around the coarse
 //!    edge, samples averaged across the ray are converted back to linear
 //!    intensity (undoing the display's log compression) and a two-level
-//!    step is fitted by least squares. The strongest gradient of a
+//!    step is fitted by least squares, then a blurred step by the
+//!    quasi-likelihood of speckle. The strongest gradient of a
 //!    log-compressed image sits on the dark side of a blurred boundary
 //!    (the log steepens the dark half); the step in linear intensity does
-//!    not.
+//!    not. When tracking, the strip across each ray follows the previous
+//!    contour's shape, so an oblique boundary is not smeared across it.
 
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
@@ -119,15 +121,22 @@ pub struct ExtractOptions {
     /// Default 1.5 mm.
     pub refine_window: f64,
     /// Half-width (m) of the strip across the ray averaged into each
-    /// refinement sample. Default 2 mm (20 rays on the paper's section are
-    /// ~4 mm apart; measured: p95 6.3 px against 8.0 at 1 mm, and 3 mm is
-    /// no better).
+    /// refinement sample. Default 4 mm (20 rays on the paper's section,
+    /// 19–30 mm from its centroid, are 6–9 mm apart; measured with strips
+    /// along the contour: p95 2.74 px, against 3.52 at 2 mm and 2.56 at
+    /// 6 mm for 1.2× the cost).
     pub refine_strip: f64,
     /// The display's log compression, dB from white to black over grey
     /// levels 0–255, undone before the step fit; 0 fits the grey levels
     /// as they are. Default 50 dB (the synthesiser's default); a scanner
     /// states its own.
     pub dynamic_range_db: f64,
+    /// [`track_contour`] bends each refinement strip along the previous
+    /// contour's shape (a short Fourier series of its radius about the
+    /// rays' centre) instead of the arc about the centre, so that a
+    /// boundary oblique to the ray stays at one offset across the strip.
+    /// Default true.
+    pub follow_contour: bool,
 }
 
 impl Default for ExtractOptions {
@@ -141,8 +150,9 @@ impl Default for ExtractOptions {
             min_gradient: 8.0,
             track_band: 3.0e-3,
             refine_window: 1.5e-3,
-            refine_strip: 2.0e-3,
+            refine_strip: 4.0e-3,
             dynamic_range_db: 50.0,
+            follow_contour: true,
         }
     }
 }
@@ -263,7 +273,7 @@ pub fn extract_contour(
     let mut found = 0;
     for k in 0..opts.rays {
         let dir = ray_direction(k, opts.rays);
-        if let Some(p) = rays.edge(centre, &dir, 0.0, opts.max_radius) {
+        if let Some(p) = rays.edge(centre, &dir, 0.0, opts.max_radius, &Shape::CIRCLE) {
             points[found] = p;
             found += 1;
         }
@@ -302,6 +312,11 @@ pub fn track_contour(
         previous.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / previous.len() as f64,
     );
     let rays = Rays::new(image, mapping, opts);
+    let shape = if opts.follow_contour {
+        Shape::fit(previous, &centre)
+    } else {
+        Shape::CIRCLE
+    };
     let mut found = 0;
     for k in 0..opts.rays {
         let dir = ray_direction(k, opts.rays);
@@ -315,12 +330,98 @@ pub fn track_contour(
         if to <= from {
             continue;
         }
-        if let Some(p) = rays.edge(&centre, &dir, from, to) {
+        if let Some(p) = rays.edge(&centre, &dir, from, to, &shape) {
             points[found] = p;
             found += 1;
         }
     }
     Ok(found)
+}
+
+/// Harmonics of [`Shape`]: 9 coefficients, fitted to 20 points in the loop.
+const SHAPE_HARMONICS: usize = 4;
+
+/// A contour's radius about the rays' centre as a short Fourier series,
+/// `r(φ) = c₀ + Σₖ cₖ cos kφ + sₖ sin kφ`: smooth where the previous
+/// points are noisy, so the strips follow the boundary and not the
+/// speckle of the last frame.
+#[derive(Debug, Clone, Copy)]
+struct Shape {
+    cos: [f64; SHAPE_HARMONICS + 1],
+    sin: [f64; SHAPE_HARMONICS + 1],
+    harmonics: usize,
+}
+
+impl Shape {
+    /// The circle about the centre: the strips are arcs.
+    const CIRCLE: Self = Self {
+        cos: [0.0; SHAPE_HARMONICS + 1],
+        sin: [0.0; SHAPE_HARMONICS + 1],
+        harmonics: 0,
+    };
+
+    /// Least squares on the points' radii; as many harmonics as the
+    /// points allow (two points per harmonic and one more), the circle if
+    /// the fit fails.
+    fn fit(points: &[Point2<f64>], centre: &Point2<f64>) -> Self {
+        use nalgebra::{SMatrix, SVector};
+        const N: usize = 2 * SHAPE_HARMONICS + 1;
+        let harmonics = ((points.len().saturating_sub(1)) / 2).min(SHAPE_HARMONICS);
+        let (mut a, mut b) = (SMatrix::<f64, N, N>::zeros(), SVector::<f64, N>::zeros());
+        for p in points {
+            let d = p - centre;
+            let basis = Self::basis(d.y.atan2(d.x), harmonics);
+            a += basis * basis.transpose();
+            b += basis * d.norm();
+        }
+        // Unused harmonics: identity rows, zero coefficients.
+        for c in 2 * harmonics + 1..N {
+            a[(c, c)] = 1.0;
+        }
+        let Some(x) = a.cholesky().map(|c| c.solve(&b)) else {
+            return Self::CIRCLE;
+        };
+        if !x.iter().all(|v| v.is_finite()) {
+            return Self::CIRCLE;
+        }
+        let mut shape = Self {
+            harmonics,
+            ..Self::CIRCLE
+        };
+        shape.cos[0] = x[0];
+        for k in 1..=harmonics {
+            shape.cos[k] = x[2 * k - 1];
+            shape.sin[k] = x[2 * k];
+        }
+        shape
+    }
+
+    fn basis(phi: f64, harmonics: usize) -> nalgebra::SVector<f64, { 2 * SHAPE_HARMONICS + 1 }> {
+        let mut v = nalgebra::SVector::<f64, { 2 * SHAPE_HARMONICS + 1 }>::zeros();
+        v[0] = 1.0;
+        for k in 1..=harmonics {
+            let (s, c) = (k as f64 * phi).sin_cos();
+            v[2 * k - 1] = c;
+            v[2 * k] = s;
+        }
+        v
+    }
+
+    /// The radius at `phi`, less its constant term (only differences are
+    /// used).
+    fn relative_radius(&self, phi: f64) -> f64 {
+        if self.harmonics == 0 {
+            return 0.0;
+        }
+        // cos kφ, sin kφ by the angle-addition recurrence: one sin_cos.
+        let (s1, c1) = phi.sin_cos();
+        let (mut s, mut c, mut r) = (s1, c1, 0.0);
+        for k in 1..=self.harmonics {
+            r += self.cos[k] * c + self.sin[k] * s;
+            (s, c) = (s * c1 + c * s1, c * c1 - s * s1);
+        }
+        r
+    }
 }
 
 fn ray_direction(k: usize, rays: usize) -> Vector2<f64> {
@@ -409,10 +510,11 @@ impl<'i, 'a> Rays<'i, 'a> {
         dir: &Vector2<f64>,
         from: f64,
         to: f64,
+        shape: &Shape,
     ) -> Option<Point2<f64>> {
         let t = self.coarse(centre, dir, from, to)?;
         let t = if self.opts.refine_window > 0.0 {
-            self.refine(centre, dir, t).unwrap_or(t)
+            self.refine(centre, dir, t, shape).unwrap_or(t)
         } else {
             t
         };
@@ -469,7 +571,13 @@ impl<'i, 'a> Rays<'i, 'a> {
     /// The two-level least-squares step in linear intensity on
     /// `t0 ± refine_window`, samples averaged across the ray; fitted twice,
     /// the second window centred on the first fit, on one profile.
-    fn refine(&self, centre: &Point2<f64>, dir: &Vector2<f64>, t0: f64) -> Option<f64> {
+    fn refine(
+        &self,
+        centre: &Point2<f64>,
+        dir: &Vector2<f64>,
+        t0: f64,
+        shape: &Shape,
+    ) -> Option<f64> {
         let o = self.opts;
         // Samples every step along the ray (0.1 mm; the likelihood fit is
         // continuous) and every 0.3 mm across it: the speckle is correlated
@@ -486,25 +594,31 @@ impl<'i, 'a> Rays<'i, 'a> {
         if t_first <= 0.0 {
             return None;
         }
-        // The strip is an arc about the centre, not a straight segment: a
-        // boundary curving round the centre stays at one radius across it
+        // The strip bends along the contour's shape `r`: the sample at `t`
+        // on the direction `φ + ψ` sits at `t + r(φ + ψ) − r(φ)`, so a
+        // boundary like the previous one stays at one offset across it.
+        // Without a previous contour the shape is a circle and the strip
+        // an arc about the centre, still better than a straight segment
         // (measured: a straight 2 mm strip pulls a 1 cm circle's edge in
         // by 0.07 mm, w²/6R).
         let pc = self.mapping.to_pixel(centre);
-        let mut dirs = [Vector2::zeros(); 2 * 256 + 1];
-        for (j, d) in dirs.iter_mut().enumerate().take(2 * strip + 1) {
-            let phi = (j as f64 - strip as f64) * spacing / t0;
-            let (s, c) = phi.sin_cos();
+        let phi0 = dir.y.atan2(dir.x);
+        let r0 = shape.relative_radius(phi0);
+        let mut dirs = [(Vector2::zeros(), 0.0); 2 * 256 + 1];
+        for (j, (d, offset)) in dirs.iter_mut().enumerate().take(2 * strip + 1) {
+            let psi = (j as f64 - strip as f64) * spacing / t0;
+            let (s, c) = psi.sin_cos();
             let u = Vector2::new(c * dir.x - s * dir.y, s * dir.x + c * dir.y);
             // Pixels are affine in the plane: pixel(centre + t·u) = pc + t·d.
             *d = self.mapping.to_pixel(&(centre + u)) - pc;
+            *offset = shape.relative_radius(phi0 + psi) - r0;
         }
         let mut cum = [0.0f64; MAX_SAMPLES + 1];
         for i in 0..n {
             let t = t_first + i as f64 * h;
             let mut sum = 0.0;
-            for d in &dirs[..2 * strip + 1] {
-                let p = pc + d * t;
+            for (d, offset) in &dirs[..2 * strip + 1] {
+                let p = pc + d * (t + offset);
                 sum += self.image.bilinear(p.x, p.y, &self.lut)?;
             }
             cum[i + 1] = cum[i] + sum;
@@ -844,6 +958,62 @@ mod tests {
             0
         );
         assert!(GrayImage::new(usize::MAX, 2, &data).is_err());
+    }
+
+    /// An elongated section makes the rays from its centroid cross the
+    /// boundary obliquely: an arc about the centre then cuts across the
+    /// edge and smears it, a strip bent along the previous contour does
+    /// not. On an ellipse (18 × 9 mm semi-axes) with i.i.d. exponential
+    /// speckle, the shaped strips' RMS error must be well below the arcs'.
+    #[test]
+    fn strips_along_the_previous_contour_beat_arcs_on_oblique_edges() {
+        let map = PixelMapping::new(1e-4, -1e-4, 250.0, 150.0).unwrap();
+        let (a, b) = (0.018, 0.009);
+        let inside = |p: &Point2<f64>| (p.x / a).powi(2) + (p.y / b).powi(2) < 1.0;
+        // The ellipse's radius along the angle `phi`.
+        let radius = |phi: f64| 1.0 / ((phi.cos() / a).powi(2) + (phi.sin() / b).powi(2)).sqrt();
+        let previous: Vec<Point2<f64>> = (0..20)
+            .map(|k| {
+                let d = ray_direction(k, 20);
+                Point2::from(d * radius(d.y.atan2(d.x)))
+            })
+            .collect();
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            ((state >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let mut sq = [0.0f64; 2];
+        for _ in 0..4 {
+            let data: Vec<u8> = (0..500 * 300)
+                .map(|i| {
+                    let p = map.to_metric(&Point2::new((i % 500) as f64, (i / 500) as f64));
+                    let mean = if inside(&p) { 0.09 } else { 1.0 };
+                    let db = 10.0 * (-mean * uniform().ln()).log10();
+                    ((db + 40.0) / 50.0 * 255.0).round().clamp(0.0, 255.0) as u8
+                })
+                .collect();
+            let image = GrayImage::new(500, 300, &data).unwrap();
+            for (err, follow) in sq.iter_mut().zip([false, true]) {
+                let opts = ExtractOptions {
+                    follow_contour: follow,
+                    ..ExtractOptions::default()
+                };
+                let mut pts = [Point2::origin(); 20];
+                let n = track_contour(&image, &map, &previous, &opts, &mut pts).unwrap();
+                assert!(n >= 18, "{n} rays");
+                for p in &pts[..n] {
+                    *err += (p.coords.norm() - radius(p.y.atan2(p.x))).powi(2) / n as f64;
+                }
+            }
+        }
+        let (arc, shaped) = ((sq[0] / 4.0).sqrt(), (sq[1] / 4.0).sqrt());
+        assert!(
+            shaped < 0.5 * arc && shaped < 0.15e-3,
+            "RMS error: arcs {arc}, shaped strips {shaped} (m; measured 5.7e-4, 1.0e-4)"
+        );
     }
 }
 

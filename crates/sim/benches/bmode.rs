@@ -60,12 +60,40 @@ fn bench(c: &mut Criterion) {
                 })
             });
         }
-        let opts = ExtractOptions::default();
-        c.bench_function("contour extraction, refined, tracked (20)", |bch| {
-            bch.iter(|| {
-                track_contour(&img, &f.mapping, black_box(&previous), &opts, &mut pts).unwrap()
-            })
-        });
+        for (name, opts) in [
+            (
+                "contour extraction, refined, tracked (20)",
+                ExtractOptions::default(),
+            ),
+            (
+                "contour extraction, refined, tracked, arcs of 2 mm (20)",
+                ExtractOptions {
+                    follow_contour: false,
+                    refine_strip: 2e-3,
+                    ..ExtractOptions::default()
+                },
+            ),
+            (
+                "contour extraction, refined, tracked, shaped 2 mm (20)",
+                ExtractOptions {
+                    refine_strip: 2e-3,
+                    ..ExtractOptions::default()
+                },
+            ),
+            (
+                "contour extraction, refined, tracked, shaped 6 mm (20)",
+                ExtractOptions {
+                    refine_strip: 6e-3,
+                    ..ExtractOptions::default()
+                },
+            ),
+        ] {
+            c.bench_function(name, |bch| {
+                bch.iter(|| {
+                    track_contour(&img, &f.mapping, black_box(&previous), &opts, &mut pts).unwrap()
+                })
+            });
+        }
     }
     {
         let mut b = BMode::new(BModeOptions {
