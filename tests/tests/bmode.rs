@@ -120,12 +120,10 @@ fn boundary_errors_px(
 }
 
 /// The egg's boundary in the image against the exact section (the issue's
-/// goal: within 1 px). Measured at 36 points: 35 within 0.29 px, one at
-/// 1.07 px (the same with 5 elevation samples: 1.05 px), so the goal is
-/// missed there by 0.07 px. Not yet explained; the suspect is the pointed
-/// end, where the 0.4 mm lateral blur pulls the half-way level inward by
-/// about σ²κ/2. The test holds what was measured: all but one point within
-/// 0.3 px, none beyond 1.1 px.
+/// goal: within 1 px). Measured at 36 points: all within 0.29 px. (One was
+/// at 1.07 px while the lateral convolution was truncated at the frame's
+/// edge: the point is 2.6 mm from it, and the darkened edge columns moved
+/// the half-way level. The synthesiser now renders a margin.)
 #[test]
 fn the_boundary_lies_on_the_exact_section() {
     let opts = BModeOptions::default();
@@ -142,8 +140,8 @@ fn the_boundary_lies_on_the_exact_section() {
         "expected intensity: boundary errors up to {:.2} px (second worst {:.2} px) over 36 points",
         errs[35], errs[34]
     );
-    assert!(errs[34] <= 0.3, "35 of 36 points within 0.3 px: {:?}", errs);
-    assert!(errs[35] <= 1.1, "worst {} px", errs[35]);
+    assert!(errs[35] <= 1.0, "the goal, 1 px: {errs:?}");
+    assert!(errs[35] <= 0.35, "measured 0.29 px: {errs:?}");
     // The rendered frames agree with it: averaged over 24 seeds, the median
     // error stays within a pixel (residual speckle makes single points
     // scatter by a few pixels).
@@ -401,4 +399,51 @@ fn convex_frames_scan_convert_the_beams() {
         "median {} px",
         errs[errs.len() / 2]
     );
+}
+
+/// The frame's edge columns see tissue on both sides, as the middle ones
+/// do: no darkening from a truncated lateral convolution. Free of speckle
+/// (the expected intensity of a homogeneous slice) every column is equal;
+/// on the convex array the edge beams' mean intensity matches the middle's.
+#[test]
+fn the_frame_edges_are_not_darkened() {
+    let opts = BModeOptions::default();
+    let mut b = BMode::new(opts).unwrap();
+    let far = Isometry3::from(Translation3::new(0.0, 0.0, 0.1) * desired_pose());
+    let e = b.expected_intensity(&Egg::paper(), &far).unwrap();
+    let (rows, cols) = (opts.rows, opts.cols);
+    let mid = e[rows / 2 * cols + cols / 2];
+    for r in 10..rows - 10 {
+        for c in [0, 1, 2, cols / 2, cols - 3, cols - 2, cols - 1] {
+            let v = e[r * cols + c];
+            assert!(
+                (v / mid - 1.0).abs() < 1e-4,
+                "row {r} column {c}: {v} against {mid}"
+            );
+        }
+    }
+    let (mut edge, mut middle) = (0.0f64, 0.0f64);
+    for seed in 1..=4 {
+        let mut c = BMode::new(BModeOptions {
+            seed,
+            convex: Some(sonoservo_sim::bmode::ConvexArray::default()),
+            ..opts
+        })
+        .unwrap();
+        let mut f = c.frame();
+        c.render(&Egg::paper(), &far, &mut f).unwrap();
+        // The envelope of the convex array is in its beams' grid.
+        let env = c.envelope();
+        for r in 0..rows {
+            for b in [0, 1, 2, cols - 3, cols - 2, cols - 1] {
+                edge += (env[r * cols + b] as f64).powi(2);
+            }
+            for b in cols / 2 - 3..cols / 2 + 3 {
+                middle += (env[r * cols + b] as f64).powi(2);
+            }
+        }
+    }
+    let ratio = edge / middle;
+    println!("convex: edge beams' mean intensity / middle's {ratio:.3}");
+    assert!((ratio - 1.0).abs() < 0.15, "edge / middle {ratio}");
 }

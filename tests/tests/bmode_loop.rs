@@ -19,7 +19,7 @@ fn task2_bmode(speckle: bool) -> Scenario {
 
 /// Without speckle the frames keep all the image formation's blur (PSF,
 /// slice thickness, log compression): the chain from frame to twist is
-/// right when the probe arrives. Measured: 0.0028 cm, 0.098° after 300
+/// right when the probe arrives. Measured: 0.0055 cm, 0.098° after 300
 /// steps.
 #[test]
 fn task2_on_speckle_free_frames_arrives() {
@@ -39,32 +39,28 @@ fn task2_on_speckle_free_frames_arrives() {
     );
 }
 
-/// With speckle the loop converges and never loses the section. The
-/// position goal (≤ 0.05 cm) is met; the orientation goal (≤ 0.5°) is met
-/// on three phantoms of four but NOT on this one: measured 0.037 cm and
-/// 0.67° (seed 1; seeds 2–4: 0.012, 0.016, 0.026 cm and 0.18°, 0.41°,
-/// 0.43°). The limit is the speckle at the final poses (`docs/bmode.md`).
-/// The rotation bound holds the measurement so that a regression shows; it
-/// is not the goal.
+/// With speckle the loop converges to the goal (≤ 0.05 cm, ≤ 0.5°) and
+/// never loses the section. Measured: 0.0119 cm and 0.110° (seed 1; seeds
+/// 2–4: 0.0053, 0.0226, 0.0207 cm and 0.12°, 0.31°, 0.37°; `docs/bmode.md`).
 #[test]
-fn task2_on_speckled_frames_converges_near_the_goal() {
+fn task2_on_speckled_frames_reaches_the_goal() {
     let r = run(&task2_bmode(true), |_| {}).expect("the run starts");
     let s = r.summary();
     println!("{s:?}");
     assert!(!matches!(s.outcome, Outcome::Failed(_)), "{:?}", s.outcome);
     assert_eq!(s.iterations, 300);
     assert!(
-        s.final_translation_error_cm < 0.2,
+        s.final_translation_error_cm < 0.05,
         "{} cm",
         s.final_translation_error_cm
     );
     assert!(
-        s.final_rotation_error_deg < 2.5,
+        s.final_rotation_error_deg < 0.5,
         "{}°",
         s.final_rotation_error_deg
     );
     // From 1.72 cm and 25.9° away, within the scenario's 2 cm/s limit
-    // (measured 0.71 cm/s).
+    // (measured 0.78 cm/s).
     assert!(
         s.peak_linear_cm_s <= 2.0 + 1e-9,
         "{} cm/s",
@@ -73,8 +69,8 @@ fn task2_on_speckled_frames_converges_near_the_goal() {
     assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
 }
 
-/// The curvilinear probe (`task2-bmode-convex.toml`): measured 0.039 cm and
-/// 0.40°, settled within the goal.
+/// The curvilinear probe (`task2-bmode-convex.toml`) settles within the
+/// goal: measured 0.0045 cm and 0.15°.
 #[test]
 fn task2_on_convex_probe_frames_settles() {
     let (name, text) = builtin()
@@ -85,6 +81,16 @@ fn task2_on_convex_probe_frames_settles() {
     let s = run(&sc, |_| {}).expect("the run starts").summary();
     println!("{s:?}");
     assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
+    assert!(
+        s.final_translation_error_cm < 0.05,
+        "{} cm",
+        s.final_translation_error_cm
+    );
+    assert!(
+        s.final_rotation_error_deg < 0.5,
+        "{}°",
+        s.final_rotation_error_deg
+    );
     assert!(
         s.peak_linear_cm_s <= 2.0 + 1e-9,
         "{} cm/s",

@@ -136,6 +136,11 @@ pub struct BMode {
     im: Vec<f32>,
     tmp_re: Vec<f32>,
     tmp_im: Vec<f32>,
+    /// Columns (or beams) rendered beyond each side of the frame, the
+    /// lateral kernel's half-length: the edge columns' PSF sees tissue on
+    /// both sides, so they are not darkened by a truncated convolution.
+    /// `re`, `im` and the `tmp_` buffers are `cols + 2·margin` wide.
+    margin: usize,
     envelope: Vec<f32>,
     /// RMS envelope of a homogeneous background region (for display).
     background_rms: f32,
@@ -153,6 +158,9 @@ struct ConvexTables {
     lateral: Vec<Vec<f32>>,
     /// (sin, cos) of each beam's angle.
     beams: Vec<(f64, f64)>,
+    /// Each beam's direction in the object frame, in lattice units, for
+    /// the frame being rendered.
+    beam_dirs: Vec<Vector3<f64>>,
     scan: Vec<(u32, f32, f32)>,
     /// The display in the polar grid, before scan conversion.
     polar: Vec<f32>,
@@ -216,8 +224,8 @@ impl BMode {
         let kl: f64 = lateral.iter().map(|v| (*v as f64).powi(2)).sum();
         let background_rms = ((2.0 / 3.0) * ew * ka * kl).sqrt() as f32;
         let n = opts.rows * opts.cols;
-        let (axial, convex, background_rms) = match opts.convex {
-            None => (axial, None, background_rms),
+        let (axial, convex, background_rms, margin) = match opts.convex {
+            None => (axial, None, background_rms, lateral.len() / 2),
             Some(c) => {
                 if !(c.radius.is_finite() && c.radius > 0.0 && c.sector > 0.0 && c.sector < 3.0) {
                     return Err(SimError::Invalid(
@@ -244,6 +252,7 @@ impl BMode {
                         k.iter().map(|v| v / e).collect()
                     })
                     .collect();
+                let margin = lateral.iter().map(|k| k.len() / 2).max().unwrap_or(0);
                 let scan = (0..n)
                     .map(|i| {
                         let p =
@@ -273,27 +282,33 @@ impl BMode {
                 (
                     axial,
                     Some(ConvexTables {
-                        beams: (0..cols)
-                            .map(|b| (-0.5 * c.sector + d_theta * b as f64).sin_cos())
+                        beams: (0..cols + 2 * margin)
+                            .map(|b| {
+                                (-0.5 * c.sector + d_theta * (b as f64 - margin as f64)).sin_cos()
+                            })
                             .collect(),
+                        beam_dirs: vec![Vector3::zeros(); cols + 2 * margin],
                         lateral,
                         scan,
                         polar: vec![0.0; n],
                     }),
                     rms,
+                    margin,
                 )
             }
         };
+        let wide = opts.rows * (opts.cols + 2 * margin);
         Ok(Self {
             convex,
             opts,
             mapping,
             axial,
             lateral,
-            re: vec![0.0; n],
-            im: vec![0.0; n],
-            tmp_re: vec![0.0; n],
-            tmp_im: vec![0.0; n],
+            re: vec![0.0; wide],
+            im: vec![0.0; wide],
+            tmp_re: vec![0.0; wide],
+            tmp_im: vec![0.0; wide],
+            margin,
             envelope: vec![0.0; n],
             background_rms,
             parallel: false,
@@ -336,7 +351,7 @@ impl BMode {
         out: &mut Frame,
     ) -> Result<(), SimError> {
         let map = PlaneMap::new(s_m_o).map_err(|e| SimError::Invalid(e.to_string()))?;
-        if out.data.len() != self.re.len() {
+        if out.data.len() != self.envelope.len() {
             return Err(SimError::Invalid("frame buffer of the wrong size".into()));
         }
         if !self.opts.speckle {
@@ -375,16 +390,17 @@ impl BMode {
         if let (Some(c), Some(_)) = (o.convex, &self.convex) {
             return self.render_convex(&map, &scatter, c, out);
         }
+        let (margin, wide) = (self.margin, cols + 2 * self.margin);
         let scatter_row = |r: usize, re: &mut [f32], im: &mut [f32]| {
             let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
             let (ph_s, ph_c) = (two_k * y).sin_cos();
-            let x0 = o.x_range.0;
             let dx = (o.x_range.1 - o.x_range.0) / (cols - 1) as f64;
+            let x0 = o.x_range.0 - margin as f64 * dx;
             let base = map.to_object(&Point2::new(x0, y)).coords;
             let step = (map.to_object(&Point2::new(x0 + dx, y)).coords - base) * inv_h;
             let mut q: [Vector3<f64>; ELEVATION_SAMPLES] =
                 std::array::from_fn(|k| (base + n * offsets[k]) * inv_h + Vector3::repeat(0.5));
-            for c in 0..cols {
+            for c in 0..wide {
                 let (ar, ai) = scatter.at(&q);
                 for qk in q.iter_mut() {
                     *qk += step;
@@ -394,12 +410,12 @@ impl BMode {
                 im[c] = (ar * ph_s + ai * ph_c) as f32;
             }
         };
-        each_row(&mut self.re, &mut self.im, cols, self.parallel, scatter_row);
+        each_row(&mut self.re, &mut self.im, wide, self.parallel, scatter_row);
         // 2. Axial (along rows) then lateral (along columns) PSF envelopes.
-        convolve_columns(&self.re, &mut self.tmp_re, rows, cols, &self.axial);
-        convolve_columns(&self.im, &mut self.tmp_im, rows, cols, &self.axial);
-        convolve_rows(&self.tmp_re, &mut self.re, rows, cols, &self.lateral);
-        convolve_rows(&self.tmp_im, &mut self.im, rows, cols, &self.lateral);
+        convolve_columns(&self.re, &mut self.tmp_re, rows, wide, &self.axial);
+        convolve_columns(&self.im, &mut self.tmp_im, rows, wide, &self.axial);
+        convolve_rows(&self.tmp_re, &mut self.re, rows, wide, &self.lateral);
+        convolve_rows(&self.tmp_im, &mut self.im, rows, wide, &self.lateral);
         // 3. Envelope and log compression: white is 15 dB above the
         // background's RMS envelope (the bright tail of its speckle), black
         // `dynamic_range_db` below white; the background sits at mid-grey.
@@ -409,9 +425,10 @@ impl BMode {
         // no hypot.
         let top_db = 20.0 * top.log10();
         for i in 0..rows * cols {
-            let e2 = self.re[i] * self.re[i] + self.im[i] * self.im[i];
+            let w = i + (2 * (i / cols) + 1) * margin;
+            let e2 = self.re[w] * self.re[w] + self.im[w] * self.im[w];
             self.envelope[i] = e2.sqrt();
-            let db = 10.0 * e2.max(1e-30).log10() - top_db;
+            let db = db_of_power(e2) - top_db;
             out.data[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0) as u8;
         }
         out.mapping = self.mapping;
@@ -432,10 +449,12 @@ impl BMode {
         let o = self.opts;
         let (rows, cols) = (o.rows, o.cols);
         let n = map.normal();
+        let (margin, wide) = (self.margin, cols + 2 * self.margin);
         for r in 0..rows {
             let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
-            for c in 0..cols {
-                let x = o.x_range.0 + (o.x_range.1 - o.x_range.0) * c as f64 / (cols - 1) as f64;
+            for c in 0..wide {
+                let x = o.x_range.0
+                    + (o.x_range.1 - o.x_range.0) * (c as f64 - margin as f64) / (cols - 1) as f64;
                 let base = map.to_object(&Point2::new(x, y));
                 let mut acc = 0.0;
                 for k in 0..ELEVATION_SAMPLES {
@@ -448,15 +467,19 @@ impl BMode {
                     acc += elevation_weight(k).powi(2) * echo * echo;
                 }
                 // E|a|² of the uniform complex amplitude.
-                self.re[r * cols + c] = (acc * 2.0 / 3.0) as f32;
+                self.re[r * wide + c] = (acc * 2.0 / 3.0) as f32;
             }
         }
         let a2: Vec<f32> = self.axial.iter().map(|v| v * v).collect();
         let l2: Vec<f32> = self.lateral.iter().map(|v| v * v).collect();
-        convolve_columns(&self.re, &mut self.tmp_re, rows, cols, &a2);
-        let mut out = vec![0.0; rows * cols];
-        convolve_rows(&self.tmp_re, &mut out, rows, cols, &l2);
-        Ok(out)
+        convolve_columns(&self.re, &mut self.tmp_re, rows, wide, &a2);
+        convolve_rows(&self.tmp_re, &mut self.re, rows, wide, &l2);
+        Ok(self
+            .re
+            .chunks(wide)
+            .flat_map(|row| &row[margin..margin + cols])
+            .copied()
+            .collect())
     }
 
     /// The image-plane point of pixel `(row, col)`, m.
@@ -614,36 +637,51 @@ impl BMode {
         let n = map.normal();
         let offsets: [f64; ELEVATION_SAMPLES] =
             std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
-        let beams = &tables.beams;
+        let (margin, wide) = (self.margin, cols + 2 * self.margin);
+        // The sample at radius ρ on beam b is `oP = o + ρ·d_b` (the plane
+        // map is affine): in lattice units, one multiply-add per
+        // coordinate and elevation sample.
+        for (d, &(st, ct)) in tables.beam_dirs.iter_mut().zip(&tables.beams) {
+            *d = (map.u * st - map.w * ct) * inv_h;
+        }
+        let origin = map.to_object(&Point2::new(0.0, c.radius)).coords;
+        let (beam_dirs, lateral) = (&tables.beam_dirs, &tables.lateral);
+        let axial_half = self.axial.len() / 2;
         let scatter_row = |r: usize, re: &mut [f32], im: &mut [f32]| {
             let rho = c.radius + d_rho * r as f64;
             let (ph_s, ph_c) = (two_k * (rho - c.radius)).sin_cos();
-            for (b, &(st, ct)) in beams.iter().enumerate() {
-                let base = map
-                    .to_object(&Point2::new(rho * st, c.radius - rho * ct))
-                    .coords;
+            let start: [Vector3<f64>; ELEVATION_SAMPLES] =
+                std::array::from_fn(|k| (origin + n * offsets[k]) * inv_h + Vector3::repeat(0.5));
+            // Only the beams that this depth's lateral kernel, or a
+            // neighbour's within the axial kernel, reaches from the sector
+            // (the kernels narrow with depth); the margin is as wide as the
+            // shallowest.
+            let reach = lateral[r.saturating_sub(axial_half)].len() / 2;
+            let (from, to) = (margin - reach, margin + cols + reach);
+            for (b, d) in beam_dirs.iter().enumerate().take(to).skip(from) {
                 let q: [Vector3<f64>; ELEVATION_SAMPLES] =
-                    std::array::from_fn(|k| (base + n * offsets[k]) * inv_h + Vector3::repeat(0.5));
+                    std::array::from_fn(|k| start[k] + d * rho);
                 let (ar, ai) = scatter.at(&q);
                 re[b] = (ar * ph_c - ai * ph_s) as f32;
                 im[b] = (ar * ph_s + ai * ph_c) as f32;
             }
         };
-        each_row(&mut self.re, &mut self.im, cols, self.parallel, scatter_row);
-        convolve_columns(&self.re, &mut self.tmp_re, rows, cols, &self.axial);
-        convolve_columns(&self.im, &mut self.tmp_im, rows, cols, &self.axial);
-        convolve_rows_with(&self.tmp_re, &mut self.re, rows, cols, |r| {
+        each_row(&mut self.re, &mut self.im, wide, self.parallel, scatter_row);
+        convolve_columns(&self.re, &mut self.tmp_re, rows, wide, &self.axial);
+        convolve_columns(&self.im, &mut self.tmp_im, rows, wide, &self.axial);
+        convolve_rows_with(&self.tmp_re, &mut self.re, rows, wide, |r| {
             &tables.lateral[r]
         });
-        convolve_rows_with(&self.tmp_im, &mut self.im, rows, cols, |r| {
+        convolve_rows_with(&self.tmp_im, &mut self.im, rows, wide, |r| {
             &tables.lateral[r]
         });
         let dr = o.dynamic_range_db as f32;
         let top_db = 20.0 * (self.background_rms * 10f32.powf(15.0 / 20.0)).log10();
         for i in 0..rows * cols {
-            let e2 = self.re[i] * self.re[i] + self.im[i] * self.im[i];
+            let w = i + (2 * (i / cols) + 1) * margin;
+            let e2 = self.re[w] * self.re[w] + self.im[w] * self.im[w];
             self.envelope[i] = e2.sqrt();
-            let db = 10.0 * e2.max(1e-30).log10() - top_db;
+            let db = db_of_power(e2) - top_db;
             tables.polar[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0);
         }
         // Scan conversion of the displayed (log-compressed) values, as
@@ -656,12 +694,29 @@ impl BMode {
                 let i = i as usize;
                 let top = p[i] * (1.0 - fc) + p[i + 1] * fc;
                 let bottom = p[i + cols] * (1.0 - fc) + p[i + cols + 1] * fc;
-                (top * (1.0 - fr) + bottom * fr).round() as u8
+                // Non-negative: adding ½ and truncating rounds.
+                (top * (1.0 - fr) + bottom * fr + 0.5) as u8
             };
         }
         out.mapping = self.mapping;
         Ok(())
     }
+}
+
+/// `10·log10(p)` for a power `p` (floored at 1e-30), without libm: the
+/// exponent from the bits, `ln` of the mantissa `m ∈ [1, 2)` by the series
+/// in `t = (m − 1)/(m + 1)` to `t⁷` (measured: |error| < 1e-4 dB, against the
+/// display's 0.2 dB per grey level). It is 8 % of a frame through libm.
+#[inline]
+fn db_of_power(p: f32) -> f32 {
+    let bits = p.max(1e-30).to_bits();
+    let exponent = ((bits >> 23) & 0xff) as i32 - 127;
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    let t = (m - 1.0) / (m + 1.0);
+    let t2 = t * t;
+    let ln_m = 2.0 * t * (1.0 + t2 * (1.0 / 3.0 + t2 * (0.2 + t2 * (1.0 / 7.0))));
+    // 10·log10(p) = (10/ln 10)·(e·ln 2 + ln m)
+    4.342_944_8 * (exponent as f32 * std::f32::consts::LN_2 + ln_m)
 }
 
 /// `floor(v)` as an integer without libm (the truncation, corrected below 0).
@@ -693,4 +748,25 @@ pub fn png_bytes(frame: &Frame) -> Result<Vec<u8>, SimError> {
         w.write_image_data(&frame.data).map_err(err)?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn db_of_power_matches_libm() {
+        let mut worst = 0.0f64;
+        let mut p = 1e-30f64;
+        while p < 1e8 {
+            let exact = 10.0 * p.log10();
+            let err = (db_of_power(p as f32) as f64 - exact).abs();
+            worst = worst.max(err);
+            p *= 1.0137;
+        }
+        // Measured 7.1e-5 dB, mostly the f32 rounding of the large terms.
+        println!("worst error {worst} dB");
+        assert!(worst < 2e-4, "worst error {worst} dB");
+        assert_eq!(db_of_power(0.0), db_of_power(1e-30));
+    }
 }
