@@ -269,7 +269,7 @@ pub fn extract_contour(
     if !(centre.x.is_finite() && centre.y.is_finite()) {
         return Err(FeatureError::NonFinite { what: "ray origin" });
     }
-    let rays = Rays::new(image, mapping, opts);
+    let mut rays = Rays::new(image, mapping, opts);
     let mut found = 0;
     for k in 0..opts.rays {
         let dir = ray_direction(k, opts.rays);
@@ -311,7 +311,7 @@ pub fn track_contour(
     let centre = Point2::from(
         previous.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / previous.len() as f64,
     );
-    let rays = Rays::new(image, mapping, opts);
+    let mut rays = Rays::new(image, mapping, opts);
     let shape = if opts.follow_contour {
         Shape::fit(previous, &centre)
     } else {
@@ -407,14 +407,11 @@ impl Shape {
         v
     }
 
-    /// The radius at `phi`, less its constant term (only differences are
-    /// used).
-    fn relative_radius(&self, phi: f64) -> f64 {
-        if self.harmonics == 0 {
-            return 0.0;
-        }
-        // cos kφ, sin kφ by the angle-addition recurrence: one sin_cos.
-        let (s1, c1) = phi.sin_cos();
+    /// The radius along the unit direction `u = (cos φ, sin φ)`, less its
+    /// constant term (only differences are used).
+    fn relative_radius(&self, u: &Vector2<f64>) -> f64 {
+        // cos kφ, sin kφ by the angle-addition recurrence from u.
+        let (s1, c1) = (u.y, u.x);
         let (mut s, mut c, mut r) = (s1, c1, 0.0);
         for k in 1..=self.harmonics {
             r += self.cos[k] * c + self.sin[k] * s;
@@ -465,6 +462,20 @@ struct Rays<'i, 'a> {
     lut: [f64; 256],
     /// The coarse search's step along the ray, m.
     coarse_step: f64,
+    scratch: Scratch,
+}
+
+/// The rays' working arrays, made (and zeroed) once per image rather than
+/// per ray: at 16 kB each that was 4 % of a frame's extraction.
+struct Scratch {
+    profile: [f64; MAX_SAMPLES],
+    smooth: [f64; MAX_SAMPLES],
+    cum: [f64; MAX_SAMPLES + 1],
+    /// Each strip sample's pixel direction and offset along the ray.
+    strip: [(Vector2<f64>, f64); 2 * 256 + 1],
+    /// Φ and φ of the blurred step's last accepted point, per sample.
+    cdf: [f64; MAX_SAMPLES],
+    pdf: [f64; MAX_SAMPLES],
 }
 
 impl<'i, 'a> Rays<'i, 'a> {
@@ -500,12 +511,20 @@ impl<'i, 'a> Rays<'i, 'a> {
             half,
             lut,
             coarse_step,
+            scratch: Scratch {
+                profile: [0.0; MAX_SAMPLES],
+                smooth: [0.0; MAX_SAMPLES],
+                cum: [0.0; MAX_SAMPLES + 1],
+                strip: [(Vector2::zeros(), 0.0); 2 * 256 + 1],
+                cdf: [0.0; MAX_SAMPLES],
+                pdf: [0.0; MAX_SAMPLES],
+            },
         }
     }
 
     /// The contour point on the ray `centre + t·dir`, `t ∈ [from, to]`.
     fn edge(
-        &self,
+        &mut self,
         centre: &Point2<f64>,
         dir: &Vector2<f64>,
         from: f64,
@@ -522,11 +541,18 @@ impl<'i, 'a> Rays<'i, 'a> {
     }
 
     /// The paper's strongest one-directional gradient on `[from, to]`.
-    fn coarse(&self, centre: &Point2<f64>, dir: &Vector2<f64>, from: f64, to: f64) -> Option<f64> {
+    fn coarse(
+        &mut self,
+        centre: &Point2<f64>,
+        dir: &Vector2<f64>,
+        from: f64,
+        to: f64,
+    ) -> Option<f64> {
         let o = self.opts;
         let (half, step) = (self.half, self.coarse_step);
-        let mut profile = [0.0f64; MAX_SAMPLES];
-        let mut smooth = [0.0f64; MAX_SAMPLES];
+        let Scratch {
+            profile, smooth, ..
+        } = &mut self.scratch;
         let samples = (((to - from) / step).floor() as usize + 1).min(MAX_SAMPLES);
         let mut n = 0;
         while n < samples {
@@ -572,7 +598,7 @@ impl<'i, 'a> Rays<'i, 'a> {
     /// `t0 ± refine_window`, samples averaged across the ray; fitted twice,
     /// the second window centred on the first fit, on one profile.
     fn refine(
-        &self,
+        &mut self,
         centre: &Point2<f64>,
         dir: &Vector2<f64>,
         t0: f64,
@@ -602,18 +628,27 @@ impl<'i, 'a> Rays<'i, 'a> {
         // (measured: a straight 2 mm strip pulls a 1 cm circle's edge in
         // by 0.07 mm, w²/6R).
         let pc = self.mapping.to_pixel(centre);
-        let phi0 = dir.y.atan2(dir.x);
-        let r0 = shape.relative_radius(phi0);
-        let mut dirs = [(Vector2::zeros(), 0.0); 2 * 256 + 1];
-        for (j, (d, offset)) in dirs.iter_mut().enumerate().take(2 * strip + 1) {
-            let psi = (j as f64 - strip as f64) * spacing / t0;
-            let (s, c) = psi.sin_cos();
-            let u = Vector2::new(c * dir.x - s * dir.y, s * dir.x + c * dir.y);
+        let r0 = shape.relative_radius(dir);
+        let Scratch {
+            profile,
+            cum,
+            strip: dirs,
+            cdf,
+            pdf,
+            ..
+        } = &mut self.scratch;
+        // The strip's directions, ψ = (j − strip)·Δψ, by rotating the first
+        // by Δψ: two sin_cos per ray.
+        let dpsi = spacing / t0;
+        let (sd, cd) = dpsi.sin_cos();
+        let (s0, c0) = (-(strip as f64) * dpsi).sin_cos();
+        let mut u = Vector2::new(c0 * dir.x - s0 * dir.y, s0 * dir.x + c0 * dir.y);
+        for (d, offset) in dirs.iter_mut().take(2 * strip + 1) {
             // Pixels are affine in the plane: pixel(centre + t·u) = pc + t·d.
             *d = self.mapping.to_pixel(&(centre + u)) - pc;
-            *offset = shape.relative_radius(phi0 + psi) - r0;
+            *offset = shape.relative_radius(&u) - r0;
+            u = Vector2::new(cd * u.x - sd * u.y, sd * u.x + cd * u.y);
         }
-        let mut cum = [0.0f64; MAX_SAMPLES + 1];
         for i in 0..n {
             let t = t_first + i as f64 * h;
             let mut sum = 0.0;
@@ -624,17 +659,17 @@ impl<'i, 'a> Rays<'i, 'a> {
             cum[i + 1] = cum[i] + sum;
         }
         // First fit on the central window, then on a window centred on it.
-        let k1 = step_split(&cum, reach - m, reach + m + 1)?;
+        let k1 = step_split(&cum[..], reach - m, reach + m + 1)?;
         let (lo, hi) = (k1.saturating_sub(m), (k1 + m + 1).min(n));
-        let k2 = step_split(&cum, lo, hi)?;
+        let k2 = step_split(&cum[..], lo, hi)?;
         // Then the blurred step by quasi-likelihood on the same window.
         let (lo, hi) = (k2.saturating_sub(m), (k2 + m + 1).min(n));
-        let mut profile = [0.0f64; MAX_SAMPLES];
         let per = (2 * strip + 1) as f64;
         for (i, v) in profile.iter_mut().enumerate().take(hi).skip(lo) {
             *v = (cum[i + 1] - cum[i]) / per;
         }
-        let at = blurred_step(&profile[..hi], lo, hi, k2).unwrap_or(k2 as f64 - 0.5);
+        let at = blurred_step(&profile[..hi], lo, hi, k2, &mut cdf[..], &mut pdf[..])
+            .unwrap_or(k2 as f64 - 0.5);
         Some(t_first + at * h)
     }
 }
@@ -652,7 +687,14 @@ impl<'i, 'a> Rays<'i, 'a> {
 /// log-domain scores −0.2 mm inwards). With the blur in the model, the
 /// likelihood is unbiased and weighs the dark and the bright side by their
 /// own noise.
-fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
+fn blurred_step(
+    x: &[f64],
+    lo: usize,
+    hi: usize,
+    k: usize,
+    cdf: &mut [f64],
+    pdf: &mut [f64],
+) -> Option<f64> {
     use nalgebra::{Matrix4, Vector4};
     let len = hi.checked_sub(lo)?;
     if len < 8 || k <= lo || k >= hi {
@@ -674,21 +716,35 @@ fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
     if !ok(&th) {
         return None;
     }
-    let loglik = |t: &Vector4<f64>| {
+    if cdf.len() < hi || pdf.len() < hi {
+        return None;
+    }
+    // The log-likelihood at `t`, keeping Φ and φ per sample: the next
+    // iteration's scoring, if `t` is accepted, reuses them (one exponential
+    // per sample and iteration instead of two).
+    fn loglik(
+        x: &[f64],
+        (lo, hi): (usize, usize),
+        t: &nalgebra::Vector4<f64>,
+        cdf: &mut [f64],
+        pdf: &mut [f64],
+    ) -> f64 {
         let mut l = 0.0;
-        for (i, xi) in x.iter().enumerate().take(hi).skip(lo) {
-            let mu = t[0] + (t[1] - t[0]) * normal_cdf((i as f64 - t[2]) / t[3]);
-            l -= mu.ln() + xi / mu;
+        for i in lo..hi {
+            let (c, p) = normal_cdf_pdf((i as f64 - t[2]) / t[3]);
+            (cdf[i], pdf[i]) = (c, p);
+            let mu = t[0] + (t[1] - t[0]) * c;
+            l -= mu.ln() + x[i] / mu;
         }
         l
-    };
-    let mut l = loglik(&th);
+    }
+    let mut l = loglik(x, (lo, hi), &th, cdf, pdf);
     let mut lambda = 1e-3;
     for _ in 0..30 {
         let (mut a, mut g) = (Matrix4::zeros(), Vector4::zeros());
         for (i, xi) in x.iter().enumerate().take(hi).skip(lo) {
             let z = (i as f64 - th[2]) / th[3];
-            let (cdf, pdf) = normal_cdf_pdf(z);
+            let (cdf, pdf) = (cdf[i], pdf[i]);
             let mu = th[0] + (th[1] - th[0]) * cdf;
             let d = th[1] - th[0];
             let j = Vector4::new(1.0 - cdf, cdf, -d * pdf / th[3], -d * pdf * z / th[3]);
@@ -707,7 +763,7 @@ fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
             // σ is kept in its box (a sharp edge sits on the lower bound).
             trial[3] = trial[3].clamp(0.3, sigma_max);
             if ok(&trial) {
-                let lt = loglik(&trial);
+                let lt = loglik(x, (lo, hi), &trial, cdf, pdf);
                 if lt >= l {
                     // Converged when a step that damping did not shrink moves the
                     // edge by under 2 % of a sample.
@@ -735,11 +791,13 @@ fn blurred_step(x: &[f64], lo: usize, hi: usize, k: usize) -> Option<f64> {
 
 /// The standard normal distribution function (Abramowitz & Stegun 7.1.26,
 /// |error| < 1.5e-7, ample for an edge fit).
+#[cfg(test)]
 fn normal_cdf(z: f64) -> f64 {
     normal_cdf_pdf(z).0
 }
 
-/// Φ(z) and φ(z), sharing their one exponential `exp(−z²/2)`.
+/// Φ(z) (Abramowitz & Stegun 7.1.26, |error| < 1.5e-7, ample for an edge
+/// fit) and φ(z), sharing their one exponential `exp(−z²/2)`.
 #[inline]
 fn normal_cdf_pdf(z: f64) -> (f64, f64) {
     let e = (-0.5 * z * z).exp();
@@ -1058,7 +1116,10 @@ mod blurred_step_tests {
                 }
                 let k = step_split(&cum, 0, n).unwrap();
                 split_bias += (k as f64 - 0.5 - truth) / trials as f64;
-                ml_bias += (blurred_step(&x, 0, n, k).unwrap() - truth) / trials as f64;
+                ml_bias += (blurred_step(&x, 0, n, k, &mut vec![0.0; n], &mut vec![0.0; n])
+                    .unwrap()
+                    - truth)
+                    / trials as f64;
             }
             // Measured (samples): split 0.47–2.5, likelihood 0.05–0.31 (a
             // log-domain least squares with the same model: −0.03–0.29,

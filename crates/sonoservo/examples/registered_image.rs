@@ -83,6 +83,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             max_angular_norm: 20f64.to_radians(),
             ..Saturation::default()
         },
+        // The first estimates of bMo are wrong by centimetres, so the raw
+        // law asks for more than 10x the limits (11x here), which the
+        // default watchdog takes for divergence; the limits handle it.
+        watchdog: Watchdog {
+            max_overshoot: 1000.0,
+            ..Watchdog::default()
+        },
         ..ServoOptions::default()
     };
     opts.estimator.window = 25;
