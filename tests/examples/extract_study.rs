@@ -104,6 +104,33 @@ fn main() {
             },
             true,
         ),
+        (
+            "samples every 0.15 mm",
+            ExtractOptions { step: 0.15e-3, ..d },
+            true,
+        ),
+        (
+            "samples every 0.2 mm",
+            ExtractOptions { step: 0.2e-3, ..d },
+            true,
+        ),
+        (
+            "coarse box 7 x 7",
+            ExtractOptions {
+                smoothing_radius: 3,
+                ..d
+            },
+            true,
+        ),
+        (
+            "coarse box 7 x 7, samples every 0.2 mm",
+            ExtractOptions {
+                smoothing_radius: 3,
+                step: 0.2e-3,
+                ..d
+            },
+            true,
+        ),
         ("step, intensity, untracked", d, false),
         ("default: step, intensity, tracked", d, true),
     ];

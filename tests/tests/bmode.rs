@@ -217,10 +217,10 @@ fn bad_options_are_errors() {
 /// along the same rays, for the paper's strongest gradient and for the
 /// default refinement (strips bent along the previous contour's shape).
 /// The goal (issue 7: median ≤ 1 px, 95th percentile ≤ 3 px) is asserted.
-/// Measured on these 8 frames (2 poses × 4 seeds, 160 rays): median
-/// 0.92 px, p95 2.89 px; on 32 frames (`extract_study`, `docs/bmode.md`):
-/// 0.73 px and 2.74 px. The refinement must also remove the paper's inward
-/// bias.
+/// Measured on these 16 frames (4 poses along the task-2 path × 4 seeds,
+/// 320 rays): median 0.71 px, p95 2.52 px; on 32 frames (`extract_study`,
+/// `docs/bmode.md`): 0.74 px and 2.66 px. The refinement must also remove
+/// the paper's inward bias.
 #[test]
 fn extracted_contour_points_match_the_exact_section() {
     use sonoservo_features::image::{ExtractOptions, GrayImage, track_contour};
@@ -229,10 +229,13 @@ fn extracted_contour_points_match_the_exact_section() {
     let opts = BModeOptions::default();
     // (unsigned errors, signed outward errors, rays dropped) per method.
     let mut results = [(vec![], vec![], 0usize), (vec![], vec![], 0usize)];
-    for (k, pose) in [desired_pose(), task2_displacement() * desired_pose()]
+    // Four poses along the task-2 path, from the start to the desired view.
+    let start = task2_displacement() * desired_pose();
+    let poses: Vec<Isometry3<f64>> = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]
         .iter()
-        .enumerate()
-    {
+        .map(|s| start.lerp_slerp(&desired_pose(), *s))
+        .collect();
+    for (k, pose) in poses.iter().enumerate() {
         let section = Section::new(&egg, pose).unwrap();
         let previous: Vec<Point2<f64>> =
             Section::new(&egg, &(Isometry3::translation(1e-3, 0.0, 0.0) * pose))
@@ -311,12 +314,12 @@ fn extracted_contour_points_match_the_exact_section() {
     );
     assert!(
         refined.0 <= 1.0,
-        "refined median {} px (goal 1 px, measured 0.92)",
+        "refined median {} px (goal 1 px, measured 0.71)",
         refined.0
     );
     assert!(
         refined.1 <= 3.0,
-        "refined p95 {} px (goal 3 px, measured 2.89)",
+        "refined p95 {} px (goal 3 px, measured 2.52)",
         refined.1
     );
 }

@@ -101,8 +101,11 @@ pub struct ExtractOptions {
     pub rays: usize,
     /// Farthest search along a ray, m. Default 3.5 cm.
     pub max_radius: f64,
-    /// Step along a ray, m. Default 0.1 mm (about a pixel; measured: the
-    /// same accuracy as 0.05 mm at 0.36 of the cost).
+    /// Step along a ray, m (the coarse search takes twice it when the
+    /// refinement follows). Default 0.15 mm (about a pixel; measured on
+    /// 32 frames: the same accuracy as 0.1 mm at 0.75 of the cost, and
+    /// 0.1 mm as 0.05 mm at 0.36 of it; at 0.2 mm a speckle-free edge is
+    /// biased by over 0.05 mm).
     pub step: f64,
     /// Half-size (pixels) of the square averaged around each ray sample,
     /// against speckle. Default 5 (11×11, about 1.1 × 1.5 mm).
@@ -144,7 +147,7 @@ impl Default for ExtractOptions {
         Self {
             rays: 20,
             max_radius: 0.035,
-            step: 0.1e-3,
+            step: 0.15e-3,
             smoothing_radius: 5,
             ray_sigma: 1.0e-3,
             min_gradient: 8.0,
@@ -236,7 +239,9 @@ const MAX_SAMPLES: usize = 2048;
 
 /// Finds up to `opts.rays` contour points (image plane, m) into `points`,
 /// searching each ray from `centre` (m; e.g. the previous contour's
-/// centroid) out to `opts.max_radius`. Returns how many rays found an edge;
+/// centroid) out to `opts.max_radius`, then refining each point once more
+/// with strips bent along the shape of the points found
+/// ([`ExtractOptions::follow_contour`]). Returns how many rays found an edge;
 /// the points are in ray order. Allocates nothing.
 ///
 /// ```
@@ -276,6 +281,23 @@ pub fn extract_contour(
         if let Some(p) = rays.edge(centre, &dir, 0.0, opts.max_radius, &Shape::CIRCLE) {
             points[found] = p;
             found += 1;
+        }
+    }
+    // Without a previous contour the strips were arcs about the centre;
+    // the points just found give the shape, and each ray is refined once
+    // more with strips bent along it (measured on 32 frames: p95 7.43 →
+    // 3.07 px).
+    if opts.follow_contour && opts.refine_window > 0.0 && found >= 3 {
+        let shape = Shape::fit(&points[..found], centre);
+        for p in points.iter_mut().take(found) {
+            let d = *p - centre;
+            let r = d.norm();
+            if r > 0.0 {
+                let dir = d / r;
+                if let Some(t) = rays.refine(centre, &dir, r, &shape) {
+                    *p = centre + dir * t;
+                }
+            }
         }
     }
     Ok(found)
@@ -360,29 +382,56 @@ impl Shape {
         harmonics: 0,
     };
 
-    /// Least squares on the points' radii; as many harmonics as the
-    /// points allow (two points per harmonic and one more), the circle if
-    /// the fit fails.
+    /// Least squares on the points' radii, then three passes reweighted
+    /// by Huber's weights at 0.5 mm (a whole-ray search can leave a point
+    /// centimetres off, which would bend every strip); as many harmonics
+    /// as the points allow (two points per harmonic and one more), the
+    /// circle if the fit fails.
     fn fit(points: &[Point2<f64>], centre: &Point2<f64>) -> Self {
+        const HUBER: f64 = 0.5e-3;
+        let harmonics = ((points.len().saturating_sub(1)) / 2).min(SHAPE_HARMONICS);
+        let mut shape = Self::CIRCLE;
+        for pass in 0..4 {
+            let weight = |p: &Point2<f64>| {
+                if pass == 0 {
+                    return 1.0;
+                }
+                let d = p - centre;
+                let r = d.norm();
+                let e = (r - shape.cos[0] - shape.relative_radius(&(d / r.max(1e-300)))).abs();
+                if e > HUBER { HUBER / e } else { 1.0 }
+            };
+            match Self::fit_weighted(points, centre, harmonics, weight) {
+                Some(s) => shape = s,
+                None => return Self::CIRCLE,
+            }
+        }
+        shape
+    }
+
+    fn fit_weighted(
+        points: &[Point2<f64>],
+        centre: &Point2<f64>,
+        harmonics: usize,
+        weight: impl Fn(&Point2<f64>) -> f64,
+    ) -> Option<Self> {
         use nalgebra::{SMatrix, SVector};
         const N: usize = 2 * SHAPE_HARMONICS + 1;
-        let harmonics = ((points.len().saturating_sub(1)) / 2).min(SHAPE_HARMONICS);
         let (mut a, mut b) = (SMatrix::<f64, N, N>::zeros(), SVector::<f64, N>::zeros());
         for p in points {
             let d = p - centre;
+            let w = weight(p);
             let basis = Self::basis(d.y.atan2(d.x), harmonics);
-            a += basis * basis.transpose();
-            b += basis * d.norm();
+            a += basis * basis.transpose() * w;
+            b += basis * (w * d.norm());
         }
         // Unused harmonics: identity rows, zero coefficients.
         for c in 2 * harmonics + 1..N {
             a[(c, c)] = 1.0;
         }
-        let Some(x) = a.cholesky().map(|c| c.solve(&b)) else {
-            return Self::CIRCLE;
-        };
+        let x = a.cholesky()?.solve(&b);
         if !x.iter().all(|v| v.is_finite()) {
-            return Self::CIRCLE;
+            return None;
         }
         let mut shape = Self {
             harmonics,
@@ -393,7 +442,7 @@ impl Shape {
             shape.cos[k] = x[2 * k - 1];
             shape.sin[k] = x[2 * k];
         }
-        shape
+        Some(shape)
     }
 
     fn basis(phi: f64, harmonics: usize) -> nalgebra::SVector<f64, { 2 * SHAPE_HARMONICS + 1 }> {
@@ -649,14 +698,20 @@ impl<'i, 'a> Rays<'i, 'a> {
             *offset = shape.relative_radius(&u) - r0;
             u = Vector2::new(cd * u.x - sd * u.y, sd * u.x + cd * u.y);
         }
-        for i in 0..n {
-            let t = t_first + i as f64 * h;
-            let mut sum = 0.0;
-            for (d, offset) in &dirs[..2 * strip + 1] {
-                let p = pc + d * (t + offset);
-                sum += self.image.bilinear(p.x, p.y, &self.lut)?;
+        // Strip sample by strip sample, each a straight walk in pixels
+        // (the samples of one strip line are close together in the image).
+        let sums = &mut profile[..n];
+        sums.fill(0.0);
+        for (d, offset) in &dirs[..2 * strip + 1] {
+            let mut p = pc + d * (t_first + offset);
+            let dp = d * h;
+            for sum in sums.iter_mut() {
+                *sum += self.image.bilinear(p.x, p.y, &self.lut)?;
+                p += dp;
             }
-            cum[i + 1] = cum[i] + sum;
+        }
+        for i in 0..n {
+            cum[i + 1] = cum[i] + sums[i];
         }
         // First fit on the central window, then on a window centred on it.
         let k1 = step_split(&cum[..], reach - m, reach + m + 1)?;
@@ -665,8 +720,8 @@ impl<'i, 'a> Rays<'i, 'a> {
         // Then the blurred step by quasi-likelihood on the same window.
         let (lo, hi) = (k2.saturating_sub(m), (k2 + m + 1).min(n));
         let per = (2 * strip + 1) as f64;
-        for (i, v) in profile.iter_mut().enumerate().take(hi).skip(lo) {
-            *v = (cum[i + 1] - cum[i]) / per;
+        for v in profile.iter_mut().take(hi).skip(lo) {
+            *v /= per;
         }
         let at = blurred_step(&profile[..hi], lo, hi, k2, &mut cdf[..], &mut pdf[..])
             .unwrap_or(k2 as f64 - 0.5);
