@@ -774,25 +774,6 @@ fn blurred_step(
     if cdf.len() < hi || pdf.len() < hi {
         return None;
     }
-    // The log-likelihood at `t`, keeping Φ and φ per sample: the next
-    // iteration's scoring, if `t` is accepted, reuses them (one exponential
-    // per sample and iteration instead of two).
-    fn loglik(
-        x: &[f64],
-        (lo, hi): (usize, usize),
-        t: &nalgebra::Vector4<f64>,
-        cdf: &mut [f64],
-        pdf: &mut [f64],
-    ) -> f64 {
-        let mut l = 0.0;
-        for i in lo..hi {
-            let (c, p) = normal_cdf_pdf((i as f64 - t[2]) / t[3]);
-            (cdf[i], pdf[i]) = (c, p);
-            let mu = t[0] + (t[1] - t[0]) * c;
-            l -= mu.ln() + x[i] / mu;
-        }
-        l
-    }
     let mut l = loglik(x, (lo, hi), &th, cdf, pdf);
     let mut lambda = 1e-3;
     for _ in 0..30 {
@@ -842,6 +823,41 @@ fn blurred_step(
     }
     // Still climbing slowly: the best point so far beats the sharp step.
     Some(th[2])
+}
+
+/// The speckle log-likelihood of the blurred step `t` on `x[lo..hi]`,
+/// keeping Φ and φ per sample: the next iteration's scoring, if `t` is
+/// accepted, reuses them (one exponential per sample and iteration instead
+/// of two).
+fn loglik(
+    x: &[f64],
+    (lo, hi): (usize, usize),
+    t: &nalgebra::Vector4<f64>,
+    cdf: &mut [f64],
+    pdf: &mut [f64],
+) -> f64 {
+    // Σ ln μ as the logarithm of a running product, taken whenever the
+    // product leaves [1e-100, 1e100] (so it can neither under- nor
+    // overflow): one `ln` per window for display intensities instead
+    // of one per sample (it was 10 % of the extraction).
+    const RANGE: std::ops::Range<f64> = 1e-100..1e100;
+    let (mut l, mut prod) = (0.0, 1.0);
+    for i in lo..hi {
+        let (c, p) = normal_cdf_pdf((i as f64 - t[2]) / t[3]);
+        (cdf[i], pdf[i]) = (c, p);
+        let mu = t[0] + (t[1] - t[0]) * c;
+        l -= x[i] / mu;
+        if RANGE.contains(&mu) {
+            prod *= mu;
+            if !RANGE.contains(&prod) {
+                l -= prod.ln();
+                prod = 1.0;
+            }
+        } else {
+            l -= mu.ln();
+        }
+    }
+    l - prod.ln()
 }
 
 /// The standard normal distribution function (Abramowitz & Stegun 7.1.26,
@@ -1146,6 +1162,32 @@ mod blurred_step_tests {
         /// Gamma(shape `looks`, mean 1): the mean of `looks` exponentials.
         fn speckle(&mut self, looks: usize) -> f64 {
             (0..looks).map(|_| -self.uniform().ln()).sum::<f64>() / looks as f64
+        }
+    }
+
+    /// The speckle log-likelihood's running product of μ neither
+    /// underflows nor overflows: scaling the data and the levels by `s`
+    /// only subtracts `n·ln s`. At 1e-20 (the darkest level of a 200 dB
+    /// display) 61 samples multiply to 1e-1200.
+    #[test]
+    fn the_speckle_likelihood_survives_extreme_intensities() {
+        let mut rng = XorShift(0x0bad_5eed_1234_5678);
+        let n = 61;
+        let x: Vec<f64> = (0..n)
+            .map(|i| (0.09 + 0.91 * normal_cdf((i as f64 - 30.3) / 5.0)) * rng.speckle(4))
+            .collect();
+        let (mut c, mut p) = (vec![0.0; n], vec![0.0; n]);
+        let t = nalgebra::Vector4::new(0.09, 1.0, 30.0, 5.0);
+        let reference = loglik(&x, (0, n), &t, &mut c, &mut p);
+        for scale in [1e-250, 1e-20, 1e20, 1e250] {
+            let xs: Vec<f64> = x.iter().map(|v| v * scale).collect();
+            let ts = nalgebra::Vector4::new(t[0] * scale, t[1] * scale, t[2], t[3]);
+            let l = loglik(&xs, (0, n), &ts, &mut c, &mut p);
+            let expected = reference - n as f64 * scale.ln();
+            assert!(
+                (l - expected).abs() < 1e-9 * expected.abs(),
+                "scale {scale}: {l} against {expected}"
+            );
         }
     }
 
