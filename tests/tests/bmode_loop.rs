@@ -2,7 +2,7 @@
 //! from synthesised B-mode frames (`scenarios/task2-bmode.toml`).
 
 use sonoservo_sim::scenario::{MeasurementSpec, builtin};
-use sonoservo_sim::{Outcome, Scenario, run};
+use sonoservo_sim::{Outcome, Scenario, Summary, run};
 
 fn task2_bmode(speckle: bool) -> Scenario {
     let (name, text) = builtin()
@@ -15,6 +15,29 @@ fn task2_bmode(speckle: bool) -> Scenario {
     };
     *sp = speckle;
     s
+}
+
+/// 300 steps on speckled frames: the run keeps the section to the end,
+/// ends within `cm` and `deg` of the desired view, and stays within the
+/// scenario's 2 cm/s limit.
+fn assert_ends_within(s: &Summary, cm: f64, deg: f64) {
+    assert!(!matches!(s.outcome, Outcome::Failed(_)), "{:?}", s.outcome);
+    assert_eq!(s.iterations, 300);
+    assert!(
+        s.final_translation_error_cm < cm,
+        "{} cm",
+        s.final_translation_error_cm
+    );
+    assert!(
+        s.final_rotation_error_deg < deg,
+        "{}°",
+        s.final_rotation_error_deg
+    );
+    assert!(
+        s.peak_linear_cm_s <= 2.0 + 1e-9,
+        "{} cm/s",
+        s.peak_linear_cm_s
+    );
 }
 
 /// Without speckle the frames keep all the image formation's blur (PSF,
@@ -47,25 +70,8 @@ fn task2_on_speckled_frames_reaches_the_goal() {
     let r = run(&task2_bmode(true), |_| {}).expect("the run starts");
     let s = r.summary();
     println!("{s:?}");
-    assert!(!matches!(s.outcome, Outcome::Failed(_)), "{:?}", s.outcome);
-    assert_eq!(s.iterations, 300);
-    assert!(
-        s.final_translation_error_cm < 0.05,
-        "{} cm",
-        s.final_translation_error_cm
-    );
-    assert!(
-        s.final_rotation_error_deg < 0.5,
-        "{}°",
-        s.final_rotation_error_deg
-    );
-    // From 1.72 cm and 25.9° away, within the scenario's 2 cm/s limit
-    // (measured 0.70 cm/s).
-    assert!(
-        s.peak_linear_cm_s <= 2.0 + 1e-9,
-        "{} cm/s",
-        s.peak_linear_cm_s
-    );
+    // From 1.72 cm and 25.9° away (peak measured 0.70 cm/s).
+    assert_ends_within(&s, 0.05, 0.5);
     assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
 }
 
@@ -85,21 +91,6 @@ fn task2_on_convex_probe_frames_converges() {
     let sc = Scenario::from_toml(name, text).expect("valid scenario");
     let s = run(&sc, |_| {}).expect("the run starts").summary();
     println!("{s:?}");
-    assert!(!matches!(s.outcome, Outcome::Failed(_)), "{:?}", s.outcome);
-    assert_eq!(s.iterations, 300);
-    assert!(
-        s.final_translation_error_cm < 0.05,
-        "{} cm",
-        s.final_translation_error_cm
-    );
-    assert!(
-        s.final_rotation_error_deg < 0.6,
-        "{}° (measured 0.52°)",
-        s.final_rotation_error_deg
-    );
-    assert!(
-        s.peak_linear_cm_s <= 2.0 + 1e-9,
-        "{} cm/s",
-        s.peak_linear_cm_s
-    );
+    // The position goal, and the orientation as measured (0.52°).
+    assert_ends_within(&s, 0.05, 0.6);
 }
