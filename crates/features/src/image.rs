@@ -421,9 +421,13 @@ impl Shape {
         for p in points {
             let d = p - centre;
             let w = weight(p);
-            let basis = Self::basis(d.y.atan2(d.x), harmonics);
+            let r = d.norm();
+            if r == 0.0 {
+                continue;
+            }
+            let basis = Self::basis(&(d / r), harmonics);
             a += basis * basis.transpose() * w;
-            b += basis * (w * d.norm());
+            b += basis * (w * r);
         }
         // Unused harmonics: identity rows, zero coefficients.
         for c in 2 * harmonics + 1..N {
@@ -445,13 +449,19 @@ impl Shape {
         Some(shape)
     }
 
-    fn basis(phi: f64, harmonics: usize) -> nalgebra::SVector<f64, { 2 * SHAPE_HARMONICS + 1 }> {
+    /// `(1, cos φ, sin φ, …, cos Kφ, sin Kφ)` along the unit direction
+    /// `u = (cos φ, sin φ)`, by the angle-addition recurrence.
+    fn basis(
+        u: &Vector2<f64>,
+        harmonics: usize,
+    ) -> nalgebra::SVector<f64, { 2 * SHAPE_HARMONICS + 1 }> {
         let mut v = nalgebra::SVector::<f64, { 2 * SHAPE_HARMONICS + 1 }>::zeros();
         v[0] = 1.0;
+        let (mut s, mut c) = (u.y, u.x);
         for k in 1..=harmonics {
-            let (s, c) = (k as f64 * phi).sin_cos();
             v[2 * k - 1] = c;
             v[2 * k] = s;
+            (s, c) = (s * u.x + c * u.y, c * u.x - s * u.y);
         }
         v
     }
