@@ -63,8 +63,13 @@ fn task2_on_speckle_free_frames_arrives() {
 }
 
 /// With speckle the loop converges to the goal (≤ 0.05 cm, ≤ 0.5°) and
-/// never loses the section. Measured: 0.021 cm and 0.28° (seed 1; seeds
-/// 2–8: 0.007–0.027 cm and 0.03–0.39°; `docs/bmode.md`).
+/// never loses the section. Measured: 0.031 cm and 0.43° (phantom 1;
+/// phantoms 2–8: 0.007–0.028 cm and 0.19–0.40°, except phantom 4 at
+/// 0.066 cm and 0.81°; `docs/bmode.md`). The final error is the
+/// estimate's bias from the keyframes' speckle and moves with any
+/// rounding-level change upstream (by up to 0.45° on one phantom when the
+/// shape fit's basis changed from `sin_cos` to a recurrence), so a
+/// failure here after an unrelated change may be that spread.
 #[test]
 fn task2_on_speckled_frames_reaches_the_goal() {
     let r = run(&task2_bmode(true), |_| {}).expect("the run starts");
@@ -75,15 +80,12 @@ fn task2_on_speckled_frames_reaches_the_goal() {
     assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
 }
 
-/// The curvilinear probe (`task2-bmode-convex.toml`, phantom 1): the
-/// position goal is met, the orientation goal (≤ 0.5°) is missed by a
-/// hair: measured 0.028 cm and 0.52°, the estimate's bias drifting from
-/// 0.26° at step 150; with 600 steps it settles at 0.017 cm and 0.20°
-/// (phantoms 2 and 3, 300 steps: 0.014, 0.021 cm and 0.28°, 0.23°;
-/// `docs/bmode.md`). The rotation bound holds the measurement so
-/// that a regression shows; it is not the goal.
+/// The curvilinear probe (`task2-bmode-convex.toml`, phantom 1) settles
+/// within the goal: measured 0.038 cm and 0.46° (phantoms 2 and 3: 0.005,
+/// 0.022 cm and 0.36°, 0.24°; the same spread as above: one version of
+/// this session's code gave 0.52° on phantom 1).
 #[test]
-fn task2_on_convex_probe_frames_converges() {
+fn task2_on_convex_probe_frames_settles() {
     let (name, text) = builtin()
         .into_iter()
         .find(|(n, _)| *n == "task2-bmode-convex.toml")
@@ -91,6 +93,6 @@ fn task2_on_convex_probe_frames_converges() {
     let sc = Scenario::from_toml(name, text).expect("valid scenario");
     let s = run(&sc, |_| {}).expect("the run starts").summary();
     println!("{s:?}");
-    // The position goal, and the orientation as measured (0.52°).
-    assert_ends_within(&s, 0.05, 0.6);
+    assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
+    assert_ends_within(&s, 0.05, 0.5);
 }
