@@ -218,8 +218,8 @@ fn bad_options_are_errors() {
 /// default refinement (strips bent along the previous contour's shape).
 /// The goal (issue 7: median ≤ 1 px, 95th percentile ≤ 3 px) is asserted.
 /// Measured on these 16 frames (4 poses along the task-2 path × 4 seeds,
-/// 320 rays): median 0.71 px, p95 2.52 px; on 32 frames (`extract_study`,
-/// `docs/bmode.md`): 0.74 px and 2.66 px. The refinement must also remove
+/// 320 rays): median 0.73 px, p95 2.41 px; on 32 frames (`extract_study`,
+/// `docs/bmode.md`): 0.73 px and 2.57 px. The refinement must also remove
 /// the paper's inward bias.
 #[test]
 fn extracted_contour_points_match_the_exact_section() {
@@ -314,12 +314,12 @@ fn extracted_contour_points_match_the_exact_section() {
     );
     assert!(
         refined.0 <= 1.0,
-        "refined median {} px (goal 1 px, measured 0.71)",
+        "refined median {} px (goal 1 px, measured 0.73)",
         refined.0
     );
     assert!(
         refined.1 <= 3.0,
-        "refined p95 {} px (goal 3 px, measured 2.52)",
+        "refined p95 {} px (goal 3 px, measured 2.41)",
         refined.1
     );
 }

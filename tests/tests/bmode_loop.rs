@@ -42,7 +42,7 @@ fn assert_ends_within(s: &Summary, cm: f64, deg: f64) {
 
 /// Without speckle the frames keep all the image formation's blur (PSF,
 /// slice thickness, log compression): the chain from frame to twist is
-/// right when the probe arrives. Measured: 0.0045 cm, 0.097° after 300
+/// right when the probe arrives. Measured: 0.0039 cm, 0.095° after 300
 /// steps.
 #[test]
 fn task2_on_speckle_free_frames_arrives() {
@@ -63,9 +63,9 @@ fn task2_on_speckle_free_frames_arrives() {
 }
 
 /// With speckle the loop converges to the goal (≤ 0.05 cm, ≤ 0.5°) and
-/// never loses the section. Measured: 0.031 cm and 0.43° (phantom 1;
-/// phantoms 2–8: 0.007–0.028 cm and 0.19–0.40°, except phantom 4 at
-/// 0.066 cm and 0.81°; `docs/bmode.md`). The final error is the
+/// never loses the section. Measured: 0.033 cm and 0.49° (phantom 1;
+/// phantoms 2–8: 0.003–0.021 cm and 0.07–0.27°, except phantom 4 at
+/// 0.045 cm and 0.64°; `docs/bmode.md`). The final error is the
 /// estimate's bias from the keyframes' speckle and moves with any
 /// rounding-level change upstream (by up to 0.45° on one phantom when the
 /// shape fit's basis changed from `sin_cos` to a recurrence), so a
@@ -81,8 +81,8 @@ fn task2_on_speckled_frames_reaches_the_goal() {
 }
 
 /// The curvilinear probe (`task2-bmode-convex.toml`, phantom 1) settles
-/// within the goal: measured 0.038 cm and 0.46° (phantoms 2 and 3: 0.005,
-/// 0.022 cm and 0.36°, 0.24°; the same spread as above: one version of
+/// within the goal: measured 0.009 cm and 0.30° (phantoms 2 and 3: 0.013,
+/// 0.015 cm and 0.24°, 0.30°; the same spread as above: one version of
 /// this session's code gave 0.52° on phantom 1).
 #[test]
 fn task2_on_convex_probe_frames_settles() {

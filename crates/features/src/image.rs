@@ -126,8 +126,8 @@ pub struct ExtractOptions {
     /// Half-width (m) of the strip across the ray averaged into each
     /// refinement sample. Default 4 mm (20 rays on the paper's section,
     /// 19–30 mm from its centroid, are 6–9 mm apart; measured with strips
-    /// along the contour: p95 2.74 px, against 3.52 at 2 mm and 2.56 at
-    /// 6 mm for 1.2× the cost).
+    /// along the contour, 32 frames: p95 2.57 px, against 3.64 at 2 mm and
+    /// 2.54 at 6 mm for 1.2× the cost).
     pub refine_strip: f64,
     /// The display's log compression, dB from white to black over grey
     /// levels 0–255, undone before the step fit; 0 fits the grey levels
@@ -664,16 +664,18 @@ impl<'i, 'a> Rays<'i, 'a> {
         shape: &Shape,
     ) -> Option<f64> {
         let o = self.opts;
-        // Samples every step along the ray (0.1 mm; the likelihood fit is
-        // continuous) and every 0.3 mm across it: the speckle is correlated
-        // over about that (measured: 0.05 mm along and 0.2 mm across give
-        // the same errors at 1.5× the cost).
+        // Samples every step along the ray (the likelihood fit is
+        // continuous) and every 0.4 mm across it: the lateral speckle is
+        // correlated over about a millimetre (measured on 32 frames with
+        // ±4 mm strips: p95 2.66 px at 0.3 mm, 2.57 at 0.4, 2.92 at 0.5;
+        // session 2: 0.05 mm along and 0.2 mm across gave the same errors
+        // at 1.5× the cost).
         let h = o.step;
         let m = (o.refine_window / h).round() as usize;
         // The profile covers 1.5 windows each side, for the re-centred fit.
         let reach = m + m / 2;
         let n = 2 * reach + 1;
-        let spacing = 3e-4f64.min(o.refine_strip.max(o.step));
+        let spacing = 4e-4f64.min(o.refine_strip.max(o.step));
         let strip = (o.refine_strip / spacing).round() as usize;
         let t_first = t0 - reach as f64 * h;
         if t_first <= 0.0 {
