@@ -17,7 +17,7 @@ fn task2_bmode(speckle: bool) -> Scenario {
     s
 }
 
-/// 300 steps on speckled frames: the run keeps the section to the end,
+/// 300 steps on B-mode frames: the run keeps the section to the end,
 /// ends within `cm` and `deg` of the desired view, and stays within the
 /// scenario's 2 cm/s limit.
 fn assert_ends_within(s: &Summary, cm: f64, deg: f64) {
@@ -50,16 +50,7 @@ fn task2_on_speckle_free_frames_arrives() {
     let s = r.summary();
     println!("{s:?}");
     assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
-    assert!(
-        s.final_translation_error_cm < 0.05,
-        "{} cm",
-        s.final_translation_error_cm
-    );
-    assert!(
-        s.final_rotation_error_deg < 0.5,
-        "{}°",
-        s.final_rotation_error_deg
-    );
+    assert_ends_within(&s, 0.05, 0.5);
 }
 
 /// With speckle the loop converges to the goal (≤ 0.05 cm, ≤ 0.5°) and

@@ -392,13 +392,11 @@ impl Shape {
         let harmonics = ((points.len().saturating_sub(1)) / 2).min(SHAPE_HARMONICS);
         let mut shape = Self::CIRCLE;
         for pass in 0..4 {
-            let weight = |p: &Point2<f64>| {
+            let weight = |u: &Vector2<f64>, r: f64| {
                 if pass == 0 {
                     return 1.0;
                 }
-                let d = p - centre;
-                let r = d.norm();
-                let e = (r - shape.cos[0] - shape.relative_radius(&(d / r.max(1e-300)))).abs();
+                let e = (r - shape.cos[0] - shape.relative_radius(u)).abs();
                 if e > HUBER { HUBER / e } else { 1.0 }
             };
             match Self::fit_weighted(points, centre, harmonics, weight) {
@@ -413,19 +411,22 @@ impl Shape {
         points: &[Point2<f64>],
         centre: &Point2<f64>,
         harmonics: usize,
-        weight: impl Fn(&Point2<f64>) -> f64,
+        weight: impl Fn(&Vector2<f64>, f64) -> f64,
     ) -> Option<Self> {
         use nalgebra::{SMatrix, SVector};
         const N: usize = 2 * SHAPE_HARMONICS + 1;
         let (mut a, mut b) = (SMatrix::<f64, N, N>::zeros(), SVector::<f64, N>::zeros());
         for p in points {
             let d = p - centre;
-            let w = weight(p);
             let r = d.norm();
             if r == 0.0 {
                 continue;
             }
-            let basis = Self::basis(&(d / r), harmonics);
+            // The point's direction and radius, shared by its weight and
+            // its row.
+            let u = d / r;
+            let w = weight(&u, r);
+            let basis = Self::basis(&u, harmonics);
             a += basis * basis.transpose() * w;
             b += basis * (w * r);
         }
