@@ -4,7 +4,7 @@
 //! `cargo run --release -p sonoservo-tests --example prof_extract [N]`
 
 use nalgebra::Point2;
-use sonoservo_features::image::{ExtractOptions, GrayImage, track_contour};
+use sonoservo_features::image::{ContourExtractor, ExtractOptions, GrayImage};
 use sonoservo_geometry::{Egg, Section};
 use sonoservo_sim::bmode::{BMode, BModeOptions};
 use sonoservo_tests::desired_pose;
@@ -27,15 +27,11 @@ fn main() {
     let img = GrayImage::new(f.cols, f.rows, &f.data).unwrap();
     let mut pts = [Point2::origin(); 20];
     let mut found = 0;
+    let mut extractor = ContourExtractor::new(ExtractOptions::default()).unwrap();
     for _ in 0..n {
-        found += track_contour(
-            &img,
-            &f.mapping,
-            &previous,
-            &ExtractOptions::default(),
-            &mut pts,
-        )
-        .unwrap();
+        found += extractor
+            .track(&img, &f.mapping, &previous, &mut pts)
+            .unwrap();
     }
     println!("{found} points in {n} frames");
 }

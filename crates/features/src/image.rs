@@ -55,43 +55,103 @@ impl<'a> GrayImage<'a> {
     /// Mean of the `(2r+1)²` pixels around `(x, y)` (pixel units), clipped
     /// to the image; `None` outside it.
     #[inline]
-    fn smoothed(&self, x: f64, y: f64, r: isize) -> Option<f64> {
-        let (cx, cy) = (x.round() as isize, y.round() as isize);
-        if cx < 0 || cy < 0 || cx >= self.width as isize || cy >= self.height as isize {
+    fn smoothed(&self, x: f64, y: f64, r: usize) -> Option<f64> {
+        // Rounding as `(v + 0.5) as usize` once `v ≥ −0.5` is known: `round`
+        // is a libm call on baseline x86-64 (2 % of the extraction).
+        if !(x >= -0.5 && y >= -0.5) {
             return None;
         }
-        let (mut sum, mut n) = (0u32, 0u32);
-        for yy in (cy - r).max(0)..=(cy + r).min(self.height as isize - 1) {
-            let row = &self.data[yy as usize * self.width..(yy as usize + 1) * self.width];
-            for v in
-                &row[(cx - r).max(0) as usize..=((cx + r).min(self.width as isize - 1)) as usize]
-            {
-                sum += *v as u32;
-                n += 1;
-            }
+        let (cx, cy) = ((x + 0.5) as usize, (y + 0.5) as usize);
+        if cx >= self.width || cy >= self.height {
+            return None;
         }
-        Some(sum as f64 / n as f64)
+        let (x0, x1) = (cx.saturating_sub(r), (cx + r).min(self.width - 1));
+        let (y0, y1) = (cy.saturating_sub(r), (cy + r).min(self.height - 1));
+        let mut sum = 0u32;
+        for yy in y0..=y1 {
+            let row = yy * self.width;
+            sum += self.data[row + x0..=row + x1]
+                .iter()
+                .map(|&v| u32::from(v))
+                .sum::<u32>();
+        }
+        Some(sum as f64 / ((x1 - x0 + 1) * (y1 - y0 + 1)) as f64)
     }
 
-    /// Bilinear interpolation of `lut[pixel]` at `(x, y)` (pixel units);
-    /// `None` outside the image.
+    /// Adds `lut[pixel]`, bilinearly interpolated at `n` points on the
+    /// straight walk `p + i·dp` (pixel units), to `sums[i]`; `false` (and
+    /// nothing added) if the walk leaves the image.
+    ///
+    /// The walk is in fixed point, 2⁻²⁰ px (its truncation drifts by under
+    /// 2e-3 px over 2048 steps): each sample costs two integer adds and one
+    /// bounds check instead of two checked float-to-index conversions
+    /// (the checked version was about 80 instructions a sample).
     #[inline]
-    fn bilinear(&self, x: f64, y: f64, lut: &[f64; 256]) -> Option<f64> {
-        if !(x >= 0.0 && y >= 0.0) {
-            return None;
+    fn add_walk(
+        &self,
+        p: Point2<f64>,
+        dp: Vector2<f64>,
+        lut: &[f64; 256],
+        sums: &mut [f64],
+    ) -> bool {
+        const FRAC: f64 = (1u64 << WALK_BITS) as f64;
+        const MASK: i64 = (1 << WALK_BITS) - 1;
+        let n = sums.len();
+        if n == 0 {
+            return true;
         }
-        let (x0, y0) = (x as usize, y as usize);
-        if x0 + 1 >= self.width || y0 + 1 >= self.height {
-            return None;
+        let (x, y, dx, dy) = (p.x * FRAC, p.y * FRAC, dp.x * FRAC, dp.y * FRAC);
+        let (lx, ly) = (
+            (self.width - 1) as f64 * FRAC,
+            (self.height - 1) as f64 * FRAC,
+        );
+        let last = (n - 1) as f64;
+        // In f64 first, before any conversion, so that a huge or NaN input
+        // cannot wrap: the start inside, the end near the image.
+        let near = |v: f64, limit: f64| v >= -FRAC && v <= limit + FRAC;
+        if !(x >= 0.0
+            && x < lx
+            && y >= 0.0
+            && y < ly
+            && near(x + last * dx, lx)
+            && near(y + last * dy, ly))
+        {
+            return false;
         }
-        let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-        let i = y0 * self.width + x0;
-        let v = |k: usize| lut[self.data[k] as usize];
-        let top = v(i) * (1.0 - fx) + v(i + 1) * fx;
-        let bottom = v(i + self.width) * (1.0 - fx) + v(i + self.width + 1) * fx;
-        Some(top * (1.0 - fy) + bottom * fy)
+        // Truncated: `round` is a libm call.
+        let (mut x, mut y, dx, dy) = (x as i64, y as i64, dx as i64, dy as i64);
+        // Both ends inside (the cell's far corner too) means every sample
+        // is: the walk is a straight line.
+        let (xe, ye) = (x + (n as i64 - 1) * dx, y + (n as i64 - 1) * dy);
+        let (wx, wy) = (
+            ((self.width - 1) as i64) << WALK_BITS,
+            ((self.height - 1) as i64) << WALK_BITS,
+        );
+        if !(xe >= 0 && xe < wx && ye >= 0 && ye < wy) {
+            return false;
+        }
+        let w = self.width;
+        for sum in sums.iter_mut() {
+            let i = (y >> WALK_BITS) as usize * w + (x >> WALK_BITS) as usize;
+            let (fx, fy) = (
+                (x & MASK) as f64 * (1.0 / FRAC),
+                (y & MASK) as f64 * (1.0 / FRAC),
+            );
+            // One bounds check for the 2×2 cell.
+            let cell = &self.data[i..i + w + 2];
+            let v = |k: usize| lut[cell[k] as usize];
+            let top = v(0) * (1.0 - fx) + v(1) * fx;
+            let bottom = v(w) * (1.0 - fx) + v(w + 1) * fx;
+            *sum += top * (1.0 - fy) + bottom * fy;
+            x += dx;
+            y += dy;
+        }
+        true
     }
 }
+
+/// Fractional bits of [`GrayImage::add_walk`]'s fixed point.
+const WALK_BITS: u32 = 20;
 
 /// Options of [`extract_contour`] and [`track_contour`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -271,36 +331,9 @@ pub fn extract_contour(
     points: &mut [Point2<f64>],
 ) -> Result<usize, FeatureError> {
     opts.check(points.len())?;
-    if !(centre.x.is_finite() && centre.y.is_finite()) {
-        return Err(FeatureError::NonFinite { what: "ray origin" });
-    }
-    let mut rays = Rays::new(image, mapping, opts);
-    let mut found = 0;
-    for k in 0..opts.rays {
-        let dir = ray_direction(k, opts.rays);
-        if let Some(p) = rays.edge(centre, &dir, 0.0, opts.max_radius, &Shape::CIRCLE) {
-            points[found] = p;
-            found += 1;
-        }
-    }
-    // Without a previous contour the strips were arcs about the centre;
-    // the points just found give the shape, and each ray is refined once
-    // more with strips bent along it (measured on 32 frames: p95 7.43 →
-    // 3.07 px).
-    if opts.follow_contour && opts.refine_window > 0.0 && found >= 3 {
-        let shape = Shape::fit(&points[..found], centre);
-        for p in points.iter_mut().take(found) {
-            let d = *p - centre;
-            let r = d.norm();
-            if r > 0.0 {
-                let dir = d / r;
-                if let Some(t) = rays.refine(centre, &dir, r, &shape) {
-                    *p = centre + dir * t;
-                }
-            }
-        }
-    }
-    Ok(found)
+    let tables = Tables::new(opts);
+    let mut scratch = Scratch::new();
+    Rays::new(image, mapping, opts, &tables, &mut scratch).extract(centre, points)
 }
 
 /// Like [`extract_contour`], but from the previous contour (ordered
@@ -316,48 +349,102 @@ pub fn track_contour(
     points: &mut [Point2<f64>],
 ) -> Result<usize, FeatureError> {
     opts.check(points.len())?;
-    if previous.len() < 3 {
-        return Err(FeatureError::TooFewPoints {
-            got: previous.len(),
-            min: 3,
-        });
+    let tables = Tables::new(opts);
+    let mut scratch = Scratch::new();
+    Rays::new(image, mapping, opts, &tables, &mut scratch).track(previous, points)
+}
+
+/// [`extract_contour`] and [`track_contour`] with their look-up tables and
+/// working arrays (about 120 kB) made once, in [`ContourExtractor::new`],
+/// and reused frame after frame: a control loop's extractor. The free
+/// functions make and zero them on every call, which was 12 % of a
+/// tracked frame's instructions. Allocates only in `new`.
+///
+/// ```
+/// use nalgebra::Point2;
+/// use sonoservo_features::image::{ContourExtractor, ExtractOptions, GrayImage};
+/// use sonoservo_geometry::PixelMapping;
+/// // A dark disc of radius 1 cm on a bright background, 0.1 mm pixels.
+/// let map = PixelMapping::new(1e-4, -1e-4, 200.0, 200.0)?;
+/// let data: Vec<u8> = (0..400 * 400)
+///     .map(|i| {
+///         let p = map.to_metric(&Point2::new((i % 400) as f64, (i / 400) as f64));
+///         if p.coords.norm() < 0.01 { 60 } else { 180 }
+///     })
+///     .collect();
+/// let image = GrayImage::new(400, 400, &data)?;
+/// let mut extractor = ContourExtractor::new(ExtractOptions::default())?;
+/// let (mut first, mut next) = ([Point2::origin(); 20], [Point2::origin(); 20]);
+/// let n = extractor.extract(&image, &map, &Point2::origin(), &mut first)?;
+/// // Frame after frame, from the last contour:
+/// let m = extractor.track(&image, &map, &first[..n], &mut next)?;
+/// assert_eq!(m, 20);
+/// assert!(next.iter().all(|p| (p.coords.norm() - 0.01).abs() < 1e-4));
+/// # Ok::<(), sonoservo_features::FeatureError>(())
+/// ```
+pub struct ContourExtractor {
+    opts: ExtractOptions,
+    work: Box<(Tables, Scratch)>,
+}
+
+impl std::fmt::Debug for ContourExtractor {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ContourExtractor")
+            .field("opts", &self.opts)
+            .finish_non_exhaustive()
     }
-    if previous
-        .iter()
-        .any(|p| !(p.x.is_finite() && p.y.is_finite()))
-    {
-        return Err(FeatureError::NonFinite {
-            what: "previous contour point",
-        });
-    }
-    let centre = Point2::from(
-        previous.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / previous.len() as f64,
-    );
-    let mut rays = Rays::new(image, mapping, opts);
-    let shape = if opts.follow_contour {
-        Shape::fit(previous, &centre)
-    } else {
-        Shape::CIRCLE
-    };
-    let mut found = 0;
-    for k in 0..opts.rays {
-        let dir = ray_direction(k, opts.rays);
-        let Some(r) = polygon_crossing(previous, &centre, &dir) else {
-            continue;
-        };
-        let (from, to) = (
-            (r - opts.track_band).max(0.0),
-            (r + opts.track_band).min(opts.max_radius),
-        );
-        if to <= from {
-            continue;
+}
+
+impl Clone for ContourExtractor {
+    fn clone(&self) -> Self {
+        Self {
+            opts: self.opts,
+            work: Box::new((self.work.0.clone(), Scratch::new())),
         }
-        if let Some(p) = rays.edge(&centre, &dir, from, to, &shape) {
-            points[found] = p;
-            found += 1;
-        }
     }
-    Ok(found)
+}
+
+impl ContourExtractor {
+    /// Checks the options and makes the tables; an error for options
+    /// [`extract_contour`] would refuse.
+    pub fn new(opts: ExtractOptions) -> Result<Self, FeatureError> {
+        opts.check(opts.rays)?;
+        Ok(Self {
+            opts,
+            work: Box::new((Tables::new(&opts), Scratch::new())),
+        })
+    }
+
+    /// The options it was made with.
+    pub fn options(&self) -> &ExtractOptions {
+        &self.opts
+    }
+
+    /// [`extract_contour`] with this extractor's options. Allocates nothing.
+    pub fn extract(
+        &mut self,
+        image: &GrayImage<'_>,
+        mapping: &PixelMapping,
+        centre: &Point2<f64>,
+        points: &mut [Point2<f64>],
+    ) -> Result<usize, FeatureError> {
+        self.opts.check(points.len())?;
+        let (tables, scratch) = &mut *self.work;
+        Rays::new(image, mapping, &self.opts, tables, scratch).extract(centre, points)
+    }
+
+    /// [`track_contour`] with this extractor's options. Allocates nothing.
+    pub fn track(
+        &mut self,
+        image: &GrayImage<'_>,
+        mapping: &PixelMapping,
+        previous: &[Point2<f64>],
+        points: &mut [Point2<f64>],
+    ) -> Result<usize, FeatureError> {
+        self.opts.check(points.len())?;
+        let (tables, scratch) = &mut *self.work;
+        Rays::new(image, mapping, &self.opts, tables, scratch).track(previous, points)
+    }
 }
 
 /// Harmonics of [`Shape`]: 9 coefficients, fitted to 20 points in the loop.
@@ -510,11 +597,9 @@ fn polygon_crossing(poly: &[Point2<f64>], centre: &Point2<f64>, dir: &Vector2<f6
     best
 }
 
-/// What every ray of one image shares.
-struct Rays<'i, 'a> {
-    image: &'i GrayImage<'a>,
-    mapping: &'i PixelMapping,
-    opts: &'i ExtractOptions,
+/// What the rays share for one set of options.
+#[derive(Clone)]
+struct Tables {
     /// The Gaussian along the ray, in samples, and its half-length.
     kernel: [f64; MAX_SAMPLES],
     half: usize,
@@ -522,24 +607,10 @@ struct Rays<'i, 'a> {
     lut: [f64; 256],
     /// The coarse search's step along the ray, m.
     coarse_step: f64,
-    scratch: Scratch,
 }
 
-/// The rays' working arrays, made (and zeroed) once per image rather than
-/// per ray: at 16 kB each that was 4 % of a frame's extraction.
-struct Scratch {
-    profile: [f64; MAX_SAMPLES],
-    smooth: [f64; MAX_SAMPLES],
-    cum: [f64; MAX_SAMPLES + 1],
-    /// Each strip sample's pixel direction and offset along the ray.
-    strip: [(Vector2<f64>, f64); 2 * 256 + 1],
-    /// Φ and φ of the blurred step's last accepted point, per sample.
-    cdf: [f64; MAX_SAMPLES],
-    pdf: [f64; MAX_SAMPLES],
-}
-
-impl<'i, 'a> Rays<'i, 'a> {
-    fn new(image: &'i GrayImage<'a>, mapping: &'i PixelMapping, opts: &'i ExtractOptions) -> Self {
+impl Tables {
+    fn new(opts: &ExtractOptions) -> Self {
         // With the refinement after it, the coarse search needs only to
         // land within its window: twice the step is enough (measured: the
         // same errors, 0.13 ms less per frame).
@@ -564,22 +635,154 @@ impl<'i, 'a> Rays<'i, 'a> {
             };
         }
         Self {
-            image,
-            mapping,
-            opts,
             kernel,
             half,
             lut,
             coarse_step,
-            scratch: Scratch {
-                profile: [0.0; MAX_SAMPLES],
-                smooth: [0.0; MAX_SAMPLES],
-                cum: [0.0; MAX_SAMPLES + 1],
-                strip: [(Vector2::zeros(), 0.0); 2 * 256 + 1],
-                cdf: [0.0; MAX_SAMPLES],
-                pdf: [0.0; MAX_SAMPLES],
-            },
         }
+    }
+}
+
+/// The rays' working arrays, made (and zeroed) once per image rather than
+/// per ray (at 16 kB each that was 4 % of a frame's extraction), or once
+/// per [`ContourExtractor`].
+struct Scratch {
+    profile: [f64; MAX_SAMPLES],
+    smooth: [f64; MAX_SAMPLES],
+    cum: [f64; MAX_SAMPLES + 1],
+    /// Each strip sample's pixel direction and offset along the ray.
+    strip: [(Vector2<f64>, f64); 2 * 256 + 1],
+    /// Φ and φ of the blurred step's last accepted point, per sample.
+    cdf: [f64; MAX_SAMPLES],
+    pdf: [f64; MAX_SAMPLES],
+}
+
+impl Scratch {
+    fn new() -> Self {
+        Self {
+            profile: [0.0; MAX_SAMPLES],
+            smooth: [0.0; MAX_SAMPLES],
+            cum: [0.0; MAX_SAMPLES + 1],
+            strip: [(Vector2::zeros(), 0.0); 2 * 256 + 1],
+            cdf: [0.0; MAX_SAMPLES],
+            pdf: [0.0; MAX_SAMPLES],
+        }
+    }
+}
+
+/// One image's rays: the image, its mapping, the options, and the tables
+/// and working arrays they use.
+struct Rays<'i, 'a> {
+    image: &'i GrayImage<'a>,
+    mapping: &'i PixelMapping,
+    opts: &'i ExtractOptions,
+    tables: &'i Tables,
+    scratch: &'i mut Scratch,
+}
+
+impl<'i, 'a> Rays<'i, 'a> {
+    fn new(
+        image: &'i GrayImage<'a>,
+        mapping: &'i PixelMapping,
+        opts: &'i ExtractOptions,
+        tables: &'i Tables,
+        scratch: &'i mut Scratch,
+    ) -> Self {
+        Self {
+            image,
+            mapping,
+            opts,
+            tables,
+            scratch,
+        }
+    }
+
+    /// [`extract_contour`] once the options are checked.
+    fn extract(
+        &mut self,
+        centre: &Point2<f64>,
+        points: &mut [Point2<f64>],
+    ) -> Result<usize, FeatureError> {
+        if !(centre.x.is_finite() && centre.y.is_finite()) {
+            return Err(FeatureError::NonFinite { what: "ray origin" });
+        }
+        let opts = self.opts;
+        let mut found = 0;
+        for k in 0..opts.rays {
+            let dir = ray_direction(k, opts.rays);
+            if let Some(p) = self.edge(centre, &dir, 0.0, opts.max_radius, &Shape::CIRCLE) {
+                points[found] = p;
+                found += 1;
+            }
+        }
+        // Without a previous contour the strips were arcs about the centre;
+        // the points just found give the shape, and each ray is refined once
+        // more with strips bent along it (measured on 32 frames: p95 7.43 →
+        // 3.07 px).
+        if opts.follow_contour && opts.refine_window > 0.0 && found >= 3 {
+            let shape = Shape::fit(&points[..found], centre);
+            for p in points.iter_mut().take(found) {
+                let d = *p - centre;
+                let r = d.norm();
+                if r > 0.0 {
+                    let dir = d / r;
+                    if let Some(t) = self.refine(centre, &dir, r, &shape) {
+                        *p = centre + dir * t;
+                    }
+                }
+            }
+        }
+        Ok(found)
+    }
+
+    /// [`track_contour`] once the options are checked.
+    fn track(
+        &mut self,
+        previous: &[Point2<f64>],
+        points: &mut [Point2<f64>],
+    ) -> Result<usize, FeatureError> {
+        if previous.len() < 3 {
+            return Err(FeatureError::TooFewPoints {
+                got: previous.len(),
+                min: 3,
+            });
+        }
+        if previous
+            .iter()
+            .any(|p| !(p.x.is_finite() && p.y.is_finite()))
+        {
+            return Err(FeatureError::NonFinite {
+                what: "previous contour point",
+            });
+        }
+        let opts = self.opts;
+        let centre = Point2::from(
+            previous.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / previous.len() as f64,
+        );
+        let shape = if opts.follow_contour {
+            Shape::fit(previous, &centre)
+        } else {
+            Shape::CIRCLE
+        };
+        let mut found = 0;
+        for k in 0..opts.rays {
+            let dir = ray_direction(k, opts.rays);
+            let Some(r) = polygon_crossing(previous, &centre, &dir) else {
+                continue;
+            };
+            let (from, to) = (
+                (r - opts.track_band).max(0.0),
+                (r + opts.track_band).min(opts.max_radius),
+            );
+            if to <= from {
+                continue;
+            }
+            if let Some(p) = self.edge(&centre, &dir, from, to, &shape) {
+                points[found] = p;
+                found += 1;
+            }
+        }
+        Ok(found)
     }
 
     /// The contour point on the ray `centre + t·dir`, `t ∈ [from, to]`.
@@ -609,16 +812,16 @@ impl<'i, 'a> Rays<'i, 'a> {
         to: f64,
     ) -> Option<f64> {
         let o = self.opts;
-        let (half, step) = (self.half, self.coarse_step);
+        let (half, step) = (self.tables.half, self.tables.coarse_step);
         let Scratch {
             profile, smooth, ..
-        } = &mut self.scratch;
+        } = &mut *self.scratch;
         let samples = (((to - from) / step).floor() as usize + 1).min(MAX_SAMPLES);
         let mut n = 0;
         while n < samples {
             let p = centre + dir * (from + n as f64 * step);
             let px = self.mapping.to_pixel(&p);
-            match self.image.smoothed(px.x, px.y, o.smoothing_radius as isize) {
+            match self.image.smoothed(px.x, px.y, o.smoothing_radius) {
                 Some(v) => profile[n] = v,
                 None => break,
             }
@@ -628,18 +831,10 @@ impl<'i, 'a> Rays<'i, 'a> {
             return None;
         }
         for (i, out) in smooth.iter_mut().enumerate().take(n) {
-            let lo = i.saturating_sub(half);
-            let (mut s, mut w) = (0.0, 0.0);
-            for (j, v) in profile
-                .iter()
-                .enumerate()
-                .take((i + half + 1).min(n))
-                .skip(lo)
-            {
-                let g = self.kernel[j + half - i];
-                s += g * v;
-                w += g;
-            }
+            // The kernel clipped to the profile, normalised by its own sum.
+            let (lo, hi) = (i.saturating_sub(half), (i + half + 1).min(n));
+            let k = &self.tables.kernel[lo + half - i..hi + half - i];
+            let (s, w) = dot_and_sum(k, &profile[lo..hi]);
             *out = s / w;
         }
         // One-directional gradient: dark inside to bright outside.
@@ -698,7 +893,7 @@ impl<'i, 'a> Rays<'i, 'a> {
             cdf,
             pdf,
             ..
-        } = &mut self.scratch;
+        } = &mut *self.scratch;
         // The strip's directions, ψ = (j − strip)·Δψ, by rotating the first
         // by Δψ: two sin_cos per ray.
         let dpsi = spacing / t0;
@@ -716,11 +911,11 @@ impl<'i, 'a> Rays<'i, 'a> {
         let sums = &mut profile[..n];
         sums.fill(0.0);
         for (d, offset) in &dirs[..2 * strip + 1] {
-            let mut p = pc + d * (t_first + offset);
-            let dp = d * h;
-            for sum in sums.iter_mut() {
-                *sum += self.image.bilinear(p.x, p.y, &self.lut)?;
-                p += dp;
+            if !self
+                .image
+                .add_walk(pc + d * (t_first + offset), d * h, &self.tables.lut, sums)
+            {
+                return None;
             }
         }
         for i in 0..n {
@@ -736,18 +931,39 @@ impl<'i, 'a> Rays<'i, 'a> {
         for v in profile.iter_mut().take(hi).skip(lo) {
             *v /= per;
         }
-        let at = blurred_step(&profile[..hi], lo, hi, k2, &mut cdf[..], &mut pdf[..])
+        let at = blurred_step(&profile[..hi], lo, hi, k2, 4.0, &mut cdf[..], &mut pdf[..])
             .unwrap_or(k2 as f64 - 0.5);
         Some(t_first + at * h)
     }
+}
+
+/// `(Σ kᵢvᵢ, Σ kᵢ)` in two interleaved partial sums, which vectorise (one
+/// running sum must add in order and does not; the iterator chain it
+/// replaced was a fifth of the coarse search).
+#[inline]
+fn dot_and_sum(k: &[f64], v: &[f64]) -> (f64, f64) {
+    let (mut s, mut w) = ([0.0f64; 2], [0.0f64; 2]);
+    let (kc, vc) = (k.chunks_exact(2), v.chunks_exact(2));
+    let (kr, vr) = (kc.remainder(), vc.remainder());
+    for (a, b) in kc.zip(vc) {
+        s[0] += a[0] * b[0];
+        s[1] += a[1] * b[1];
+        w[0] += a[0];
+        w[1] += a[1];
+    }
+    for (a, b) in kr.iter().zip(vr) {
+        s[0] += a * b;
+        w[0] += a;
+    }
+    (s[0] + s[1], w[0] + w[1])
 }
 
 /// The edge of a blurred step, `μ(i) = a + (b − a)·Φ((i − i₀)/σ)`, fitted to
 /// the samples `lo..hi` of `x` by the quasi-likelihood of speckle intensity
 /// (variance ∝ μ², as for gamma-distributed intensity:
 /// maximise `−Σ ln μ + x/μ`), by damped Fisher scoring from the two-level
-/// split `k`. Returns `i₀` in samples; `None` if the fit leaves its bounds
-/// or does not settle.
+/// split `k` and the blur `sigma0` (samples). Returns `i₀` in samples;
+/// `None` if the fit leaves its bounds or does not settle.
 ///
 /// Why a model of the blur: a sharp step fitted to a blurred edge is biased
 /// by any score that does not weigh both sides alike (measured at the
@@ -760,6 +976,7 @@ fn blurred_step(
     lo: usize,
     hi: usize,
     k: usize,
+    sigma0: f64,
     cdf: &mut [f64],
     pdf: &mut [f64],
 ) -> Option<f64> {
@@ -769,9 +986,7 @@ fn blurred_step(
         return None;
     }
     let mean = |r: std::ops::Range<usize>| x[r.clone()].iter().sum::<f64>() / r.len() as f64;
-    // σ starts at 4 samples (0.4 mm in the bins of `refine`, about the
-    // lateral beam width; measured: 2 gives twice the bias at low looks).
-    let mut th = Vector4::new(mean(lo..k), mean(k..hi), k as f64 - 0.5, 4.0);
+    let mut th = Vector4::new(mean(lo..k), mean(k..hi), k as f64 - 0.5, sigma0);
     let sigma_max = len as f64 / 4.0;
     let ok = |t: &Vector4<f64>| {
         t[0] > 0.0
@@ -790,16 +1005,29 @@ fn blurred_step(
     let mut l = loglik(x, (lo, hi), &th, cdf, pdf);
     let mut lambda = 1e-3;
     for _ in 0..30 {
+        // The Fisher information's 10 distinct entries and the score.
         let (mut a, mut g) = (Matrix4::zeros(), Vector4::zeros());
+        let (d, inv_sigma) = (th[1] - th[0], 1.0 / th[3]);
         for (i, xi) in x.iter().enumerate().take(hi).skip(lo) {
-            let z = (i as f64 - th[2]) / th[3];
-            let (cdf, pdf) = (cdf[i], pdf[i]);
-            let mu = th[0] + (th[1] - th[0]) * cdf;
-            let d = th[1] - th[0];
-            let j = Vector4::new(1.0 - cdf, cdf, -d * pdf / th[3], -d * pdf * z / th[3]);
+            let z = (i as f64 - th[2]) * inv_sigma;
+            let (c, p) = (cdf[i], pdf[i]);
+            let mu = th[0] + d * c;
+            let q = -d * p * inv_sigma;
+            let j = [1.0 - c, c, q, q * z];
             let w = 1.0 / (mu * mu);
-            a += j * j.transpose() * w;
-            g += j * (w * (xi - mu));
+            let r = w * (xi - mu);
+            for row in 0..4 {
+                let wj = w * j[row];
+                for col in row..4 {
+                    a[(row, col)] += wj * j[col];
+                }
+                g[row] += j[row] * r;
+            }
+        }
+        for row in 1..4 {
+            for col in 0..row {
+                a[(row, col)] = a[(col, row)];
+            }
         }
         let mut accepted = false;
         while lambda < 1e8 {
@@ -855,10 +1083,15 @@ fn loglik(
     // of one per sample (it was 10 % of the extraction).
     const RANGE: std::ops::Range<f64> = 1e-100..1e100;
     let (mut l, mut prod) = (0.0, 1.0);
+    let inv_sigma = 1.0 / t[3];
+    // Φ and φ first, then the sum: with `exp` (a call) out of the
+    // summing loop, its running values stay in registers.
+    gaussians(&mut pdf[lo..hi], lo as f64 - t[2], inv_sigma);
     for i in lo..hi {
-        let (c, p) = normal_cdf_pdf((i as f64 - t[2]) / t[3]);
-        (cdf[i], pdf[i]) = (c, p);
-        let mu = t[0] + (t[1] - t[0]) * c;
+        (cdf[i], pdf[i]) = normal_cdf_pdf_of((i as f64 - t[2]) * inv_sigma, pdf[i]);
+    }
+    for i in lo..hi {
+        let mu = t[0] + (t[1] - t[0]) * cdf[i];
         l -= x[i] / mu;
         if RANGE.contains(&mu) {
             prod *= mu;
@@ -882,9 +1115,46 @@ fn normal_cdf(z: f64) -> f64 {
 
 /// Φ(z) (Abramowitz & Stegun 7.1.26, |error| < 1.5e-7, ample for an edge
 /// fit) and φ(z), sharing their one exponential `exp(−z²/2)`.
-#[inline]
+#[cfg(test)]
 fn normal_cdf_pdf(z: f64) -> (f64, f64) {
-    let e = (-0.5 * z * z).exp();
+    normal_cdf_pdf_of(z, (-0.5 * z * z).exp())
+}
+
+/// `out[j] = exp(−z_j²/2)` at `z_j = (x0 + j)·s`, by the Gaussian's
+/// product recurrence outwards from the `z` nearest 0: three `exp` for
+/// the whole window instead of one per sample (relative error about
+/// `n·ε`; outwards the values only shrink, so an underflow to 0 is the
+/// true value's).
+fn gaussians(out: &mut [f64], x0: f64, s: f64) {
+    let n = out.len();
+    if n == 0 {
+        return;
+    }
+    let z = |j: usize| (x0 + j as f64) * s;
+    // The sample nearest the centre, where z ∈ [−s/2, s/2].
+    let c = (-x0).round().clamp(0.0, (n - 1) as f64) as usize;
+    let (zc, s2) = (z(c), s * s);
+    out[c] = (-0.5 * zc * zc).exp();
+    // Going up: e_{j+1} = e_j·q_j, q_j = exp(−z_j·s − s²/2), q_{j+1} = q_j·exp(−s²).
+    let shrink = (-s2).exp();
+    let (mut e, mut q) = (out[c], (-zc * s - 0.5 * s2).exp());
+    for v in out.iter_mut().skip(c + 1) {
+        e *= q;
+        q *= shrink;
+        *v = e;
+    }
+    // Going down: e_{j−1} = e_j·p_j, p_j = exp(z_j·s − s²/2).
+    let (mut e, mut p) = (out[c], (zc * s - 0.5 * s2).exp());
+    for v in out[..c].iter_mut().rev() {
+        e *= p;
+        p *= shrink;
+        *v = e;
+    }
+}
+
+/// [`normal_cdf_pdf`] from `e = exp(−z²/2)`.
+#[inline]
+fn normal_cdf_pdf_of(z: f64, e: f64) -> (f64, f64) {
     let x = z / std::f64::consts::SQRT_2;
     let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
     let poly = t
@@ -1226,7 +1496,7 @@ mod blurred_step_tests {
                 }
                 let k = step_split(&cum, 0, n).unwrap();
                 split_bias += (k as f64 - 0.5 - truth) / trials as f64;
-                ml_bias += (blurred_step(&x, 0, n, k, &mut vec![0.0; n], &mut vec![0.0; n])
+                ml_bias += (blurred_step(&x, 0, n, k, 4.0, &mut vec![0.0; n], &mut vec![0.0; n])
                     .unwrap()
                     - truth)
                     / trials as f64;
@@ -1243,6 +1513,26 @@ mod blurred_step_tests {
                 "σ {sigma}, {looks} looks: bias {ml_bias}"
             );
             assert!(ml_bias.abs() < split_bias / 2.0);
+        }
+    }
+
+    #[test]
+    fn the_gaussian_recurrence_matches_exp() {
+        // Windows of 21 samples, σ from the fit's bounds (0.3 to 5
+        // samples), centres inside and outside the window.
+        let mut out = [0.0; 21];
+        for s in [1.0 / 0.3, 1.0, 0.25, 0.2] {
+            for x0 in [-10.3, -10.0, -0.5, 0.0, 3.7, -25.0, 5.0] {
+                gaussians(&mut out, x0, s);
+                for (j, v) in out.iter().enumerate() {
+                    let z = (x0 + j as f64) * s;
+                    let exact = (-0.5 * z * z).exp();
+                    // Relative to the value, or to 1e-12 of the peak for
+                    // values the fit cannot see.
+                    let err = (v - exact).abs() / exact.max(1e-12);
+                    assert!(err <= 1e-13, "s {s} x0 {x0} j {j}: {v:e} against {exact:e}");
+                }
+            }
         }
     }
 

@@ -34,7 +34,7 @@ fn bench(c: &mut Criterion) {
     // loop's case: a band around the previous contour, refined).
     {
         use sonoservo_features::image::{
-            ExtractOptions, GrayImage, extract_contour, track_contour,
+            ContourExtractor, ExtractOptions, GrayImage, extract_contour, track_contour,
         };
         let mut b = BMode::new(BModeOptions::default()).unwrap();
         let mut f = b.frame();
@@ -88,12 +88,26 @@ fn bench(c: &mut Criterion) {
                 },
             ),
         ] {
+            // The loop's extractor keeps its tables and working arrays.
+            let mut extractor = ContourExtractor::new(opts).unwrap();
             c.bench_function(name, |bch| {
                 bch.iter(|| {
-                    track_contour(&img, &f.mapping, black_box(&previous), &opts, &mut pts).unwrap()
+                    extractor
+                        .track(&img, &f.mapping, black_box(&previous), &mut pts)
+                        .unwrap()
                 })
             });
         }
+        // The free function makes them on each call.
+        let opts = ExtractOptions::default();
+        c.bench_function(
+            "contour extraction, refined, tracked, free function (20)",
+            |bch| {
+                bch.iter(|| {
+                    track_contour(&img, &f.mapping, black_box(&previous), &opts, &mut pts).unwrap()
+                })
+            },
+        );
     }
     {
         let mut b = BMode::new(BModeOptions {

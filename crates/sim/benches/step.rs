@@ -97,22 +97,24 @@ fn bench(c: &mut Criterion) {
     // Huber weights as in scenarios/task2-bmode.toml (filled from 25 poses, then the newest
     // replaced each step).
     {
-        use sonoservo_features::image::{
-            ExtractOptions, GrayImage, extract_contour, track_contour,
-        };
+        use sonoservo_features::image::{ContourExtractor, ExtractOptions, GrayImage};
         use sonoservo_sim::bmode::{BMode, BModeOptions};
         let mut synth = BMode::new(BModeOptions::default()).unwrap();
         let mut frame = synth.frame();
         synth.render(&s.egg, &s_m_o, &mut frame).unwrap();
         let image = GrayImage::new(frame.cols, frame.rows, &frame.data).unwrap();
-        let xo = ExtractOptions::default();
+        let mut extractor = ContourExtractor::new(ExtractOptions::default()).unwrap();
         let seed = sonoservo_geometry::Section::new(&s.egg, &s_m_o)
             .unwrap()
             .interior_point();
         let mut previous = [nalgebra::Point2::origin(); 20];
-        let n0 = extract_contour(&image, &frame.mapping, &seed, &xo, &mut previous).unwrap();
+        let n0 = extractor
+            .extract(&image, &frame.mapping, &seed, &mut previous)
+            .unwrap();
         let first = previous;
-        let n0 = track_contour(&image, &frame.mapping, &first[..n0], &xo, &mut previous).unwrap();
+        let n0 = extractor
+            .track(&image, &frame.mapping, &first[..n0], &mut previous)
+            .unwrap();
         let mut points = [nalgebra::Point2::origin(); 20];
         for (name, window, keyframes) in [
             (
@@ -146,14 +148,14 @@ fn bench(c: &mut Criterion) {
             }
             c.bench_function(name, |b| {
                 b.iter(|| {
-                    let n = track_contour(
-                        black_box(&image),
-                        &frame.mapping,
-                        &previous[..n0],
-                        &xo,
-                        &mut points,
-                    )
-                    .unwrap();
+                    let n = extractor
+                        .track(
+                            black_box(&image),
+                            &frame.mapping,
+                            &previous[..n0],
+                            &mut points,
+                        )
+                        .unwrap();
                     let cmd = sv.command(None, Some(&points[..n]), &s_m_b);
                     sv.reset();
                     cmd

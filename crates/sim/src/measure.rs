@@ -1,7 +1,7 @@
 //! Measurement models: what the servo "sees" at the true probe pose.
 
 use nalgebra::{Isometry3, Point2};
-use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour, track_contour};
+use sonoservo_features::image::{ContourExtractor, ExtractOptions, GrayImage};
 use sonoservo_features::{
     Features, GradientOneOptions, MIN_FIT_POINTS, features, gradient_one_fit_ordered,
 };
@@ -20,8 +20,9 @@ pub struct ImageTracker {
     pub synth: BMode,
     /// The last frame.
     pub frame: Frame,
-    /// Extraction options.
-    pub extract: ExtractOptions,
+    /// The contour extractor (its options: [`ContourExtractor::options`]),
+    /// made once so that a frame's extraction allocates and zeroes nothing.
+    pub extractor: ContourExtractor,
     /// Fit options.
     pub fit: GradientOneOptions,
     /// The contour points found in the last frame (the first `count`).
@@ -34,18 +35,21 @@ pub struct ImageTracker {
 }
 
 impl ImageTracker {
-    /// A tracker on the frames of `synth`.
-    pub fn new(synth: BMode, extract: ExtractOptions) -> Self {
+    /// A tracker on the frames of `synth`; an error for invalid
+    /// extraction options.
+    pub fn new(synth: BMode, extract: ExtractOptions) -> Result<Self, SimError> {
         let frame = synth.frame();
-        Self {
+        let extractor =
+            ContourExtractor::new(extract).map_err(|e| SimError::Invalid(e.to_string()))?;
+        Ok(Self {
             synth,
             frame,
             points: vec![Point2::origin(); extract.rays],
-            extract,
+            extractor,
             fit: GradientOneOptions::default(),
             count: 0,
             detections: 0,
-        }
+        })
     }
 
     /// Renders the frame at `sMo` and finds the contour in it: tracked
@@ -68,14 +72,16 @@ impl ImageTracker {
             // The extractor writes into a copy: previous and new contours
             // share one buffer otherwise.
             let mut next = [Point2::origin(); MAX_RAYS];
-            let n = track_contour(&image, &f.mapping, previous, &self.extract, &mut next)
+            let n = (self.extractor)
+                .track(&image, &f.mapping, previous, &mut next)
                 .map_err(|e| SimError::Measurement(e.to_string()))?;
             self.points[..n].copy_from_slice(&next[..n]);
             found = n;
         }
         if found < MIN_FIT_POINTS {
             let centre = seed()?;
-            found = extract_contour(&image, &f.mapping, &centre, &self.extract, &mut self.points)
+            found = (self.extractor)
+                .extract(&image, &f.mapping, &centre, &mut self.points)
                 .map_err(|e| SimError::Measurement(e.to_string()))?;
             self.detections += 1;
         }
@@ -84,7 +90,7 @@ impl ImageTracker {
             self.count = 0;
             return Err(SimError::Measurement(format!(
                 "{found} of {} rays found an edge in the image (at least {MIN_FIT_POINTS} needed)",
-                self.extract.rays
+                self.extractor.options().rays
             )));
         }
         Ok(&self.points[..found])
@@ -185,7 +191,7 @@ impl Measurement {
         }
         Ok(Measurement::Image(Box::new(ImageTracker::new(
             synth, extract,
-        ))))
+        )?)))
     }
 
     /// The features seen at the true pose `sMo`.
