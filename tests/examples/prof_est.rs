@@ -25,7 +25,11 @@ fn main() {
     let views = [view(d2 * desired), view(step * d2 * desired)];
     let start =
         pose_from_rpy(&Vector3::new(-0.005, -0.005, -0.005), &deg(5.0, 10.0, 20.0)).inverse();
-    let opts = EstimatorOptions::default();
+    // `prof_est normal`: the normal-equations solver.
+    let mut opts = EstimatorOptions::default();
+    if std::env::args().nth(1).as_deref() == Some("normal") {
+        opts.lm.solver = sonoservo_estimation::LinearSolver::NormalEquations;
+    }
     let mut ws = Workspace::new(U6, Dyn(18));
     let mut acc = 0.0;
     for _ in 0..40000 {

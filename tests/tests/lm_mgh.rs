@@ -1,9 +1,10 @@
 //! The LM solver on the Moré–Garbow–Hillstrom problems from their standard
-//! starting points, with both damping forms: each reaches its published
-//! minimum (MGH's `f = Σ f_i²`, given there to 6 digits).
+//! starting points, with both damping forms and both linear solvers: each
+//! reaches its published minimum (MGH's `f = Σ f_i²`, given there to 6
+//! digits).
 
 use nalgebra::DVector;
-use sonoservo_estimation::{Damping, LmOptions, minimize};
+use sonoservo_estimation::{Damping, LinearSolver, LmOptions, minimize};
 use sonoservo_tests::problems::{Minimum, mgh_problems};
 
 fn close(x: &[f64], want: &[f64], rel: f64) -> bool {
@@ -27,10 +28,16 @@ fn reaches(sumsq: f64, initial: f64, x: &[f64], value: f64, point: &Option<Vec<f
 
 #[test]
 fn every_mgh_problem_reaches_its_published_minimum() {
-    for damping in [Damping::Identity, Damping::Marquardt] {
+    for (damping, solver) in [
+        (Damping::Identity, LinearSolver::Qr),
+        (Damping::Marquardt, LinearSolver::Qr),
+        (Damping::Identity, LinearSolver::NormalEquations),
+        (Damping::Marquardt, LinearSolver::NormalEquations),
+    ] {
         let opts = LmOptions {
             max_iterations: 2000,
             damping,
+            solver,
             ..LmOptions::default()
         };
         for mut p in mgh_problems() {
@@ -48,12 +55,17 @@ fn every_mgh_problem_reaches_its_published_minimum() {
             };
             assert!(
                 ok,
-                "{} ({damping:?}): sum of squares {sumsq:e} at {x:?}",
+                "{} ({damping:?}, {solver:?}): sum of squares {sumsq:e} at {x:?}",
                 p.name
             );
+            // Powell singular's Jacobian is singular at its minimum: the
+            // normal equations (cond(J)²) reach the minimum's value but no
+            // stopping test within 2000 iterations; the QR does.
+            let singular_at_minimum = p.name.starts_with("Powell singular");
             assert!(
-                r.termination.converged(),
-                "{} ({damping:?}): {:?}",
+                r.termination.converged()
+                    != (solver == LinearSolver::NormalEquations && singular_at_minimum),
+                "{} ({damping:?}, {solver:?}): {:?}",
                 p.name,
                 r.termination
             );

@@ -3,7 +3,9 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Dyn, U6, Vector3};
-use sonoservo_estimation::{EstimatorOptions, OnlineEstimator, View, Workspace, estimate_pose_in};
+use sonoservo_estimation::{
+    EstimatorOptions, LinearSolver, LmOptions, OnlineEstimator, View, Workspace, estimate_pose_in,
+};
 use sonoservo_features::features;
 use sonoservo_geometry::{Egg, pose::pose_from_rpy, section_coefficients};
 use std::hint::black_box;
@@ -45,6 +47,23 @@ fn bench(c: &mut Criterion) {
             b.iter(|| {
                 estimate_pose_in(&egg, black_box(&views), black_box(&start), &opts, &mut ws)
                     .unwrap()
+            })
+        },
+    );
+    // The same with the QR solver, side by side (the default is the
+    // normal equations).
+    let qr = EstimatorOptions {
+        lm: LmOptions {
+            solver: LinearSolver::Qr,
+            ..opts.lm
+        },
+        ..opts
+    };
+    c.bench_function(
+        "pose estimation, 2 images, from the task-2 initial error (10 iterations), QR",
+        |b| {
+            b.iter(|| {
+                estimate_pose_in(&egg, black_box(&views), black_box(&start), &qr, &mut ws).unwrap()
             })
         },
     );

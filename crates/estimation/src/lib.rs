@@ -25,8 +25,8 @@ mod pose;
 
 pub use contour::{ContourView, OnlineContourEstimator};
 pub use lm::{
-    Damping, JacobianCheck, LeastSquaresProblem, LmDims, LmOptions, LmReport, Termination,
-    Undefined, Workspace, check_jacobian_fd, minimize, minimize_in, solve_linear_in,
+    Damping, JacobianCheck, LeastSquaresProblem, LinearSolver, LmDims, LmOptions, LmReport,
+    Termination, Undefined, Workspace, check_jacobian_fd, minimize, minimize_in, solve_linear_in,
 };
 pub use pose::{
     EstimatorOptions, KeyframeSpacing, OnlineEstimator, PoseEstimate, Posedness, View,

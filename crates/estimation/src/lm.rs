@@ -96,6 +96,26 @@ pub enum Damping {
     Marquardt,
 }
 
+/// How each iteration's damped linear least-squares step is solved.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinearSolver {
+    /// A Householder QR of `J` after each accepted step, and Givens
+    /// rotations of the damping rows into `R` for each trial (MINPACK's
+    /// way): accurate to `cond(J)`, for ill-conditioned problems such as
+    /// NIST's.
+    #[default]
+    Qr,
+    /// Cholesky of the normal equations `JᵀJ + μD²`: about a third of the
+    /// QR's cost for few parameters and many residuals (the pose problems:
+    /// 6 parameters, 18–500 residuals), but accurate to `cond(J)²` only,
+    /// so for well-conditioned problems (the pose estimators check
+    /// `cond(JᵀJ)` against [`crate::EstimatorOptions::max_condition`]). A
+    /// damped matrix that is not positive definite in floating point is
+    /// treated as a rejected step: more damping.
+    NormalEquations,
+}
+
 /// Options of the solver.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -116,6 +136,8 @@ pub struct LmOptions {
     pub absolute_cost: f64,
     /// The damping term's form.
     pub damping: Damping,
+    /// How the damped steps are solved. Default [`LinearSolver::Qr`].
+    pub solver: LinearSolver,
 }
 
 impl Default for LmOptions {
@@ -128,6 +150,7 @@ impl Default for LmOptions {
             cost_tolerance: 1e-14,
             absolute_cost: 0.0,
             damping: Damping::Marquardt,
+            solver: LinearSolver::Qr,
         }
     }
 }
@@ -250,6 +273,8 @@ where
     g: OVector<f64, N>,
     qb: OVector<f64, M>,
     cn: OVector<f64, N>,
+    /// `JᵀJ` for [`LinearSolver::NormalEquations`].
+    ata: OMatrix<f64, N, N>,
 }
 
 impl<N: Dim, M: Dim> Workspace<N, M>
@@ -275,6 +300,7 @@ where
             g: v(),
             qb: OVector::zeros_generic(m, nalgebra::U1),
             cn: v(),
+            ata: nn(),
         }
     }
 
@@ -426,6 +452,76 @@ where
     ws.h.iter().all(|v| v.is_finite())
 }
 
+/// `JᵀJ`, `g = Jᵀr` and the column norms from `ws.j` and `ws.r`, which
+/// stay as they are (for [`LinearSolver::NormalEquations`]).
+fn normal_equations<N: Dim, M: Dim>(ws: &mut Workspace<N, M>)
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    let (m, n) = ws.j.shape();
+    let a = ws.j.as_slice();
+    let r = ws.r.as_slice();
+    for c in 0..n {
+        let col = &a[c * m..(c + 1) * m];
+        for c2 in c..n {
+            let v = dot(col, &a[c2 * m..(c2 + 1) * m]);
+            ws.ata[(c, c2)] = v;
+            ws.ata[(c2, c)] = v;
+        }
+        ws.g[c] = dot(col, r);
+        ws.cn[c] = ws.ata[(c, c)].sqrt();
+    }
+}
+
+/// Solves `(JᵀJ + μD²)·h = −g` into `ws.h` by Cholesky (in `ws.w`); false
+/// if the damped matrix is not positive definite or `h` not finite.
+fn damped_step_normal<N: Dim, M: Dim>(ws: &mut Workspace<N, M>, mu: f64) -> bool
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    let n = ws.h.len();
+    let w = &mut ws.w;
+    w.copy_from(&ws.ata);
+    for i in 0..n {
+        w[(i, i)] += mu * ws.d[i] * ws.d[i];
+    }
+    // The lower triangle becomes L, with L·Lᵀ = JᵀJ + μD².
+    for j in 0..n {
+        let mut djj = w[(j, j)];
+        for k in 0..j {
+            djj -= w[(j, k)] * w[(j, k)];
+        }
+        if !(djj > 0.0 && djj.is_finite()) {
+            return false;
+        }
+        let ljj = djj.sqrt();
+        w[(j, j)] = ljj;
+        for i in j + 1..n {
+            let mut v = w[(i, j)];
+            for k in 0..j {
+                v -= w[(i, k)] * w[(j, k)];
+            }
+            w[(i, j)] = v / ljj;
+        }
+    }
+    // L·y = −g, then Lᵀ·h = y.
+    for i in 0..n {
+        let mut v = -ws.g[i];
+        for k in 0..i {
+            v -= w[(i, k)] * ws.h[k];
+        }
+        ws.h[i] = v / w[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut v = ws.h[i];
+        for k in i + 1..n {
+            v -= w[(k, i)] * ws.h[k];
+        }
+        ws.h[i] = v / w[(i, i)];
+    }
+    ws.h.iter().all(|v| v.is_finite())
+}
+
 fn check_residuals<M: Dim>(r: &OVector<f64, M>) -> Result<(), EstimationError>
 where
     DefaultAllocator: Allocator<M>,
@@ -551,7 +647,15 @@ where
     let (mut nres, mut njac) = (1, 1);
     let mut cost = 0.5 * ws.r.norm_squared();
     let initial_cost = cost;
-    factor(ws);
+    let normal = opts.solver == LinearSolver::NormalEquations;
+    let prepare = |ws: &mut Workspace<P::N, P::M>| {
+        if normal {
+            normal_equations(ws)
+        } else {
+            factor(ws)
+        }
+    };
+    prepare(ws);
     let nn = n.value();
     let col_norm = |ws: &Workspace<P::N, P::M>, c: usize| ws.cn[c];
     for c in 0..nn {
@@ -570,7 +674,7 @@ where
     if !(mu > 0.0) {
         mu = opts.tau;
     }
-    let mut nu = 2.0;
+    let mut nu: f64 = 2.0;
     let mut iterations = 0;
     let termination = loop {
         if cost <= opts.absolute_cost {
@@ -595,7 +699,18 @@ where
             break Termination::IterationLimit;
         }
         iterations += 1;
-        if !damped_step(ws, mu) {
+        let solved = if normal {
+            damped_step_normal(ws, mu)
+        } else {
+            damped_step(ws, mu)
+        };
+        if !solved {
+            // Normal equations that rounding made indefinite: more damping.
+            if normal && mu.is_finite() && nu.is_finite() {
+                mu *= nu;
+                nu *= 2.0;
+                continue;
+            }
             break Termination::Stalled;
         }
         // Component by component, so that a large parameter does not hide a
@@ -637,7 +752,7 @@ where
                 .jacobian(&x, &mut ws.j)
                 .map_err(|_| EstimationError::UndefinedJacobian)?;
             check_jacobian(&ws.j)?;
-            factor(ws);
+            prepare(ws);
             if opts.damping == Damping::Marquardt {
                 for c in 0..nn {
                     ws.d[c] = ws.d[c].max(col_norm(ws, c));
@@ -656,6 +771,10 @@ where
             }
         }
     };
+    if normal {
+        // The report's R: one QR of the last J (which it overwrites).
+        factor(ws);
+    }
     Ok(LmReport {
         x,
         cost,

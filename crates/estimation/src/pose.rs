@@ -5,12 +5,14 @@ use nalgebra::{Dyn, Isometry3, Matrix6, OMatrix, OVector, U6, Vector6};
 use serde::{Deserialize, Serialize};
 use sonoservo_features::{FeatureOptions, Features, features_from_cubic};
 use sonoservo_geometry::{Egg, PlaneMap};
-use sonoservo_interaction::{parameter_jacobian, params_from_pose, pose_from_params};
+use sonoservo_interaction::{
+    PoseParameters, parameter_jacobian_with, params_from_pose, pose_from_params,
+};
 
 use crate::EstimationError;
 use crate::lm::{
-    Damping, LeastSquaresProblem, LmOptions, LmReport, Termination, Undefined, Workspace,
-    minimize_in,
+    Damping, LeastSquaresProblem, LinearSolver, LmOptions, LmReport, Termination, Undefined,
+    Workspace, minimize_in,
 };
 
 /// One image of the window: where the robot held the probe, and what it saw.
@@ -64,9 +66,10 @@ impl LeastSquaresProblem for PoseProblem<'_> {
         x: &Vector6<f64>,
         j: &mut OMatrix<f64, Dyn, U6>,
     ) -> Result<(), Undefined> {
+        let p = PoseParameters::new(x);
         for (k, v) in self.views.iter().enumerate() {
-            let (_, jk) =
-                parameter_jacobian(self.egg, &v.s_m_b, x, &self.opts).map_err(|_| Undefined)?;
+            let jk = parameter_jacobian_with(self.egg, &v.s_m_b, &p, &self.opts)
+                .map_err(|_| Undefined)?;
             for i in 0..9 {
                 for c in 0..6 {
                     j[(9 * k + i, c)] = -jk[(i, c)] * self.weights[i];
@@ -129,7 +132,8 @@ pub struct PoseEstimate {
 pub struct EstimatorOptions {
     /// Images in the window (the paper: 2, the current and the previous).
     pub window: usize,
-    /// Solver options; `max_iterations` is the per-call budget (the paper: 10).
+    /// Solver options; `max_iterations` is the per-call budget (the paper:
+    /// 10). Default: identity damping, normal equations.
     pub lm: LmOptions,
     /// Options of the features' `a30` guard in the model.
     pub features: FeatureOptions,
@@ -184,6 +188,9 @@ impl Default for EstimatorOptions {
             lm: LmOptions {
                 max_iterations: 10,
                 damping: Damping::Identity,
+                // 6 parameters, well conditioned (checked below): a third
+                // of the QR's cost per iteration (docs/estimation.md).
+                solver: LinearSolver::NormalEquations,
                 ..LmOptions::default()
             },
             features: FeatureOptions::default(),

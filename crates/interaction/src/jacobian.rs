@@ -37,10 +37,35 @@ pub fn params_from_pose(b_m_o: &Isometry3<f64>) -> Vector6<f64> {
 /// `M = [ −sRb   −[sto]×·sRb·J_l ]`
 /// `    [  0          −sRb·J_l   ]`
 pub fn screw_per_parameter(s_m_b: &Isometry3<f64>, x: &Vector6<f64>) -> Matrix6<f64> {
+    screw_at(s_m_b, &PoseParameters::new(x))
+}
+
+/// What [`screw_per_parameter`] and [`parameter_jacobian`] need of `x`
+/// alone: `bMo(x)` and the left Jacobian `J_l(θu)`. An estimator over
+/// several views makes it once per Jacobian instead of twice per view
+/// (each with its sine and cosine).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseParameters {
+    /// `bMo(x)`.
+    pub b_m_o: Isometry3<f64>,
+    /// `J_l(θu)`.
+    pub left_jacobian: Matrix3<f64>,
+}
+
+impl PoseParameters {
+    /// From `x = [bto (m); θu(bRo) (rad)]`.
+    pub fn new(x: &Vector6<f64>) -> Self {
+        Self {
+            b_m_o: pose_from_params(x),
+            left_jacobian: so3_left_jacobian(&x.fixed_rows::<3>(3).into_owned()),
+        }
+    }
+}
+
+fn screw_at(s_m_b: &Isometry3<f64>, p: &PoseParameters) -> Matrix6<f64> {
     let s_r_b = s_m_b.rotation.to_rotation_matrix().into_inner();
-    let s_m_o = s_m_b * pose_from_params(x);
-    let sto = s_m_o.translation.vector;
-    let rj: Matrix3<f64> = s_r_b * so3_left_jacobian(&x.fixed_rows::<3>(3).into_owned());
+    let sto = (s_m_b * p.b_m_o).translation.vector;
+    let rj: Matrix3<f64> = s_r_b * p.left_jacobian;
     let mut m = Matrix6::zeros();
     m.fixed_view_mut::<3, 3>(0, 0).copy_from(&(-s_r_b));
     m.fixed_view_mut::<3, 3>(0, 3)
@@ -78,9 +103,59 @@ pub fn parameter_jacobian(
             what: "pose parameters",
         });
     }
-    let s_m_o = s_m_b * pose_from_params(x);
-    let map = PlaneMap::new(&s_m_o)?;
-    let i = Interaction::of_plane(egg, &map, opts)?;
-    let j = i.matrix * screw_per_parameter(s_m_b, x);
+    let p = PoseParameters::new(x);
+    let i = interaction_at(egg, s_m_b, &p, opts)?;
+    let j = i.matrix * screw_at(s_m_b, &p);
     Ok((i, j))
+}
+
+fn interaction_at(
+    egg: &Egg,
+    s_m_b: &Isometry3<f64>,
+    p: &PoseParameters,
+    opts: &FeatureOptions,
+) -> Result<Interaction, InteractionError> {
+    let map = PlaneMap::new(&(s_m_b * p.b_m_o))?;
+    Interaction::of_plane(egg, &map, opts)
+}
+
+/// [`parameter_jacobian`]'s `∂s/∂x` alone, from the [`PoseParameters`] of
+/// `x` (made once for all of an estimator's views): the same numbers, for
+/// less work per view. The parameters' finiteness is the caller's (the
+/// plane map checks the pose).
+pub fn parameter_jacobian_with(
+    egg: &Egg,
+    s_m_b: &Isometry3<f64>,
+    p: &PoseParameters,
+    opts: &FeatureOptions,
+) -> Result<SMatrix<f64, 9, 6>, InteractionError> {
+    let i = interaction_at(egg, s_m_b, p, opts)?;
+    Ok(i.matrix * screw_at(s_m_b, p))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+    use sonoservo_geometry::pose::pose_from_rpy;
+
+    #[test]
+    fn the_shared_parameters_give_the_same_jacobian() {
+        let egg = Egg::paper();
+        let deg = |r: f64, p: f64, y: f64| Vector3::new(r, p, y).map(f64::to_radians);
+        let o_m_b = pose_from_rpy(&Vector3::new(-0.01, -0.01, -0.01), &deg(-10.0, -10.0, -10.0));
+        let x = params_from_pose(&o_m_b.inverse());
+        let p = PoseParameters::new(&x);
+        let opts = FeatureOptions::default();
+        for (t, r) in [
+            (Vector3::new(-0.010, -0.040, 0.003), deg(-20.0, 30.0, -40.0)),
+            (Vector3::new(0.006, -0.045, -0.001), deg(-10.0, 50.0, -25.0)),
+        ] {
+            let s_m_b = pose_from_rpy(&t, &r) * o_m_b;
+            let (_, want) = parameter_jacobian(&egg, &s_m_b, &x, &opts).unwrap();
+            let got = parameter_jacobian_with(&egg, &s_m_b, &p, &opts).unwrap();
+            assert_eq!(got, want);
+            assert!(want.norm() > 0.0);
+        }
+    }
 }

@@ -43,7 +43,10 @@ mod jacobian;
 pub mod kinematics;
 mod matrix;
 
-pub use jacobian::{parameter_jacobian, params_from_pose, pose_from_params, screw_per_parameter};
+pub use jacobian::{
+    PoseParameters, parameter_jacobian, parameter_jacobian_with, params_from_pose,
+    pose_from_params, screw_per_parameter,
+};
 pub use matrix::{
     Conditioning, Interaction, InteractionMatrix, RawInteractionMatrix, convert_length_unit,
     raw_interaction,
