@@ -13,7 +13,9 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use levenberg_marquardt::{LeastSquaresProblem as TheirProblem, LevenbergMarquardt};
 use nalgebra::{DMatrix, DVector, Dyn, OMatrix, U6, Vector6};
 use nalgebra034 as na34;
-use sonoservo_estimation::{Damping, LeastSquaresProblem, LmOptions, Undefined, minimize};
+use sonoservo_estimation::{
+    Damping, LeastSquaresProblem, LinearSolver, LmOptions, Undefined, minimize,
+};
 use sonoservo_features::{Features, features};
 use sonoservo_geometry::{Egg, section_coefficients};
 use sonoservo_interaction::{parameter_jacobian, params_from_pose, pose_from_params};
@@ -166,16 +168,29 @@ fn table() {
             &ours_opts(),
         )
         .unwrap();
+        let normal = minimize(
+            &mut p.problem,
+            DVector::from_vec(p.x0.clone()),
+            &LmOptions {
+                solver: LinearSolver::NormalEquations,
+                ..ours_opts()
+            },
+        )
+        .unwrap();
         let (_, rep) = theirs().minimize(Theirs {
             p: &p.problem,
             x: na34::DVector::from_vec(p.x0.clone()),
         });
         println!(
-            "{:<30} | {:>14.6e} / {:>4}+{:<4} | {:>14.6e} / {:>4} {:?}",
+            "{:<30} | {:>14.6e} / {:>4}+{:<4} | normal equations {:>14.6e} / {:>4}+{:<4} {:?} | {:>14.6e} / {:>4} {:?}",
             p.name,
             ours.cost,
             ours.residual_evaluations,
             ours.jacobian_evaluations,
+            normal.cost,
+            normal.residual_evaluations,
+            normal.jacobian_evaluations,
+            normal.termination,
             rep.objective_function,
             rep.number_of_evaluations,
             rep.termination
@@ -213,6 +228,13 @@ fn bench(c: &mut Criterion) {
         group.bench_function(format!("ours/{}", p.name), |b| {
             b.iter(|| minimize(&mut prob, x0.clone(), &ours_opts()).unwrap())
         });
+        let normal = LmOptions {
+            solver: LinearSolver::NormalEquations,
+            ..ours_opts()
+        };
+        group.bench_function(format!("ours, normal equations/{}", p.name), |b| {
+            b.iter(|| minimize(&mut prob, x0.clone(), &normal).unwrap())
+        });
         let x34 = na34::DVector::from_vec(p.x0.clone());
         group.bench_function(format!("levenberg-marquardt/{}", p.name), |b| {
             b.iter(|| {
@@ -234,6 +256,13 @@ fn bench(c: &mut Criterion) {
     });
     group.bench_function("ours/pose task 2 (Marquardt)", |b| {
         b.iter(|| minimize(&mut pose, x0, &ours_opts()).unwrap())
+    });
+    let id_normal = LmOptions {
+        solver: LinearSolver::NormalEquations,
+        ..id
+    };
+    group.bench_function("ours/pose task 2 (Identity, normal equations)", |b| {
+        b.iter(|| minimize(&mut pose, x0, &id_normal).unwrap())
     });
     let x34 = na34::Vector6::from_column_slice(x0.as_slice());
     group.bench_function("levenberg-marquardt/pose task 2", |b| {

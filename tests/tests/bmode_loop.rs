@@ -53,47 +53,58 @@ fn task2_on_speckle_free_frames_arrives() {
     assert_ends_within(&s, 0.05, 0.5);
 }
 
-/// With speckle, over phantoms 1–8 (the scatterers' seeds): the median
-/// run ends within the goal (≤ 0.05 cm, ≤ 0.5°), every run keeps the
-/// section, stays within the speed limit and ends within twice the goal.
+/// The built-in scenario `file` with the scatterer phantom `seed`.
+fn with_phantom(file: &str, seed: u64) -> Scenario {
+    let (name, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == file)
+        .expect("built-in scenario");
+    let mut s = Scenario::from_toml(name, text).expect("valid scenario");
+    let MeasurementSpec::Bmode { seed: sd, .. } = &mut s.measurement else {
+        panic!("{file} measures from B-mode frames");
+    };
+    *sd = seed;
+    s
+}
+
+/// Runs `file` on the phantoms `1..=n`, two threads, and asserts: every
+/// run keeps the section, stays within the speed limit, follows a path
+/// under 1.5 times the straight line and ends within twice the goal
+/// (0.05 cm, 0.5°); the median run ends within the goal.
 ///
 /// A median and not one phantom: the final error is the estimate's bias
 /// from the keyframes' speckle, and it moves with any rounding-level
-/// change upstream. Phantom 1 alone was at 0.49° (session 3), then 0.58°
-/// after the extraction's fixed-point walk, which changes the points by
-/// about 1e-6 px and none of `extract_study`'s statistics; phantom 4 moved
-/// from 0.37° to 0.81° and back with such changes. Measured per phantom:
-/// `docs/bmode.md`.
-#[test]
-fn task2_on_speckled_frames_reaches_the_goal() {
+/// change upstream. The linear probe's phantom 1 alone was at 0.49°
+/// (session 3), then 0.58° after the extraction's fixed-point walks (all
+/// of session 4's changes move the points of the desired view's frame by
+/// at most 3e-5 px, and none of `extract_study`'s statistics); phantom 4
+/// moved from 0.37° to 0.81° and back with such changes. Measured per
+/// phantom: `docs/bmode.md`.
+fn assert_median_within_goal(file: &str, n: u64) {
     let runs: Vec<(u64, Summary)> = std::thread::scope(|scope| {
-        let halves: Vec<_> = [[1u64, 3, 5, 7], [2, 4, 6, 8]]
+        let threads: Vec<_> = [1u64, 2]
             .into_iter()
-            .map(|seeds| {
+            .map(|first| {
                 scope.spawn(move || {
-                    seeds
-                        .into_iter()
+                    (first..=n)
+                        .step_by(2)
                         .map(|seed| {
-                            let mut sc = task2_bmode(true);
-                            if let MeasurementSpec::Bmode { seed: s, .. } = &mut sc.measurement {
-                                *s = seed;
-                            }
+                            let sc = with_phantom(file, seed);
                             (seed, run(&sc, |_| {}).expect("the run starts").summary())
                         })
                         .collect::<Vec<_>>()
                 })
             })
             .collect();
-        halves
+        threads
             .into_iter()
-            .flat_map(|h| h.join().expect("no panic"))
+            .flat_map(|t| t.join().expect("no panic"))
             .collect()
     });
     for (seed, s) in &runs {
-        println!("phantom {seed}: {s:?}");
+        println!("{file}, phantom {seed}: {s:?}");
     }
     for (seed, s) in &runs {
-        // From 1.72 cm and 25.9° away (peak measured 0.70 cm/s).
         println!("phantom {seed}");
         assert_ends_within(s, 0.1, 1.0);
         assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
@@ -101,26 +112,26 @@ fn task2_on_speckled_frames_reaches_the_goal() {
     let median = |f: fn(&Summary) -> f64| {
         let mut v: Vec<f64> = runs.iter().map(|(_, s)| f(s)).collect();
         v.sort_by(f64::total_cmp);
-        (v[3] + v[4]) / 2.0
+        let k = v.len();
+        (v[(k - 1) / 2] + v[k / 2]) / 2.0
     };
     let cm = median(|s| s.final_translation_error_cm);
     let deg = median(|s| s.final_rotation_error_deg);
     assert!(cm <= 0.05 && deg <= 0.5, "median {cm} cm, {deg}°");
 }
 
-/// The curvilinear probe (`task2-bmode-convex.toml`, phantom 1) settles
-/// within the goal: measured 0.009 cm and 0.30° (phantoms 2 and 3: 0.013,
-/// 0.015 cm and 0.24°, 0.30°; the same spread as above: one version of
-/// this session's code gave 0.52° on phantom 1).
+/// The linear probe with speckle, phantoms 1–8 (from 1.72 cm and 25.9°
+/// away; peak measured 0.70 cm/s). Measured with this code: medians
+/// 0.016 cm and 0.19°, seven of eight within the goal.
+#[test]
+fn task2_on_speckled_frames_reaches_the_goal() {
+    assert_median_within_goal("task2-bmode.toml", 8);
+}
+
+/// The curvilinear probe (`task2-bmode-convex.toml`), phantoms 1–5.
+/// Measured with this code: medians 0.024 cm and 0.44°, four of five
+/// within the goal.
 #[test]
 fn task2_on_convex_probe_frames_settles() {
-    let (name, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task2-bmode-convex.toml")
-        .expect("built-in scenario");
-    let sc = Scenario::from_toml(name, text).expect("valid scenario");
-    let s = run(&sc, |_| {}).expect("the run starts").summary();
-    println!("{s:?}");
-    assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
-    assert_ends_within(&s, 0.05, 0.5);
+    assert_median_within_goal("task2-bmode-convex.toml", 5);
 }

@@ -143,7 +143,10 @@ mod tests {
     fn the_shared_parameters_give_the_same_jacobian() {
         let egg = Egg::paper();
         let deg = |r: f64, p: f64, y: f64| Vector3::new(r, p, y).map(f64::to_radians);
-        let o_m_b = pose_from_rpy(&Vector3::new(-0.01, -0.01, -0.01), &deg(-10.0, -10.0, -10.0));
+        let o_m_b = pose_from_rpy(
+            &Vector3::new(-0.01, -0.01, -0.01),
+            &deg(-10.0, -10.0, -10.0),
+        );
         let x = params_from_pose(&o_m_b.inverse());
         let p = PoseParameters::new(&x);
         let opts = FeatureOptions::default();
