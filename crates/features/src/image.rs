@@ -17,6 +17,10 @@
 //!    (the log steepens the dark half); the step in linear intensity does
 //!    not. When tracking, the strip across each ray follows the previous
 //!    contour's shape, so an oblique boundary is not smeared across it.
+//!
+//! A control loop keeps one [`ContourExtractor`], which makes the look-up
+//! tables and working arrays once; [`extract_contour`] and
+//! [`track_contour`] make them on each call.
 
 use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};

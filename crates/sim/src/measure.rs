@@ -72,7 +72,8 @@ impl ImageTracker {
             // The extractor writes into a copy: previous and new contours
             // share one buffer otherwise.
             let mut next = [Point2::origin(); MAX_RAYS];
-            let n = (self.extractor)
+            let n = self
+                .extractor
                 .track(&image, &f.mapping, previous, &mut next)
                 .map_err(|e| SimError::Measurement(e.to_string()))?;
             self.points[..n].copy_from_slice(&next[..n]);
@@ -80,7 +81,8 @@ impl ImageTracker {
         }
         if found < MIN_FIT_POINTS {
             let centre = seed()?;
-            found = (self.extractor)
+            found = self
+                .extractor
                 .extract(&image, &f.mapping, &centre, &mut self.points)
                 .map_err(|e| SimError::Measurement(e.to_string()))?;
             self.detections += 1;
