@@ -424,12 +424,15 @@ impl BMode {
         // 20·log10(e/top) as 10·log10(e²) − 20·log10(top): one logarithm,
         // no hypot.
         let top_db = 20.0 * top.log10();
-        for i in 0..rows * cols {
-            let w = i + (2 * (i / cols) + 1) * margin;
-            let e2 = self.re[w] * self.re[w] + self.im[w] * self.im[w];
-            self.envelope[i] = e2.sqrt();
-            let db = db_of_power(e2) - top_db;
-            out.data[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0) as u8;
+        // Row by row: the margin's offset without a division per pixel.
+        for row in 0..rows {
+            for i in row * cols..(row + 1) * cols {
+                let w = i + (2 * row + 1) * margin;
+                let e2 = self.re[w] * self.re[w] + self.im[w] * self.im[w];
+                self.envelope[i] = e2.sqrt();
+                let db = db_of_power(e2) - top_db;
+                out.data[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0) as u8;
+            }
         }
         out.mapping = self.mapping;
         Ok(())
@@ -595,8 +598,10 @@ impl Scatter<'_> {
         let (mut ar, mut ai) = (0.0f64, 0.0f64);
         for (qk, w) in q.iter().zip(&self.weights) {
             let hsh = hash(floor_i64(qk.x), floor_i64(qk.y), floor_i64(qk.z), self.seed);
-            let u = (hsh >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
-            let v = ((hsh << 21) >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            // Through i64 (exact: both are below 2⁵³): one signed
+            // conversion instead of the unsigned one's sequence.
+            let u = ((hsh >> 11) as i64) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
+            let v = (((hsh << 21) >> 11) as i64) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
             // The egg's box first: most of the field is far outside.
             let inside = (qk.x - 0.5).abs() < self.box_q.x
                 && (qk.y - 0.5).abs() < self.box_q.y
@@ -677,12 +682,15 @@ impl BMode {
         });
         let dr = o.dynamic_range_db as f32;
         let top_db = 20.0 * (self.background_rms * 10f32.powf(15.0 / 20.0)).log10();
-        for i in 0..rows * cols {
-            let w = i + (2 * (i / cols) + 1) * margin;
-            let e2 = self.re[w] * self.re[w] + self.im[w] * self.im[w];
-            self.envelope[i] = e2.sqrt();
-            let db = db_of_power(e2) - top_db;
-            tables.polar[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0);
+        // Row by row: the margin's offset without a division per sample.
+        for row in 0..rows {
+            for i in row * cols..(row + 1) * cols {
+                let w = i + (2 * row + 1) * margin;
+                let e2 = self.re[w] * self.re[w] + self.im[w] * self.im[w];
+                self.envelope[i] = e2.sqrt();
+                let db = db_of_power(e2) - top_db;
+                tables.polar[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0);
+            }
         }
         // Scan conversion of the displayed (log-compressed) values, as
         // scanners do.
@@ -719,11 +727,22 @@ fn db_of_power(p: f32) -> f32 {
     4.342_944_8 * (exponent as f32 * std::f32::consts::LN_2 + ln_m)
 }
 
-/// `floor(v)` as an integer without libm (the truncation, corrected below 0).
+/// `floor(v)` as an integer without libm. For `|v| < 2⁵¹` (every lattice
+/// coordinate) by the float's bits: adding 1.5·2⁵² leaves `round(v)` in
+/// the low bits of the sum, then one correction. That skips the saturating
+/// cast's checks, which were a quarter of `Scatter::at`. Otherwise the
+/// truncation, corrected below 0.
 #[inline]
 fn floor_i64(v: f64) -> i64 {
-    let i = v as i64;
-    if (i as f64) > v { i - 1 } else { i }
+    const MAGIC: f64 = 6_755_399_441_055_744.0;
+    if v.abs() < 2_251_799_813_685_248.0 {
+        let t = v + MAGIC;
+        let r = (t.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
+        r - i64::from(t - MAGIC > v)
+    } else {
+        let i = v as i64;
+        if (i as f64) > v { i - 1 } else { i }
+    }
 }
 
 /// Writes a frame as binary PGM (P5).
@@ -748,6 +767,44 @@ pub fn png_bytes(frame: &Frame) -> Result<Vec<u8>, SimError> {
         w.write_image_data(&frame.data).map_err(err)?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod floor_tests {
+    use super::floor_i64;
+
+    #[test]
+    fn floor_by_bits_is_floor() {
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        for _ in 0..200_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            // Values from ±1e-3 to ±1e7, and halves and integers exactly.
+            let m = (x >> 11) as f64 / (1u64 << 53) as f64;
+            let e = ((x & 0xff) % 11) as i32 - 3;
+            let sign = if x & 0x100 == 0 { 1.0 } else { -1.0 };
+            for v in [sign * m * 10f64.powi(e), (sign * m * 1e4).round() * 0.5] {
+                assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
+            }
+        }
+        for v in [
+            0.0,
+            -0.0,
+            0.5,
+            -0.5,
+            1.0,
+            -1.0,
+            2.5,
+            -2.5,
+            4503599627370495.5,
+            -1e15 - 0.5,
+            3e15,
+            -3e17,
+        ] {
+            assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
+        }
+    }
 }
 
 #[cfg(test)]
