@@ -7,7 +7,9 @@
 //! - [`minimize`] / [`minimize_in`]: Levenberg–Marquardt with Nielsen's
 //!   damping update, on any [`LeastSquaresProblem`] of fixed (`Const`, no
 //!   heap) or dynamic (`Dyn`) size, with [`LmOptions`], a [`LmReport`] and
-//!   its [`Termination`] reason; steps by QR, not normal equations;
+//!   its [`Termination`] reason; steps by QR by default, or by the normal
+//!   equations ([`LinearSolver`]) for well-conditioned problems such as the
+//!   estimators' own;
 //!   [`check_jacobian_fd`] checks a user's Jacobian against central differences;
 //! - [`estimate_pose`] and [`OnlineEstimator`]: `bMo` as
 //!   `x = [bto, θu(bRo)]` from features measured at known `sMb`, over a

@@ -1,9 +1,10 @@
 //! Levenberg–Marquardt with Nielsen's damping update (H. B. Nielsen,
 //! *Damping parameter in Marquardt's method*, IMM-REP-1999-05).
 //!
-//! Each step solves `min ‖J·h + r‖² + μ‖D·h‖²` by QR (Givens rotations of
-//! `[R; √μ·D]`, with `J = Q·R`), never by the normal equations, so
-//! ill-conditioned problems keep their digits. Sizes are nalgebra
+//! Each step solves `min ‖J·h + r‖² + μ‖D·h‖²`, by default by QR (Givens
+//! rotations of `[R; √μ·D]`, with `J = Q·R`), so that ill-conditioned
+//! problems keep their digits; [`LinearSolver::NormalEquations`] trades
+//! that for speed on well-conditioned ones. Sizes are nalgebra
 //! dimensions: `Const<K>` for fixed sizes (everything on the stack, no heap
 //! allocation with a [`Workspace`]), `Dyn` for sizes known at run time.
 
