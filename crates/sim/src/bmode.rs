@@ -416,24 +416,15 @@ impl BMode {
         convolve_columns(&self.im, &mut self.tmp_im, rows, wide, &self.axial);
         convolve_rows(&self.tmp_re, &mut self.re, rows, wide, &self.lateral);
         convolve_rows(&self.tmp_im, &mut self.im, rows, wide, &self.lateral);
-        // 3. Envelope and log compression: white is 15 dB above the
-        // background's RMS envelope (the bright tail of its speckle), black
-        // `dynamic_range_db` below white; the background sits at mid-grey.
-        let dr = o.dynamic_range_db as f32;
-        let top = self.background_rms * 10f32.powf(15.0 / 20.0);
-        // 20·log10(e/top) as 10·log10(e²) − 20·log10(top): one logarithm,
-        // no hypot.
-        let top_db = 20.0 * top.log10();
-        // Row by row: the margin's offset without a division per pixel.
-        for row in 0..rows {
-            for i in row * cols..(row + 1) * cols {
-                let w = i + (2 * row + 1) * margin;
-                let e2 = self.re[w] * self.re[w] + self.im[w] * self.im[w];
-                self.envelope[i] = e2.sqrt();
-                let db = db_of_power(e2) - top_db;
-                out.data[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0) as u8;
-            }
-        }
+        // 3. Envelope and log compression.
+        let data = &mut out.data;
+        display_levels(
+            (&self.re, &self.im),
+            &mut self.envelope,
+            (rows, cols, margin),
+            (self.background_rms, o.dynamic_range_db as f32),
+            |i, level| data[i] = level as u8,
+        );
         out.mapping = self.mapping;
         Ok(())
     }
@@ -680,18 +671,14 @@ impl BMode {
         convolve_rows_with(&self.tmp_im, &mut self.im, rows, wide, |r| {
             &tables.lateral[r]
         });
-        let dr = o.dynamic_range_db as f32;
-        let top_db = 20.0 * (self.background_rms * 10f32.powf(15.0 / 20.0)).log10();
-        // Row by row: the margin's offset without a division per sample.
-        for row in 0..rows {
-            for i in row * cols..(row + 1) * cols {
-                let w = i + (2 * row + 1) * margin;
-                let e2 = self.re[w] * self.re[w] + self.im[w] * self.im[w];
-                self.envelope[i] = e2.sqrt();
-                let db = db_of_power(e2) - top_db;
-                tables.polar[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0);
-            }
-        }
+        let polar = &mut tables.polar;
+        display_levels(
+            (&self.re, &self.im),
+            &mut self.envelope,
+            (rows, cols, margin),
+            (self.background_rms, o.dynamic_range_db as f32),
+            |i, level| polar[i] = level,
+        );
         // Scan conversion of the displayed (log-compressed) values, as
         // scanners do.
         let p = &tables.polar;
@@ -725,6 +712,34 @@ fn db_of_power(p: f32) -> f32 {
     let ln_m = 2.0 * t * (1.0 + t2 * (1.0 / 3.0 + t2 * (0.2 + t2 * (1.0 / 7.0))));
     // 10·log10(p) = (10/ln 10)·(e·ln 2 + ln m)
     4.342_944_8 * (exponent as f32 * std::f32::consts::LN_2 + ln_m)
+}
+
+/// The envelope of the IQ image (rows `cols + 2·margin` wide) into
+/// `envelope` (`cols` wide), and each sample's display level, 0–255 as a
+/// float, to `put(index, level)`. White is 15 dB above the background's
+/// RMS envelope (the bright tail of its speckle), black `dynamic_range_db`
+/// below white, so the background sits at mid-grey. Row by row, so that
+/// the margin's offset needs no division per sample.
+fn display_levels(
+    (re, im): (&[f32], &[f32]),
+    envelope: &mut [f32],
+    (rows, cols, margin): (usize, usize, usize),
+    (background_rms, dr): (f32, f32),
+    mut put: impl FnMut(usize, f32),
+) {
+    // 20·log10(e/top) as 10·log10(e²) − 20·log10(top): one logarithm, no
+    // hypot.
+    let top_db = 20.0 * (background_rms * 10f32.powf(15.0 / 20.0)).log10();
+    for (row, env) in envelope.chunks_exact_mut(cols).take(rows).enumerate() {
+        let first = row * (cols + 2 * margin) + margin;
+        let (re, im) = (&re[first..first + cols], &im[first..first + cols]);
+        for (c, ((e, r), m)) in env.iter_mut().zip(re).zip(im).enumerate() {
+            let e2 = r * r + m * m;
+            *e = e2.sqrt();
+            let db = db_of_power(e2) - top_db;
+            put(row * cols + c, ((db + dr) / dr * 255.0).clamp(0.0, 255.0));
+        }
+    }
 }
 
 /// `floor(v)` as an integer without libm. For `|v| < 2⁵¹` (every lattice
