@@ -43,7 +43,8 @@ impl PlaneMap {
             q: -(m * s_m_o.translation.vector),
         };
         // A quaternion that is far from unit (or huge) can overflow here.
-        for v in map.u.iter().chain(map.w.iter()).chain(map.q.iter()) {
+        let all = [map.u, map.w, map.q];
+        if let Some(v) = all.iter().flatten().find(|v| !v.is_finite()) {
             finite("image plane in the object frame", *v)?;
         }
         Ok(map)
@@ -71,21 +72,30 @@ impl PlaneMap {
     /// The egg's gradient `∇f(oP(x, y))` along the plane, as three
     /// polynomials in the image coordinates (each of degree ≤ 2).
     pub fn gradient_polynomials(&self, egg: &Egg) -> [Cubic; 3] {
-        let (a2, b2, c2) = (egg.a() * egg.a(), egg.b() * egg.b(), egg.c() * egg.c());
-        let d = egg.d();
-        let SectionTerms {
-            lx,
-            ly,
-            lz,
-            q,
-            k: (kx, ky, k0),
-        } = section_terms(egg, self);
-        [
-            lx.scale(2.0 / a2).add(&q.scale(2.0 * d / a2)),
-            ly.mul_affine(kx, ky, k0).scale(2.0 / b2),
-            lz.mul_affine(kx, ky, k0).scale(2.0 / c2),
-        ]
+        gradients_of_terms(egg, &section_terms(egg, self))
     }
+
+    /// [`Self::coefficients`] and [`Self::gradient_polynomials`] together,
+    /// sharing the section's factors (the same numbers as the two calls;
+    /// an interaction matrix needs both).
+    pub fn coefficients_and_gradients(&self, egg: &Egg) -> (Cubic, [Cubic; 3]) {
+        let terms = section_terms(egg, self);
+        (
+            coefficients_of_terms(egg, self, &terms),
+            gradients_of_terms(egg, &terms),
+        )
+    }
+}
+
+fn gradients_of_terms(egg: &Egg, t: &SectionTerms) -> [Cubic; 3] {
+    let (a2, b2, c2) = (egg.a() * egg.a(), egg.b() * egg.b(), egg.c() * egg.c());
+    let d = egg.d();
+    let (kx, ky, k0) = t.k;
+    [
+        t.lx.scale(2.0 / a2).add(&t.q.scale(2.0 * d / a2)),
+        t.ly.mul_affine(kx, ky, k0).scale(2.0 / b2),
+        t.lz.mul_affine(kx, ky, k0).scale(2.0 / c2),
+    ]
 }
 
 /// Rejects poses with non-finite parts.
@@ -169,16 +179,15 @@ fn section_terms(egg: &Egg, m: &PlaneMap) -> SectionTerms {
 }
 
 pub(crate) fn coefficients_of_map(egg: &Egg, m: &PlaneMap) -> Cubic {
+    coefficients_of_terms(egg, m, &section_terms(egg, m))
+}
+
+fn coefficients_of_terms(egg: &Egg, m: &PlaneMap, t: &SectionTerms) -> Cubic {
     let a2 = egg.a() * egg.a();
-    let SectionTerms {
-        lx,
-        q,
-        k: (kx, ky, k0),
-        ..
-    } = section_terms(egg, m);
-    let mut f = lx
-        .mul_affine(m.u.x / a2, m.w.x / a2, m.q.x / a2)
-        .add(&q.mul_affine(kx, ky, k0));
+    let (kx, ky, k0) = t.k;
+    let mut f =
+        t.lx.mul_affine(m.u.x / a2, m.w.x / a2, m.q.x / a2)
+            .add(&t.q.mul_affine(kx, ky, k0));
     f.coeffs[0] -= 1.0;
     f
 }
@@ -737,5 +746,7 @@ mod tests {
             );
         }
         assert_relative_eq!(map.normal().norm(), 1.0, epsilon = 1e-15);
+        // The shared entry point gives the same numbers, bit for bit.
+        assert_eq!(map.coefficients_and_gradients(&egg), (f, g));
     }
 }

@@ -1,14 +1,14 @@
 //! The Jacobian of the features with respect to the pose parameters
 //! `x = [bto, θu(bRo)]` of the constant, unknown `bMo` (eq. 14–16).
 
-use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, Vector3, Vector6};
 use sonoservo_features::FeatureOptions;
 use sonoservo_geometry::{
     Egg, PlaneMap,
     pose::{pose_from_theta_u, skew, so3_left_jacobian, theta_u},
 };
 
-use crate::{Interaction, InteractionError};
+use crate::{Interaction, InteractionError, InteractionMatrix, matrix::matrix_of_plane};
 
 /// `bMo` from `x = [bto (m); θu(bRo) (rad)]`.
 pub fn pose_from_params(x: &Vector6<f64>) -> Isometry3<f64> {
@@ -104,19 +104,35 @@ pub fn parameter_jacobian(
         });
     }
     let p = PoseParameters::new(x);
-    let i = interaction_at(egg, s_m_b, &p, opts)?;
-    let j = i.matrix * screw_at(s_m_b, &p);
+    let s_m_o = s_m_b * p.b_m_o;
+    let i = Interaction::of_plane(egg, &PlaneMap::new(&s_m_o)?, opts)?;
+    let j = times_screw(&i.matrix, s_m_b, &s_m_o, &p);
     Ok((i, j))
 }
 
-fn interaction_at(
-    egg: &Egg,
+/// `L_s·M` ([`screw_per_parameter`]) by `M`'s blocks: with `R = sRb`,
+/// `RJ = R·J_l` and `t = sto`, `[−L_v·R, −(L_v·[t]× + L_ω)·RJ]`. About half
+/// the products of the full 9×6·6×6 one, and no `M` to build.
+fn times_screw(
+    l: &InteractionMatrix,
     s_m_b: &Isometry3<f64>,
+    s_m_o: &Isometry3<f64>,
     p: &PoseParameters,
-    opts: &FeatureOptions,
-) -> Result<Interaction, InteractionError> {
-    let map = PlaneMap::new(&(s_m_b * p.b_m_o))?;
-    Interaction::of_plane(egg, &map, opts)
+) -> SMatrix<f64, 9, 6> {
+    let r = s_m_b.rotation.to_rotation_matrix().into_inner();
+    let rj: Matrix3<f64> = r * p.left_jacobian;
+    let t = s_m_o.translation.vector;
+    let mut j = SMatrix::<f64, 9, 6>::zeros();
+    for row in 0..9 {
+        let lv = Vector3::new(l[(row, 0)], l[(row, 1)], l[(row, 2)]);
+        // A row times [t]× is the row crossed with t.
+        let lw = Vector3::new(l[(row, 3)], l[(row, 4)], l[(row, 5)]) + lv.cross(&t);
+        for c in 0..3 {
+            j[(row, c)] = -lv.dot(&r.column(c));
+            j[(row, c + 3)] = -lw.dot(&rj.column(c));
+        }
+    }
+    j
 }
 
 /// [`parameter_jacobian`]'s `∂s/∂x` alone, from the [`PoseParameters`] of
@@ -129,14 +145,14 @@ pub fn parameter_jacobian_with(
     p: &PoseParameters,
     opts: &FeatureOptions,
 ) -> Result<SMatrix<f64, 9, 6>, InteractionError> {
-    let i = interaction_at(egg, s_m_b, p, opts)?;
-    Ok(i.matrix * screw_at(s_m_b, p))
+    let s_m_o = s_m_b * p.b_m_o;
+    let l = matrix_of_plane(egg, &PlaneMap::new(&s_m_o)?, opts)?;
+    Ok(times_screw(&l, s_m_b, &s_m_o, p))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::Vector3;
     use sonoservo_geometry::pose::pose_from_rpy;
 
     #[test]
@@ -155,9 +171,12 @@ mod tests {
             (Vector3::new(0.006, -0.045, -0.001), deg(-10.0, 50.0, -25.0)),
         ] {
             let s_m_b = pose_from_rpy(&t, &r) * o_m_b;
-            let (_, want) = parameter_jacobian(&egg, &s_m_b, &x, &opts).unwrap();
+            let (i, want) = parameter_jacobian(&egg, &s_m_b, &x, &opts).unwrap();
             let got = parameter_jacobian_with(&egg, &s_m_b, &p, &opts).unwrap();
             assert_eq!(got, want);
+            // The block product is `L_s·M` with `M` written out.
+            let full = i.matrix * screw_per_parameter(&s_m_b, &x);
+            assert!((full - want).norm() <= 1e-14 * full.norm());
             assert!(want.norm() > 0.0);
         }
     }

@@ -44,8 +44,7 @@ fn times_y(p: &Cubic) -> Cubic {
 ///
 /// Infallible for a finite plane map; see [`Interaction::new`] for the checks.
 pub fn raw_interaction(egg: &Egg, map: &PlaneMap) -> (Cubic, RawInteractionMatrix) {
-    let f = map.coefficients(egg);
-    let g = map.gradient_polynomials(egg);
+    let (f, g) = map.coefficients_and_gradients(egg);
     let n = map.normal();
     let gn = g[0].scale(n.x).add(&g[1].scale(n.y)).add(&g[2].scale(n.z));
     let (fx, fy) = (f.dx(), f.dy());
@@ -95,17 +94,7 @@ impl Interaction {
     ) -> Result<Self, InteractionError> {
         let (coefficients, raw) = raw_interaction(egg, map);
         let features = features_from_cubic(&coefficients, opts)?;
-        let a30 = coefficients.coeff(3, 0);
-        let d30 = raw.row(index(3, 0));
-        let matrix = InteractionMatrix::from_fn(|r, c| {
-            let (i, j) = FEATURE_MONOMIALS[r];
-            (raw[(index(i, j), c)] - features[r] * d30[c]) / a30
-        });
-        if matrix.iter().any(|v| !v.is_finite()) {
-            return Err(InteractionError::NonFinite {
-                what: "interaction matrix",
-            });
-        }
+        let matrix = normalised_rates(&coefficients, &raw, &features)?;
         Ok(Self {
             coefficients,
             raw,
@@ -118,6 +107,54 @@ impl Interaction {
     pub fn conditioning(&self) -> Conditioning {
         Conditioning::of(&self.matrix)
     }
+}
+
+/// `L_s` alone for a plane map: [`Interaction::of_plane`]'s matrix, the
+/// same numbers, without returning the coefficients' rates (a kilobyte a
+/// call that the estimator's Jacobian would copy and drop).
+pub(crate) fn matrix_of_plane(
+    egg: &Egg,
+    map: &PlaneMap,
+    opts: &FeatureOptions,
+) -> Result<InteractionMatrix, InteractionError> {
+    let (coefficients, raw) = raw_interaction(egg, map);
+    let features = features_from_cubic(&coefficients, opts)?;
+    normalised_rates(&coefficients, &raw, &features)
+}
+
+/// The coefficient index of each feature's monomial.
+const FEATURE_ROWS: [usize; 9] = {
+    let mut rows = [0; 9];
+    let mut k = 0;
+    while k < 9 {
+        rows[k] = index(FEATURE_MONOMIALS[k].0, FEATURE_MONOMIALS[k].1);
+        k += 1;
+    }
+    rows
+};
+
+/// Eq. 13: the rates of the features `a_ij/a30` from the coefficients'.
+#[inline]
+fn normalised_rates(
+    coefficients: &Cubic,
+    raw: &RawInteractionMatrix,
+    features: &Features,
+) -> Result<InteractionMatrix, InteractionError> {
+    // One division: 54 of them were a fifth of this function.
+    let inv_a30 = 1.0 / coefficients.coeff(3, 0);
+    let d30 = index(3, 0);
+    let mut matrix = InteractionMatrix::zeros();
+    for c in 0..6 {
+        for (r, &k) in FEATURE_ROWS.iter().enumerate() {
+            matrix[(r, c)] = (raw[(k, c)] - features[r] * raw[(d30, c)]) * inv_a30;
+        }
+    }
+    if matrix.iter().any(|v| !v.is_finite()) {
+        return Err(InteractionError::NonFinite {
+            what: "interaction matrix",
+        });
+    }
+    Ok(matrix)
 }
 
 /// The conditioning of an interaction matrix.
