@@ -71,15 +71,56 @@ impl<'a> GrayImage<'a> {
         }
         let (x0, x1) = (cx.saturating_sub(r), (cx + r).min(self.width - 1));
         let (y0, y1) = (cy.saturating_sub(r), (cy + r).min(self.height - 1));
-        let mut sum = 0u32;
-        for yy in y0..=y1 {
-            let row = yy * self.width;
-            sum += self.data[row + x0..=row + x1]
-                .iter()
-                .map(|&v| u32::from(v))
-                .sum::<u32>();
+        let (w, h) = (x1 - x0 + 1, y1 - y0 + 1);
+        let sum = self
+            .box_sum_swar(x0, y0, w, h)
+            .unwrap_or_else(|| self.box_sum(x0, y0, w, h));
+        Some(sum as f64 / (w * h) as f64)
+    }
+
+    /// The sum of the `w × h` pixels from `(x0, y0)`, one at a time.
+    fn box_sum(&self, x0: usize, y0: usize, w: usize, h: usize) -> u32 {
+        (y0..y0 + h)
+            .map(|y| {
+                let row = y * self.width + x0;
+                self.data[row..row + w]
+                    .iter()
+                    .map(|&v| u32::from(v))
+                    .sum::<u32>()
+            })
+            .sum()
+    }
+
+    /// [`Self::box_sum`] eight pixels at a time in a `u64` (SWAR), for boxes
+    /// 9–16 pixels wide of at most 256 pixels (the sum then fits the four
+    /// 16-bit lanes' total); `None` otherwise, or where the 16 bytes read
+    /// per row would pass the image's end. The same integer sum: the
+    /// default 11 × 11 box byte by byte was a fifth of the extraction.
+    #[inline]
+    fn box_sum_swar(&self, x0: usize, y0: usize, w: usize, h: usize) -> Option<u32> {
+        const LANES: u64 = 0x00ff_00ff_00ff_00ff;
+        if !(9..=16).contains(&w) || w * h > 256 {
+            return None;
         }
-        Some(sum as f64 / ((x1 - x0 + 1) * (y1 - y0 + 1)) as f64)
+        // The bytes of the second word past the box's width are masked off.
+        let keep = u64::MAX >> (8 * (16 - w));
+        let last = (y0 + h - 1) * self.width + x0;
+        self.data.get(last..last + 16)?;
+        let mut acc = 0u64;
+        for y in y0..y0 + h {
+            let row = y * self.width + x0;
+            let bytes = &self.data[row..row + 16];
+            let word = |k: usize| {
+                let mut b = [0u8; 8];
+                b.copy_from_slice(&bytes[k..k + 8]);
+                u64::from_le_bytes(b)
+            };
+            let (lo, hi) = (word(0), word(8) & keep);
+            // Pairs of bytes into 16-bit lanes: at most 4·255 per lane a row.
+            acc += (lo & LANES) + ((lo >> 8) & LANES) + (hi & LANES) + ((hi >> 8) & LANES);
+        }
+        // The four lanes' sum in the top lane.
+        Some((acc.wrapping_mul(0x0001_0001_0001_0001) >> 48) as u32)
     }
 
     /// Adds `lut[pixel]`, bilinearly interpolated at `n` points on the
@@ -1538,6 +1579,46 @@ mod blurred_step_tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_swar_box_sum_is_the_byte_sum() {
+        // Pseudo-random bytes, extremes included.
+        let (width, height) = (40, 30);
+        let mut state = 12345u64;
+        let data: Vec<u8> = (0..width * height)
+            .map(|i| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1);
+                match i % 7 {
+                    0 => 255,
+                    1 => 0,
+                    _ => (state >> 56) as u8,
+                }
+            })
+            .collect();
+        let image = GrayImage::new(width, height, &data).unwrap();
+        let mut checked = 0;
+        for w in 1..=17 {
+            for h in 1..=30 {
+                for (x0, y0) in [(0, 0), (3, 5), (width - w, height - h), (24 - w.min(24), 0)] {
+                    if x0 + w > width || y0 + h > height {
+                        continue;
+                    }
+                    let want = image.box_sum(x0, y0, w, h);
+                    if let Some(got) = image.box_sum_swar(x0, y0, w, h) {
+                        assert_eq!(got, want, "{w}x{h} at ({x0}, {y0})");
+                        checked += 1;
+                    }
+                }
+            }
+        }
+        // All-white boxes of 256 pixels, the lanes' largest total.
+        let white = vec![255u8; 64 * 64];
+        let image = GrayImage::new(64, 64, &white).unwrap();
+        assert_eq!(image.box_sum_swar(0, 0, 16, 16), Some(255 * 256));
+        assert_eq!(image.box_sum_swar(0, 0, 11, 11), Some(255 * 121));
+        assert_eq!(image.box_sum_swar(0, 0, 16, 17), None);
+        assert!(checked > 100, "{checked}");
     }
 
     #[test]
