@@ -14,7 +14,7 @@ use levenberg_marquardt::{LeastSquaresProblem as TheirProblem, LevenbergMarquard
 use nalgebra::{DMatrix, DVector, Dyn, OMatrix, U6, Vector6};
 use nalgebra034 as na34;
 use sonoservo_estimation::{
-    Damping, LeastSquaresProblem, LinearSolver, LmOptions, Undefined, minimize,
+    Damping, DampingUpdate, LeastSquaresProblem, LinearSolver, LmOptions, Undefined, minimize,
 };
 use sonoservo_features::{Features, features};
 use sonoservo_geometry::{Egg, section_coefficients};
@@ -147,6 +147,14 @@ fn ours_opts() -> LmOptions {
     }
 }
 
+/// Moré's trust region (MINPACK's damping update) with our QR.
+fn trust_opts() -> LmOptions {
+    LmOptions {
+        update: DampingUpdate::TrustRegion,
+        ..ours_opts()
+    }
+}
+
 fn theirs() -> LevenbergMarquardt<f64> {
     // Tolerances as tight as ours, so both stop at the same accuracy.
     LevenbergMarquardt::new()
@@ -177,12 +185,18 @@ fn table() {
             },
         )
         .unwrap();
+        let trust = minimize(
+            &mut p.problem,
+            DVector::from_vec(p.x0.clone()),
+            &trust_opts(),
+        )
+        .unwrap();
         let (_, rep) = theirs().minimize(Theirs {
             p: &p.problem,
             x: na34::DVector::from_vec(p.x0.clone()),
         });
         println!(
-            "{:<30} | {:>14.6e} / {:>4}+{:<4} | normal equations {:>14.6e} / {:>4}+{:<4} {:?} | {:>14.6e} / {:>4} {:?}",
+            "{:<30} | {:>14.6e} / {:>4}+{:<4} | normal equations {:>14.6e} / {:>4}+{:<4} {:?} | trust region {:>14.6e} / {:>4}+{:<4} {:?} | {:>14.6e} / {:>4} {:?}",
             p.name,
             ours.cost,
             ours.residual_evaluations,
@@ -191,6 +205,10 @@ fn table() {
             normal.residual_evaluations,
             normal.jacobian_evaluations,
             normal.termination,
+            trust.cost,
+            trust.residual_evaluations,
+            trust.jacobian_evaluations,
+            trust.termination,
             rep.objective_function,
             rep.number_of_evaluations,
             rep.termination
@@ -198,14 +216,19 @@ fn table() {
     }
     let mut pose = Pose::task2();
     let x0 = params_from_pose(&o_m_b_initial_estimate().inverse());
-    for damping in [Damping::Identity, Damping::Marquardt] {
+    for (damping, update) in [
+        (Damping::Identity, DampingUpdate::Nielsen),
+        (Damping::Marquardt, DampingUpdate::Nielsen),
+        (Damping::Marquardt, DampingUpdate::TrustRegion),
+    ] {
         let opts = LmOptions {
             damping,
+            update,
             ..ours_opts()
         };
         let ours = minimize(&mut pose, x0, &opts).unwrap();
         println!(
-            "pose, task 2, 2 views, ours {damping:?}: cost {:.3e}, {}+{} evaluations",
+            "pose, task 2, 2 views, ours {damping:?} {update:?}: cost {:.3e}, {}+{} evaluations",
             ours.cost, ours.residual_evaluations, ours.jacobian_evaluations
         );
     }
@@ -235,6 +258,9 @@ fn bench(c: &mut Criterion) {
         group.bench_function(format!("ours, normal equations/{}", p.name), |b| {
             b.iter(|| minimize(&mut prob, x0.clone(), &normal).unwrap())
         });
+        group.bench_function(format!("ours, trust region/{}", p.name), |b| {
+            b.iter(|| minimize(&mut prob, x0.clone(), &trust_opts()).unwrap())
+        });
         let x34 = na34::DVector::from_vec(p.x0.clone());
         group.bench_function(format!("levenberg-marquardt/{}", p.name), |b| {
             b.iter(|| {
@@ -263,6 +289,9 @@ fn bench(c: &mut Criterion) {
     };
     group.bench_function("ours/pose task 2 (Identity, normal equations)", |b| {
         b.iter(|| minimize(&mut pose, x0, &id_normal).unwrap())
+    });
+    group.bench_function("ours/pose task 2 (Marquardt, trust region)", |b| {
+        b.iter(|| minimize(&mut pose, x0, &trust_opts()).unwrap())
     });
     let x34 = na34::Vector6::from_column_slice(x0.as_slice());
     group.bench_function("levenberg-marquardt/pose task 2", |b| {

@@ -27,8 +27,9 @@ mod pose;
 
 pub use contour::{ContourView, OnlineContourEstimator};
 pub use lm::{
-    Damping, JacobianCheck, LeastSquaresProblem, LinearSolver, LmDims, LmOptions, LmReport,
-    Termination, Undefined, Workspace, check_jacobian_fd, minimize, minimize_in, solve_linear_in,
+    Damping, DampingUpdate, JacobianCheck, LeastSquaresProblem, LinearSolver, LmDims, LmOptions,
+    LmReport, Termination, Undefined, Workspace, check_jacobian_fd, minimize, minimize_in,
+    solve_linear_in,
 };
 pub use pose::{
     EstimatorOptions, KeyframeSpacing, OnlineEstimator, PoseEstimate, Posedness, View,

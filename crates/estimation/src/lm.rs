@@ -97,6 +97,29 @@ pub enum Damping {
     Marquardt,
 }
 
+/// How the damping `μ` changes from step to step.
+///
+/// Measured on the MGH problems against the `levenberg-marquardt` crate (a
+/// port of MINPACK; `docs/estimation.md`): Nielsen's rule needs 74
+/// evaluations on Powell's badly scaled function, the trust region 19 as
+/// MINPACK does; elsewhere the two are close.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DampingUpdate {
+    /// Nielsen's rule (the paper's): `μ ← μ·max(1/3, 1 − (2ρ − 1)³)` after
+    /// an accepted step, `μ ← μ·ν`, `ν ← 2ν` after a rejected one, from
+    /// `μ₀ = τ·max diag(JᵀJ)/D²`.
+    #[default]
+    Nielsen,
+    /// Moré's trust region (MINPACK's `lmder` and `lmpar`, without column
+    /// pivoting): each step solves `‖D·h‖ ≈ Δ` for `μ` to 10 % (or takes
+    /// the Gauss–Newton step inside the region), and the radius `Δ`, from
+    /// `100·‖D·x₀‖`, halves or grows with the ratio of actual to predicted
+    /// reduction. A step is accepted at `ρ ≥ 10⁻⁴`. More linear solves per
+    /// step, fewer steps on curved valleys.
+    TrustRegion,
+}
+
 /// How each iteration's damped linear least-squares step is solved.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -139,6 +162,9 @@ pub struct LmOptions {
     pub damping: Damping,
     /// How the damped steps are solved. Default [`LinearSolver::Qr`].
     pub solver: LinearSolver,
+    /// How the damping changes. Default [`DampingUpdate::Nielsen`]; `tau`
+    /// is unused by [`DampingUpdate::TrustRegion`].
+    pub update: DampingUpdate,
 }
 
 impl Default for LmOptions {
@@ -152,6 +178,7 @@ impl Default for LmOptions {
             absolute_cost: 0.0,
             damping: Damping::Marquardt,
             solver: LinearSolver::Qr,
+            update: DampingUpdate::Nielsen,
         }
     }
 }
@@ -523,6 +550,112 @@ where
     ws.h.iter().all(|v| v.is_finite())
 }
 
+/// The step `h` of Moré's trust region into `ws.h`: `μ = 0` (Gauss–Newton)
+/// if `‖D·h‖ ≤ 1.1·Δ`, else the `μ` with `|‖D·h(μ)‖ − Δ| ≤ 0.1·Δ` by
+/// safeguarded Newton steps on `φ(μ) = ‖D·h(μ)‖ − Δ` from `mu` (at most 10
+/// solves; MINPACK's `lmpar`). `φ′(μ) = −‖S⁻ᵀ·D²h‖²/‖D·h‖` with `SᵀS =
+/// JᵀJ + μD²`, the factor each solve leaves in `ws.w`. Returns the `μ`
+/// of `ws.h`; `None` if no damped system could be solved.
+fn trust_region_step<N: Dim, M: Dim>(
+    ws: &mut Workspace<N, M>,
+    delta: f64,
+    mu: f64,
+    normal: bool,
+) -> Option<f64>
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    let n = ws.h.len();
+    let solve = |ws: &mut Workspace<N, M>, mu: f64| {
+        if normal {
+            damped_step_normal(ws, mu)
+        } else {
+            damped_step(ws, mu)
+        }
+    };
+    let scaled_norm = |ws: &Workspace<N, M>| {
+        (0..n)
+            .map(|i| (ws.d[i] * ws.h[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    // ‖S⁻ᵀ·D²h/‖D·h‖‖²: Sᵀ is lower triangular, stored as Rᵀ (QR, upper
+    // triangle of ws.w) or L (normal equations, lower triangle).
+    let slope = |ws: &mut Workspace<N, M>, dx: f64| {
+        for k in 0..n {
+            let mut v = ws.d[k] * ws.d[k] * ws.h[k] / dx;
+            for j in 0..k {
+                let s = if normal { ws.w[(k, j)] } else { ws.w[(j, k)] };
+                v -= s * ws.row[j];
+            }
+            ws.row[k] = v / ws.w[(k, k)];
+        }
+        ws.row.norm_squared()
+    };
+    // The Gauss–Newton step first: inside the region, it is the step; if
+    // J has full rank, it gives φ's lower bound for μ.
+    let (mut lower, mut fp, mut gauss_newton) = (0.0, f64::INFINITY, None);
+    if solve(ws, 0.0) {
+        let dx = scaled_norm(ws);
+        fp = dx - delta;
+        if fp <= 0.1 * delta {
+            return Some(0.0);
+        }
+        let y2 = slope(ws, dx);
+        let l = fp / delta / y2;
+        if l.is_finite() && l > 0.0 {
+            lower = l;
+        }
+        gauss_newton = Some(dx);
+    }
+    let gnorm = (0..n)
+        .map(|i| (ws.g[i] / ws.d[i]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let mut upper = gnorm / delta;
+    if !(upper > 0.0 && upper.is_finite()) {
+        upper = f64::MIN_POSITIVE / delta.min(0.1);
+    }
+    let mut par = mu.max(lower).min(upper);
+    if par == 0.0 {
+        par = gauss_newton.map_or(0.0, |dx| gnorm / dx);
+    }
+    let mut solved = None;
+    for iteration in 1..=10 {
+        if !(par > 0.0) {
+            par = f64::MIN_POSITIVE.max(1e-3 * upper);
+        }
+        if !solve(ws, par) {
+            // Rounding made the normal equations indefinite: more damping.
+            lower = lower.max(par);
+            par *= 10.0;
+            solved = None;
+            continue;
+        }
+        solved = Some(par);
+        let dx = scaled_norm(ws);
+        let previous = fp;
+        fp = dx - delta;
+        if fp.abs() <= 0.1 * delta
+            || (lower == 0.0 && fp <= previous && previous < 0.0)
+            || iteration == 10
+        {
+            break;
+        }
+        let correction = fp / delta / slope(ws, dx);
+        if fp > 0.0 {
+            lower = lower.max(par);
+        } else if fp < 0.0 {
+            upper = upper.min(par);
+        }
+        if !correction.is_finite() {
+            break;
+        }
+        par = lower.max(par + correction);
+    }
+    solved
+}
+
 fn check_residuals<M: Dim>(r: &OVector<f64, M>) -> Result<(), EstimationError>
 where
     DefaultAllocator: Allocator<M>,
@@ -677,6 +810,19 @@ where
         mu = opts.tau;
     }
     let mut nu: f64 = 2.0;
+    let trust_region = opts.update == DampingUpdate::TrustRegion;
+    // MINPACK's first radius, 100·‖D·x₀‖ (100 if x₀ = 0), cut to the
+    // first step's length; μ starts at 0 (Gauss–Newton if it fits).
+    let mut delta = {
+        let dx = (0..nn)
+            .map(|c| (ws.d[c] * x[c]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        if dx > 0.0 { 100.0 * dx } else { 100.0 }
+    };
+    if trust_region {
+        mu = 0.0;
+    }
     let mut iterations = 0;
     let termination = loop {
         if cost <= opts.absolute_cost {
@@ -701,11 +847,22 @@ where
             break Termination::IterationLimit;
         }
         iterations += 1;
-        let solved = if normal {
+        let solved = if trust_region {
+            match trust_region_step(ws, delta, mu, normal) {
+                Some(m) => {
+                    mu = m;
+                    true
+                }
+                None => false,
+            }
+        } else if normal {
             damped_step_normal(ws, mu)
         } else {
             damped_step(ws, mu)
         };
+        if trust_region && !solved {
+            break Termination::Stalled;
+        }
         if !solved {
             // Normal equations that rounding made indefinite: more damping.
             if normal && mu.is_finite() && nu.is_finite() {
@@ -744,7 +901,49 @@ where
         } else {
             -1.0
         };
-        if trial_ok && rho > 0.0 {
+        if trust_region {
+            let step_norm = (0..nn)
+                .map(|c| (ws.d[c] * ws.h[c]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            if iterations == 1 {
+                delta = delta.min(step_norm);
+            }
+            // MINPACK's radius update, its reductions relative to ‖r‖²:
+            // actual (−1 for a trial 10× the residual), and the directional
+            // derivative gᵀh.
+            let relative = if trial_ok && trial_cost < 100.0 * cost {
+                actual / cost
+            } else {
+                -1.0
+            };
+            let ratio = if predicted > 0.0 {
+                relative / (predicted / cost)
+            } else {
+                0.0
+            };
+            if ratio <= 0.25 {
+                let dirder = (0..nn).map(|c| ws.g[c] * ws.h[c]).sum::<f64>() / (2.0 * cost);
+                let mut shrink = if relative >= 0.0 {
+                    0.5
+                } else {
+                    0.5 * dirder / (dirder + 0.5 * relative)
+                };
+                if trial_cost >= 100.0 * cost || !(shrink >= 0.1) {
+                    shrink = 0.1;
+                }
+                delta = shrink * delta.min(step_norm / 0.1);
+                mu /= shrink;
+            } else if mu == 0.0 || ratio >= 0.75 {
+                delta = step_norm / 0.5;
+                mu *= 0.5;
+            }
+            if !(delta > 0.0 && delta.is_finite()) {
+                break Termination::Stalled;
+            }
+        }
+        let accept = if trust_region { rho >= 1e-4 } else { rho > 0.0 };
+        if trial_ok && accept {
             let old = cost;
             std::mem::swap(&mut x, &mut ws.x_trial);
             std::mem::swap(&mut ws.r, &mut ws.r_trial);
@@ -760,12 +959,14 @@ where
                     ws.d[c] = ws.d[c].max(col_norm(ws, c));
                 }
             }
-            mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
-            nu = 2.0;
+            if !trust_region {
+                mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                nu = 2.0;
+            }
             if actual <= opts.cost_tolerance * old && predicted <= opts.cost_tolerance * old {
                 break Termination::Cost;
             }
-        } else {
+        } else if !trust_region {
             mu *= nu;
             nu *= 2.0;
             if !(mu.is_finite() && nu.is_finite()) {
