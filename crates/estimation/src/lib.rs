@@ -5,7 +5,8 @@
 //!
 //! It owns:
 //! - [`minimize`] / [`minimize_in`]: Levenberg–Marquardt with Nielsen's
-//!   damping update, on any [`LeastSquaresProblem`] of fixed (`Const`, no
+//!   damping update (the default) or Moré's trust region
+//!   ([`DampingUpdate`]), on any [`LeastSquaresProblem`] of fixed (`Const`, no
 //!   heap) or dynamic (`Dyn`) size, with [`LmOptions`], a [`LmReport`] and
 //!   its [`Termination`] reason; steps by QR by default, or by the normal
 //!   equations ([`LinearSolver`]) for well-conditioned problems such as the
