@@ -13,10 +13,7 @@
 //! the normaliser is dropped, which is exact on the surface (where `f = 0`).
 
 use nalgebra::{Dyn, Isometry3, OMatrix, OVector, Point2, Point3, U6, Vector6};
-use sonoservo_geometry::{
-    Egg,
-    pose::{skew, so3_left_jacobian},
-};
+use sonoservo_geometry::{Egg, pose::so3_left_jacobian};
 use sonoservo_interaction::{params_from_pose, pose_from_params};
 
 use crate::EstimationError;
@@ -97,8 +94,12 @@ impl LeastSquaresProblem for ContourProblem<'_> {
                     return Err(Undefined);
                 }
                 let n = grad * (v.sqrt_w[p] / g);
-                let dt = -(rt.transpose() * n); // (−Rᵀ)ᵀ n
-                let dr = (rt * skew(&d) * jl).transpose() * n;
+                // With m = R·n: ∂/∂t = (−Rᵀ)ᵀn = −m, and ∂/∂θu =
+                // (Rᵀ[d]×J_l)ᵀn = J_lᵀ·[d]×ᵀ·m = J_lᵀ·(m × d): matrix-vector
+                // products only (the 3×3 products were most of this loop).
+                let m = rt.transpose() * n;
+                let dt = -m;
+                let dr = jl.tr_mul(&m.cross(&d));
                 for c in 0..3 {
                     j[(k, c)] = dt[c];
                     j[(k, 3 + c)] = dr[c];
