@@ -206,7 +206,7 @@ pub struct ExtractOptions {
     pub rays: usize,
     /// Farthest search along a ray, m. Default 3.5 cm.
     pub max_radius: f64,
-    /// Step along a ray, m (the coarse search takes twice it when the
+    /// Step along a ray, m (the coarse search takes four times it when the
     /// refinement follows). Default 0.15 mm (about a pixel; measured on
     /// 32 frames: the same accuracy as 0.1 mm at 0.75 of the cost, and
     /// 0.1 mm as 0.05 mm at 0.36 of it; at 0.2 mm a speckle-free edge is
@@ -657,10 +657,14 @@ struct Tables {
 impl Tables {
     fn new(opts: &ExtractOptions) -> Self {
         // With the refinement after it, the coarse search needs only to
-        // land within its window: twice the step is enough (measured: the
-        // same errors, 0.13 ms less per frame).
+        // land within its window (±1.5 mm, re-centred once): four times the
+        // step, 0.6 mm, is enough. Measured on 32 frames, tracked, against
+        // twice the step: median 0.74 against 0.73 px, p95 2.54 against
+        // 2.57, bias 0.07 against 0.06 px, one more ray dropped of 640;
+        // 11 % less time per frame. (Twice the step against once: the
+        // same errors, 0.13 ms less per frame.)
         let coarse_step = if opts.refine_window > 0.0 {
-            2.0 * opts.step
+            4.0 * opts.step
         } else {
             opts.step
         };
