@@ -180,30 +180,28 @@ pub use sonoservo_sim::Rng;
 /// threads do not disturb the count.
 pub struct Counting;
 
-static ALLOCATIONS: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
-
 thread_local! {
     static COUNTING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    // Per thread, so that two tests counting at once in one binary (the
+    // harness runs them on parallel threads) do not see each other's.
+    static ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
 }
 
 /// Runs `f` and returns its result with the number of heap allocations it
 /// made on this thread (with [`Counting`] installed).
 pub fn count_allocations<T>(f: impl FnOnce() -> T) -> (T, usize) {
-    let before = ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst);
+    let before = ALLOCATIONS.with(|a| a.get());
     COUNTING.with(|c| c.set(true));
     let out = f();
     COUNTING.with(|c| c.set(false));
-    (
-        out,
-        ALLOCATIONS.load(std::sync::atomic::Ordering::SeqCst) - before,
-    )
+    (out, ALLOCATIONS.with(|a| a.get()) - before)
 }
 
 // SAFETY: forwards every call to the system allocator; only counts.
 unsafe impl std::alloc::GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: std::alloc::Layout) -> *mut u8 {
         if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
-            ALLOCATIONS.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+            let _ = ALLOCATIONS.try_with(|a| a.set(a.get() + 1));
         }
         // SAFETY: the caller's contract is the system allocator's.
         unsafe { std::alloc::System.alloc(layout) }

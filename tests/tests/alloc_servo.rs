@@ -3,6 +3,7 @@
 //! measurement by a noisy contour into caller-owned buffers included.
 
 use sonoservo_control::ServoOptions;
+use sonoservo_estimation::DampingUpdate;
 use sonoservo_geometry::{Egg, pose::se3_exp};
 use sonoservo_sim::measure::Measurement;
 use sonoservo_sim::scenario::Noise;
@@ -13,9 +14,22 @@ static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
 
 #[test]
 fn a_thousand_servo_steps_allocate_nothing() {
+    assert_no_allocations(ServoOptions::default());
+}
+
+/// The same with the estimator's LM on Moré's trust region, whose μ search
+/// works in the solver's workspace too.
+#[test]
+fn a_thousand_servo_steps_with_the_trust_region_allocate_nothing() {
+    let mut opts = ServoOptions::default();
+    opts.estimator.lm.update = DampingUpdate::TrustRegion;
+    assert_no_allocations(opts);
+}
+
+fn assert_no_allocations(opts: ServoOptions) {
     let egg = Egg::paper();
     let b_m_o = o_m_b().inverse();
-    let (mut servo, mut b_m_s) = sonoservo_tests::task2_servo(ServoOptions::default());
+    let (mut servo, mut b_m_s) = sonoservo_tests::task2_servo(opts);
     let mut exact = Measurement::Exact;
     let mut noisy = Measurement::noisy_contour(20, 1e-6, Noise::Uniform, 7);
     let mut step = |b_m_s: &mut nalgebra::Isometry3<f64>, m: &mut Measurement| {
