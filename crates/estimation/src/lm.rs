@@ -100,9 +100,10 @@ pub enum Damping {
 /// How the damping `μ` changes from step to step.
 ///
 /// Measured on the MGH problems against the `levenberg-marquardt` crate (a
-/// port of MINPACK; `docs/estimation.md`): Nielsen's rule needs 74
-/// evaluations on Powell's badly scaled function, the trust region 19 as
-/// MINPACK does; elsewhere the two are close.
+/// port of MINPACK; `docs/estimation.md`): on Powell's badly scaled
+/// function Nielsen's rule needs 74 evaluations, the trust region 18 and
+/// MINPACK 19. Elsewhere the counts are close, and Nielsen's rule, one
+/// solve per step, is usually the faster.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum DampingUpdate {
@@ -555,13 +556,13 @@ where
 /// safeguarded Newton steps on `φ(μ) = ‖D·h(μ)‖ − Δ` from `mu` (at most 10
 /// solves; MINPACK's `lmpar`). `φ′(μ) = −‖S⁻ᵀ·D²h‖²/‖D·h‖` with `SᵀS =
 /// JᵀJ + μD²`, the factor each solve leaves in `ws.w`. Returns the `μ`
-/// of `ws.h`; `None` if no damped system could be solved.
+/// of `ws.h` and `‖D·h‖`; `None` if no damped system could be solved.
 fn trust_region_step<N: Dim, M: Dim>(
     ws: &mut Workspace<N, M>,
     delta: f64,
     mu: f64,
     normal: bool,
-) -> Option<f64>
+) -> Option<(f64, f64)>
 where
     DefaultAllocator: LmDims<N, M>,
 {
@@ -599,7 +600,7 @@ where
         let dx = scaled_norm(ws);
         fp = dx - delta;
         if fp <= 0.1 * delta {
-            return Some(0.0);
+            return Some((0.0, dx));
         }
         let y2 = slope(ws, dx);
         let l = fp / delta / y2;
@@ -632,8 +633,8 @@ where
             solved = None;
             continue;
         }
-        solved = Some(par);
         let dx = scaled_norm(ws);
+        solved = Some((par, dx));
         let previous = fp;
         fp = dx - delta;
         if fp.abs() <= 0.1 * delta
@@ -823,6 +824,8 @@ where
     if trust_region {
         mu = 0.0;
     }
+    // ‖D·h‖ of the trust region's step.
+    let mut step_norm = 0.0;
     let mut iterations = 0;
     let termination = loop {
         if cost <= opts.absolute_cost {
@@ -849,8 +852,9 @@ where
         iterations += 1;
         let solved = if trust_region {
             match trust_region_step(ws, delta, mu, normal) {
-                Some(m) => {
+                Some((m, norm)) => {
                     mu = m;
+                    step_norm = norm;
                     true
                 }
                 None => false,
@@ -902,10 +906,6 @@ where
             -1.0
         };
         if trust_region {
-            let step_norm = (0..nn)
-                .map(|c| (ws.d[c] * ws.h[c]).powi(2))
-                .sum::<f64>()
-                .sqrt();
             if iterations == 1 {
                 delta = delta.min(step_norm);
             }
