@@ -1,7 +1,7 @@
 //! The LM solver on the Moré–Garbow–Hillstrom problems from their standard
 //! starting points, with both damping forms, both linear solvers and both
-//! damping updates: each reaches its published minimum (MGH's `f = Σ f_i²`, given there to 6
-//! digits).
+//! damping updates: each reaches its published minimum (MGH's
+//! `f = Σ f_i²`, given there to 6 digits).
 
 use nalgebra::DVector;
 use sonoservo_estimation::{Damping, DampingUpdate, LinearSolver, LmOptions, minimize};

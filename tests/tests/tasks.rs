@@ -54,6 +54,30 @@ fn task1_both_laws_converge_as_in_the_paper() {
     );
 }
 
+/// The scenario key `estimation.damping_update` reaches the estimator:
+/// task 2 with Moré's trust region converges as well, on a path of its own.
+#[test]
+fn task2_converges_with_the_trust_region() {
+    let (name, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task2-esm-estimation.toml")
+        .expect("built-in scenario");
+    assert!(text.contains("\nwindow = 2"));
+    let text = text.replacen(
+        "\nwindow = 2",
+        "\ndamping_update = \"trust_region\"\nwindow = 2",
+        1,
+    );
+    let trust = run(&Scenario::from_toml(name, &text).expect("valid"), |_| {}).expect("runs");
+    let s = trust.summary();
+    assert_eq!(s.outcome, Outcome::Converged, "{s:?}");
+    assert!(
+        s.final_translation_error_cm < 1e-6 && s.final_estimate_error_cm < 1e-6,
+        "{s:?}"
+    );
+    assert_ne!(trust.records, go("task2-esm-estimation.toml").records);
+}
+
 #[test]
 fn task2_converges_with_online_estimation() {
     let r = go("task2-esm-estimation.toml");

@@ -183,6 +183,7 @@ pub fn run_until(
                 Residuals::Features => Damping::Identity,
                 Residuals::Contour => Damping::Marquardt,
             });
+    opts.estimator.lm.update = scenario.estimation.damping_update;
     let mut servo = Servo::new(
         egg,
         Desired {

@@ -140,6 +140,11 @@ pub struct EstimationSpec {
     /// unscaled, 10 iterations do not even halve the first residual.
     #[serde(default)]
     pub damping: Option<sonoservo_estimation::Damping>,
+    /// How the damping changes: `nielsen` (the paper's rule, the default) or
+    /// `trust_region` (Moré's, as MINPACK: fewer steps on badly scaled
+    /// problems, more linear solves per step).
+    #[serde(default)]
+    pub damping_update: sonoservo_estimation::DampingUpdate,
     /// Keep keyframes this far apart (file units: length and angle) in the
     /// window instead of the latest images (absent: the latest images).
     #[serde(default)]
