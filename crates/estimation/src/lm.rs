@@ -244,7 +244,9 @@ pub enum Termination {
     SmallCost,
     /// The iteration limit was reached before any test passed.
     IterationLimit,
-    /// The damping grew without bound: no step reduces the cost.
+    /// The damping grew without bound (with the trust region: the radius
+    /// vanished, or no damped system could be solved): no step reduces the
+    /// cost.
     Stalled,
 }
 
