@@ -101,7 +101,7 @@ fn fuzz(args: &[String]) -> ExitCode {
 }
 
 /// The loop's stages: (crate, bench, criterion full id, label).
-const STAGES: [(&str, &str, &str, &str); 13] = [
+const STAGES: [(&str, &str, &str, &str); 14] = [
     (
         "sonoservo-features",
         "fit",
@@ -149,6 +149,12 @@ const STAGES: [(&str, &str, &str, &str); 13] = [
         "control",
         "servo step, on-line estimation (warm)",
         "estimation + law (warm servo step)",
+    ),
+    (
+        "sonoservo-control",
+        "control",
+        "servo step, on-line estimation, 2 views, 10 LM iterations (cold)",
+        "estimation + law (servo step, 10 LM iterations)",
     ),
     (
         "sonoservo-sim",

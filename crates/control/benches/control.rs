@@ -1,7 +1,7 @@
 //! Cost of the control law and of a whole servo step (estimation + law).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use nalgebra::Vector3;
 use sonoservo_control::{Desired, Servo, ServoOptions, law};
 use sonoservo_features::features;
@@ -69,6 +69,54 @@ fn bench(c: &mut Criterion) {
             b.iter(|| servo.step(black_box(&s), black_box(&s_m_b)).unwrap())
         });
     }
+    // The control side's worst case, measured whole: the estimator has
+    // taken one view from the task-2 initial error, the new image makes two
+    // (the estimation bench's pair), and the step runs all 10 LM
+    // iterations; then L̂, L* and C = L*⁺ again (the estimate moved), the
+    // ESM law and the limits. Each timed step starts from a clone made
+    // outside the timing.
+    let start = pose_from_rpy(&Vector3::new(-0.005, -0.005, -0.005), &deg(5.0, 10.0, 20.0));
+    let opts = ServoOptions {
+        estimate_online: true,
+        ..ServoOptions::default()
+    };
+    let mut cold = Servo::new(
+        egg,
+        Desired {
+            features: s_star,
+            b_m_s: b_m_o * desired.inverse(),
+        },
+        &start.inverse(),
+        opts,
+    )
+    .unwrap();
+    let step = pose_from_rpy(&Vector3::new(0.0004, -0.0001, 0.0), &deg(0.3, 0.5, 0.2));
+    let next = step * current;
+    let s_next = features(&section_coefficients(&egg, &next).unwrap()).unwrap();
+    let (s_m_b, s_m_b_next) = (current * o_m_b, next * o_m_b);
+    cold.step(&s, &s_m_b).unwrap();
+    let probe = cold.clone().step(&s_next, &s_m_b_next).unwrap();
+    let iterations = probe.estimate.map(|e| e.iterations);
+    assert_eq!(
+        iterations,
+        Some(10),
+        "the measured step must use every iteration"
+    );
+    c.bench_function(
+        "servo step, on-line estimation, 2 views, 10 LM iterations (cold)",
+        |b| {
+            b.iter_batched(
+                || cold.clone(),
+                |mut servo| {
+                    let out = servo
+                        .step(black_box(&s_next), black_box(&s_m_b_next))
+                        .unwrap();
+                    (servo, out)
+                },
+                BatchSize::SmallInput,
+            )
+        },
+    );
 }
 
 criterion_group!(benches, bench);
