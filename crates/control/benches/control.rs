@@ -45,24 +45,23 @@ fn bench(c: &mut Criterion) {
             .unwrap()
         })
     });
-    for (name, online) in [
-        ("servo step, bMo known", false),
-        ("servo step, on-line estimation (warm)", true),
-    ] {
+    // A servo to the desired view from the estimate `b_m_o0` of bMo.
+    let servo_from = |b_m_o0: &nalgebra::Isometry3<f64>, online: bool| {
         let opts = ServoOptions {
             estimate_online: online,
             ..ServoOptions::default()
         };
-        let mut servo = Servo::new(
-            egg,
-            Desired {
-                features: s_star,
-                b_m_s: b_m_o * desired.inverse(),
-            },
-            &b_m_o,
-            opts,
-        )
-        .unwrap();
+        let desired = Desired {
+            features: s_star,
+            b_m_s: b_m_o * desired.inverse(),
+        };
+        Servo::new(egg, desired, b_m_o0, opts).unwrap()
+    };
+    for (name, online) in [
+        ("servo step, bMo known", false),
+        ("servo step, on-line estimation (warm)", true),
+    ] {
+        let mut servo = servo_from(&b_m_o, online);
         let s_m_b = current * o_m_b;
         servo.step(&s, &s_m_b).unwrap();
         c.bench_function(name, |b| {
@@ -76,20 +75,7 @@ fn bench(c: &mut Criterion) {
     // ESM law and the limits. Each timed step starts from a clone made
     // outside the timing.
     let start = pose_from_rpy(&Vector3::new(-0.005, -0.005, -0.005), &deg(5.0, 10.0, 20.0));
-    let opts = ServoOptions {
-        estimate_online: true,
-        ..ServoOptions::default()
-    };
-    let mut cold = Servo::new(
-        egg,
-        Desired {
-            features: s_star,
-            b_m_s: b_m_o * desired.inverse(),
-        },
-        &start.inverse(),
-        opts,
-    )
-    .unwrap();
+    let mut cold = servo_from(&start.inverse(), true);
     let step = pose_from_rpy(&Vector3::new(0.0004, -0.0001, 0.0), &deg(0.3, 0.5, 0.2));
     let next = step * current;
     let s_next = features(&section_coefficients(&egg, &next).unwrap()).unwrap();

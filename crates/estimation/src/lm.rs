@@ -659,6 +659,49 @@ where
     solved
 }
 
+/// MINPACK's update of the trust radius `Δ` and of `μ` after a trial step
+/// of scaled length `step_norm`, from the cost before it, the trial's cost
+/// (`None` if undefined), the predicted reduction and `gᵀh`. The
+/// reductions are taken relative to `‖r‖² = 2·cost`: the actual one is −1
+/// for a trial 10× the residual, and `gᵀh` gives the directional
+/// derivative for the shrink factor.
+fn radius_update(
+    delta: f64,
+    mu: f64,
+    step_norm: f64,
+    cost: f64,
+    trial_cost: Option<f64>,
+    predicted: f64,
+    gh: f64,
+) -> (f64, f64) {
+    let far = trial_cost.is_none_or(|t| t >= 100.0 * cost);
+    let relative = match trial_cost {
+        Some(t) if !far => (cost - t) / cost,
+        _ => -1.0,
+    };
+    let ratio = if predicted > 0.0 {
+        relative / (predicted / cost)
+    } else {
+        0.0
+    };
+    if ratio <= 0.25 {
+        let dirder = gh / (2.0 * cost);
+        let mut shrink = if relative >= 0.0 {
+            0.5
+        } else {
+            0.5 * dirder / (dirder + 0.5 * relative)
+        };
+        if far || !(shrink >= 0.1) {
+            shrink = 0.1;
+        }
+        (shrink * delta.min(step_norm / 0.1), mu / shrink)
+    } else if mu == 0.0 || ratio >= 0.75 {
+        (step_norm / 0.5, mu * 0.5)
+    } else {
+        (delta, mu)
+    }
+}
+
 fn check_residuals<M: Dim>(r: &OVector<f64, M>) -> Result<(), EstimationError>
 where
     DefaultAllocator: Allocator<M>,
@@ -816,14 +859,13 @@ where
     let trust_region = opts.update == DampingUpdate::TrustRegion;
     // MINPACK's first radius, 100·‖D·x₀‖ (100 if x₀ = 0), cut to the
     // first step's length; μ starts at 0 (Gauss–Newton if it fits).
-    let mut delta = {
+    let mut delta = 0.0;
+    if trust_region {
         let dx = (0..nn)
             .map(|c| (ws.d[c] * x[c]).powi(2))
             .sum::<f64>()
             .sqrt();
-        if dx > 0.0 { 100.0 * dx } else { 100.0 }
-    };
-    if trust_region {
+        delta = if dx > 0.0 { 100.0 * dx } else { 100.0 };
         mu = 0.0;
     }
     // ‖D·h‖ of the trust region's step.
@@ -911,35 +953,9 @@ where
             if iterations == 1 {
                 delta = delta.min(step_norm);
             }
-            // MINPACK's radius update, its reductions relative to ‖r‖²:
-            // actual (−1 for a trial 10× the residual), and the directional
-            // derivative gᵀh.
-            let relative = if trial_ok && trial_cost < 100.0 * cost {
-                actual / cost
-            } else {
-                -1.0
-            };
-            let ratio = if predicted > 0.0 {
-                relative / (predicted / cost)
-            } else {
-                0.0
-            };
-            if ratio <= 0.25 {
-                let dirder = (0..nn).map(|c| ws.g[c] * ws.h[c]).sum::<f64>() / (2.0 * cost);
-                let mut shrink = if relative >= 0.0 {
-                    0.5
-                } else {
-                    0.5 * dirder / (dirder + 0.5 * relative)
-                };
-                if trial_cost >= 100.0 * cost || !(shrink >= 0.1) {
-                    shrink = 0.1;
-                }
-                delta = shrink * delta.min(step_norm / 0.1);
-                mu /= shrink;
-            } else if mu == 0.0 || ratio >= 0.75 {
-                delta = step_norm / 0.5;
-                mu *= 0.5;
-            }
+            let gh = (0..nn).map(|c| ws.g[c] * ws.h[c]).sum::<f64>();
+            let trial = trial_ok.then_some(trial_cost);
+            (delta, mu) = radius_update(delta, mu, step_norm, cost, trial, predicted, gh);
             if !(delta > 0.0 && delta.is_finite()) {
                 break Termination::Stalled;
             }
