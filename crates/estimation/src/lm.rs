@@ -706,6 +706,9 @@ fn check_residuals<M: Dim>(r: &OVector<f64, M>) -> Result<(), EstimationError>
 where
     DefaultAllocator: Allocator<M>,
 {
+    if sonoservo_geometry::all_finite(r.as_slice()) {
+        return Ok(());
+    }
     match r.iter().position(|v| !v.is_finite()) {
         Some(index) => Err(EstimationError::NonFiniteResidual { index }),
         None => Ok(()),
@@ -716,8 +719,12 @@ fn check_jacobian<N: Dim, M: Dim>(j: &OMatrix<f64, M, N>) -> Result<(), Estimati
 where
     DefaultAllocator: Allocator<M, N>,
 {
-    // Column-major storage: the first bad entry in column order, found by
-    // one scan of the slice (indexing each entry was 4 % of an estimation).
+    // Column-major storage: the first bad entry in column order, searched
+    // for only when the branch-free check finds one (indexing each entry
+    // was 4 % of an estimation, the search 4 % again).
+    if sonoservo_geometry::all_finite(j.as_slice()) {
+        return Ok(());
+    }
     match j.as_slice().iter().position(|v| !v.is_finite()) {
         Some(k) => Err(EstimationError::NonFiniteJacobian {
             row: k % j.nrows(),
@@ -932,7 +939,7 @@ where
         ws.x_trial += &ws.h;
         nres += 1;
         let trial_ok = problem.residuals(&ws.x_trial, &mut ws.r_trial).is_ok()
-            && ws.r_trial.iter().all(|v| v.is_finite());
+            && sonoservo_geometry::all_finite(ws.r_trial.as_slice());
         // Predicted reduction L(0) − L(h) = ½·hᵀ(μD²h − g).
         let predicted = 0.5
             * (0..nn)

@@ -68,3 +68,32 @@ pub fn fast_hypot(a: f64, b: f64) -> f64 {
         x.hypot(y)
     }
 }
+
+/// Whether every number is finite, without an early exit: `x·0` is ±0
+/// for a finite `x` and NaN for ±∞ and NaN, and four running sums of it
+/// vectorise, where a search for the first bad entry runs one entry at a
+/// time (such checks took 8 % of a pose estimation). Callers that must
+/// name the bad entry search for it only when this says there is one.
+///
+/// ```
+/// use sonoservo_geometry::all_finite;
+/// assert!(all_finite(&[1.0, -2.0, 0.0, 1e300, -0.0]));
+/// assert!(!all_finite(&[1.0, 2.0, 3.0, 4.0, f64::NAN]));
+/// assert!(!all_finite(&[f64::NEG_INFINITY]));
+/// assert!(all_finite(&[]));
+/// ```
+#[inline]
+pub fn all_finite(v: &[f64]) -> bool {
+    let mut acc = [0.0f64; 4];
+    let chunks = v.chunks_exact(4);
+    let mut tail = 0.0;
+    for x in chunks.remainder() {
+        tail += x * 0.0;
+    }
+    for c in chunks {
+        for k in 0..4 {
+            acc[k] += c[k] * 0.0;
+        }
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail == 0.0
+}

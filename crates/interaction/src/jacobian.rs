@@ -1,7 +1,7 @@
 //! The Jacobian of the features with respect to the pose parameters
 //! `x = [bto, θu(bRo)]` of the constant, unknown `bMo` (eq. 14–16).
 
-use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, Vector3, Vector6};
+use nalgebra::{Isometry3, Matrix3, Matrix6, SMatrix, Vector6};
 use sonoservo_features::FeatureOptions;
 use sonoservo_geometry::{
     Egg, PlaneMap,
@@ -112,7 +112,9 @@ pub fn parameter_jacobian(
 
 /// `L_s·M` ([`screw_per_parameter`]) by `M`'s blocks: with `R = sRb`,
 /// `RJ = R·J_l` and `t = sto`, `[−L_v·R, −(L_v·[t]× + L_ω)·RJ]`. About half
-/// the products of the full 9×6·6×6 one, and no `M` to build.
+/// the products of the full 9×6·6×6 one, and no `M` to build. Written
+/// column by column (nine rows at once, which vectorises) with each entry's
+/// sums in the order of a row-wise `dot` and `cross`.
 fn times_screw(
     l: &InteractionMatrix,
     s_m_b: &Isometry3<f64>,
@@ -122,16 +124,27 @@ fn times_screw(
     let r = s_m_b.rotation.to_rotation_matrix().into_inner();
     let rj: Matrix3<f64> = r * p.left_jacobian;
     let t = s_m_o.translation.vector;
+    let col = |c: usize| -> [f64; 9] { std::array::from_fn(|i| l[(i, c)]) };
+    let lv = [col(0), col(1), col(2)];
+    let (l3, l4, l5) = (col(3), col(4), col(5));
+    // A row times [t]× is the row crossed with t.
+    let lw: [[f64; 9]; 3] = [
+        std::array::from_fn(|i| l3[i] + (lv[1][i] * t.z - lv[2][i] * t.y)),
+        std::array::from_fn(|i| l4[i] + (lv[2][i] * t.x - lv[0][i] * t.z)),
+        std::array::from_fn(|i| l5[i] + (lv[0][i] * t.y - lv[1][i] * t.x)),
+    ];
     let mut j = SMatrix::<f64, 9, 6>::zeros();
-    for row in 0..9 {
-        let lv = Vector3::new(l[(row, 0)], l[(row, 1)], l[(row, 2)]);
-        // A row times [t]× is the row crossed with t.
-        let lw = Vector3::new(l[(row, 3)], l[(row, 4)], l[(row, 5)]) + lv.cross(&t);
-        for c in 0..3 {
-            j[(row, c)] = -lv.dot(&r.column(c));
-            j[(row, c + 3)] = -lw.dot(&rj.column(c));
+    let (trans, rot) = j.as_mut_slice().split_at_mut(27);
+    let columns = |out: &mut [f64], a: &[[f64; 9]; 3], m: &Matrix3<f64>| {
+        for (c, out) in out.chunks_exact_mut(9).enumerate() {
+            let (m0, m1, m2) = (m[(0, c)], m[(1, c)], m[(2, c)]);
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = -((a[0][i] * m0 + a[1][i] * m1) + a[2][i] * m2);
+            }
         }
-    }
+    };
+    columns(trans, &lv, &r);
+    columns(rot, &lw, &rj);
     j
 }
 
@@ -153,6 +166,7 @@ pub fn parameter_jacobian_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Vector3;
     use sonoservo_geometry::pose::pose_from_rpy;
 
     #[test]

@@ -149,7 +149,7 @@ fn normalised_rates(
             matrix[(r, c)] = (raw[(k, c)] - features[r] * raw[(d30, c)]) * inv_a30;
         }
     }
-    if matrix.iter().any(|v| !v.is_finite()) {
+    if !sonoservo_geometry::all_finite(matrix.as_slice()) {
         return Err(InteractionError::NonFinite {
             what: "interaction matrix",
         });
