@@ -166,33 +166,129 @@ impl Saturation {
     }
 }
 
-/// Singular values of a 9×6 matrix below `threshold × the largest` are
-/// treated as zero in [`combination_matrix`].
+/// `L*` is rank-deficient for [`combination_matrix`] when its relative
+/// smallest singular value may be below this.
 pub const PINV_THRESHOLD: f64 = 1e-10;
 
-/// `C = L*⁺`, the Moore–Penrose pseudo-inverse of `L*` by SVD; an error if
-/// `L*` has a singular value below [`PINV_THRESHOLD`] of the largest (the
-/// task would then have uncontrolled directions), and its relative smallest
-/// singular value otherwise.
+/// `C = L*⁺`, the Moore–Penrose pseudo-inverse of `L*`, and a lower bound
+/// on `L*`'s relative smallest singular value `σ_min/σ_max`, at most 6×
+/// below it; an error if that bound is below [`PINV_THRESHOLD`] (the task
+/// would then have uncontrolled directions).
+///
+/// For a full-rank 9×6 `L* = Q·R` (thin Householder QR), `L*⁺ = R⁻¹·Qᵀ`:
+/// the same matrix as from an SVD, for a twentieth of its instructions
+/// (the SVD was about 4 µs a step, and the on-line estimate moves every
+/// step). The bound is `1/(‖L*‖_F·‖L*⁺‖_F)`: with `L*`'s singular values
+/// `σ₁ ≥ … ≥ σ₆`, `κ = σ₁/σ₆ ≤ ‖L*‖_F·‖L*⁺‖_F ≤ 6·κ`.
+/// `Interaction::conditioning` gives the singular values exactly.
+///
+/// ```
+/// use sonoservo_control::law::combination_matrix;
+/// use sonoservo_interaction::Interaction;
+/// use sonoservo_geometry::{Egg, pose::pose_from_rpy};
+/// use nalgebra::Vector3;
+/// let s_m_o = pose_from_rpy(&Vector3::new(-0.010, -0.040, 0.003),
+///     &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians));
+/// let l = Interaction::new(&Egg::paper(), &s_m_o)?.matrix;
+/// let (c, rel) = combination_matrix(&l)?;
+/// assert!((c * l - nalgebra::Matrix6::identity()).amax() < 1e-9);
+/// let sv = l.singular_values();
+/// let exact = sv.min() / sv.max();
+/// assert!(rel <= exact * (1.0 + 1e-12) && rel >= exact / 6.0);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
 pub fn combination_matrix(
     l_desired: &InteractionMatrix,
 ) -> Result<(SMatrix<f64, 6, 9>, f64), ControlError> {
-    if l_desired.iter().any(|v| !v.is_finite()) {
+    if !sonoservo_geometry::all_finite(l_desired.as_slice()) {
         return Err(ControlError::NonFinite {
             what: "desired interaction matrix",
         });
     }
-    let svd = l_desired.svd(true, true);
-    let sv = svd.singular_values;
-    let (hi, lo) = (sv.max(), sv.min());
-    let rel = if hi > 0.0 { lo / hi } else { 0.0 };
+    let (q, r) = thin_qr(l_desired);
+    let scale = r.diagonal().amax();
+    // A (numerically) zero pivot: R⁻¹ would not exist or not be finite.
+    if !(scale > 0.0) || r.diagonal().iter().any(|d| d.abs() <= 1e-300 * scale) {
+        return Err(ControlError::RankDeficientDesired { sigma: 0.0 });
+    }
+    // C = R⁻¹·Qᵀ, column by column: R·C_c = (row c of Q)ᵀ.
+    let mut c = q.transpose();
+    for x in c.as_mut_slice().chunks_exact_mut(6) {
+        for k in (0..6).rev() {
+            let mut v = x[k];
+            for j in k + 1..6 {
+                v -= r[(k, j)] * x[j];
+            }
+            x[k] = v / r[(k, k)];
+        }
+    }
+    let kappa = l_desired.norm() * c.norm();
+    let rel = if kappa.is_finite() { 1.0 / kappa } else { 0.0 };
     if !(rel > PINV_THRESHOLD) {
         return Err(ControlError::RankDeficientDesired { sigma: rel });
     }
-    let c = svd
-        .pseudo_inverse(hi * PINV_THRESHOLD)
-        .map_err(|_| ControlError::RankDeficientDesired { sigma: rel })?;
     Ok((c, rel))
+}
+
+/// Householder QR of a 9×6 matrix: the thin `Q` (9×6, orthonormal
+/// columns) and `R` (6×6, upper triangular), `L = Q·R`. Column slices of
+/// the column-major storage, so the inner loops have no index checks.
+fn thin_qr(l: &InteractionMatrix) -> (InteractionMatrix, Matrix6<f64>) {
+    const M: usize = 9;
+    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
+    let axpy = |y: &mut [f64], f: f64, x: &[f64]| {
+        for (y, x) in y.iter_mut().zip(x) {
+            *y -= f * x;
+        }
+    };
+    let mut a = *l;
+    let mut v = [[0.0f64; M]; 6];
+    let mut beta = [0.0f64; 6];
+    let mut r = Matrix6::zeros();
+    let cols = a.as_mut_slice();
+    for k in 0..6 {
+        let (head, tail) = cols.split_at_mut(M * (k + 1));
+        let x = &head[M * k + k..];
+        let norm = dot(x, x).sqrt();
+        let akk = x[0];
+        let alpha = if akk > 0.0 { -norm } else { norm };
+        // ‖v‖² = 2·norm·(norm + |a_kk|) for v = x − α·e_k.
+        let vnorm2 = 2.0 * norm * (norm + akk.abs());
+        let vk = &mut v[k][k..];
+        if vnorm2 > 0.0 && vnorm2.is_finite() {
+            vk.copy_from_slice(x);
+            vk[0] -= alpha;
+            beta[k] = 2.0 / vnorm2;
+            for col in tail.chunks_exact_mut(M) {
+                let y = &mut col[k..];
+                let f = beta[k] * dot(vk, y);
+                axpy(y, f, vk);
+            }
+            r[(k, k)] = alpha;
+        } else {
+            r[(k, k)] = akk;
+        }
+        for (j, col) in tail.chunks_exact(M).enumerate() {
+            r[(k, k + 1 + j)] = col[k];
+        }
+    }
+    // Q = H₁·…·H₆·[I; 0].
+    let mut q = InteractionMatrix::zeros();
+    for i in 0..6 {
+        q[(i, i)] = 1.0;
+    }
+    for k in (0..6).rev() {
+        if beta[k] == 0.0 {
+            continue;
+        }
+        let vk = &v[k][k..];
+        for col in q.as_mut_slice().chunks_exact_mut(M) {
+            let y = &mut col[k..];
+            let f = beta[k] * dot(vk, y);
+            axpy(y, f, vk);
+        }
+    }
+    (q, r)
 }
 
 /// The task function `e = C·(s − s*)` (eq. 19).
