@@ -141,8 +141,8 @@ const STAGES: [(&str, &str, &str, &str); 14] = [
     (
         "sonoservo-control",
         "control",
-        "law: C = L*+ (SVD), e, ESM twist",
-        "control law (SVD, e, ESM twist)",
+        "law: C = L*+ (QR), e, ESM twist",
+        "control law (C by QR, e, ESM twist)",
     ),
     (
         "sonoservo-control",

@@ -30,7 +30,7 @@ fn bench(c: &mut Criterion) {
     let s = features(&section_coefficients(&egg, &current).unwrap()).unwrap();
     let l_star = Interaction::new(&egg, &desired).unwrap().matrix;
     let l_cur = Interaction::new(&egg, &current).unwrap().matrix;
-    c.bench_function("law: C = L*+ (SVD), e, ESM twist", |b| {
+    c.bench_function("law: C = L*+ (QR), e, ESM twist", |b| {
         b.iter(|| {
             let (cm, _) = law::combination_matrix(black_box(&l_star)).unwrap();
             let e = law::task_function(&cm, &s, &s_star);

@@ -42,12 +42,14 @@ pub enum ControlError {
         /// Its condition number.
         condition: f64,
     },
-    /// The desired interaction matrix has too small a singular value for `C = L*⁺`.
+    /// The desired interaction matrix may have too small a singular value
+    /// for `C = L*⁺`.
     #[error(
-        "the desired interaction matrix is rank-deficient (smallest singular value {sigma:.3e})"
+        "the desired interaction matrix is rank-deficient (relative smallest singular value {sigma:.3e} or less)"
     )]
     RankDeficientDesired {
-        /// Its smallest singular value relative to the largest.
+        /// The lower bound on its smallest singular value relative to the
+        /// largest (`law::combination_matrix`); 0 for a zero pivot.
         sigma: f64,
     },
     /// The step was given neither features nor contour points (a lost frame).

@@ -260,7 +260,9 @@ pub struct StepOutput {
     /// `L̂`, the interaction matrix at the current pose with the estimate
     /// (rows for features in [`ServoOptions::feature_unit`]).
     pub l_current: InteractionMatrix,
-    /// Smallest over largest singular value of `L*` (as a conditioning measure).
+    /// A lower bound on `L*`'s smallest over largest singular value, at
+    /// most 6× below it ([`crate::law::combination_matrix`]), as a
+    /// conditioning measure.
     pub desired_relative_sigma: f64,
 }
 
@@ -282,7 +284,7 @@ pub struct Servo {
     opts: ServoOptions,
     pose: Pose,
     /// `L*` and `C = L*⁺` for the `bMo` they were computed with: with a
-    /// known (or unchanged) estimate the SVD is not repeated.
+    /// known (or unchanged) estimate they are not made again.
     cache: Option<DesiredCache>,
     /// `‖e‖` of the last step and how many steps in a row it grew.
     last_e: Option<f64>,
