@@ -38,6 +38,8 @@ struct PoseProblem<'a> {
     opts: FeatureOptions,
     /// Row weights `k^(i+j−3)`: the residuals in the features' length unit.
     weights: [f64; 9],
+    /// The parameters of the last residuals and their `bMo(x)`.
+    last: Option<(Vector6<f64>, Isometry3<f64>)>,
 }
 
 impl LeastSquaresProblem for PoseProblem<'_> {
@@ -50,12 +52,13 @@ impl LeastSquaresProblem for PoseProblem<'_> {
 
     fn residuals(&mut self, x: &Vector6<f64>, r: &mut OVector<f64, Dyn>) -> Result<(), Undefined> {
         let b_m_o = pose_from_params(x);
-        for (k, v) in self.views.iter().enumerate() {
+        self.last = Some((*x, b_m_o));
+        for (v, r) in self.views.iter().zip(r.as_mut_slice().chunks_exact_mut(9)) {
             let map = PlaneMap::new(&(v.s_m_b * b_m_o)).map_err(|_| Undefined)?;
             let m = features_from_cubic(&map.coefficients(self.egg), &self.opts)
                 .map_err(|_| Undefined)?;
             for i in 0..9 {
-                r[9 * k + i] = (v.features[i] - m[i]) * self.weights[i];
+                r[i] = (v.features[i] - m[i]) * self.weights[i];
             }
         }
         Ok(())
@@ -66,13 +69,22 @@ impl LeastSquaresProblem for PoseProblem<'_> {
         x: &Vector6<f64>,
         j: &mut OMatrix<f64, Dyn, U6>,
     ) -> Result<(), Undefined> {
-        let p = PoseParameters::new(x);
+        // The solver asks for the Jacobian where it last accepted a trial,
+        // whose residuals made `bMo(x)` already (the same numbers).
+        let p = match self.last {
+            Some((lx, b_m_o)) if lx == *x => PoseParameters::with_pose(x, b_m_o),
+            _ => PoseParameters::new(x),
+        };
+        let m = j.nrows();
+        let j = j.as_mut_slice();
         for (k, v) in self.views.iter().enumerate() {
             let jk = parameter_jacobian_with(self.egg, &v.s_m_b, &p, &self.opts)
                 .map_err(|_| Undefined)?;
-            for i in 0..9 {
-                for c in 0..6 {
-                    j[(9 * k + i, c)] = -jk[(i, c)] * self.weights[i];
+            // Column-major: column c of view k's rows is one slice of 9.
+            for (c, src) in jk.as_slice().chunks_exact(9).enumerate() {
+                let dst = &mut j[c * m + 9 * k..c * m + 9 * k + 9];
+                for i in 0..9 {
+                    dst[i] = -src[i] * self.weights[i];
                 }
             }
         }
@@ -339,6 +351,7 @@ fn solve(
             let (i, j) = sonoservo_features::FEATURE_MONOMIALS[n];
             opts.feature_unit.powi(i as i32 + j as i32 - 3)
         }),
+        last: None,
     };
     let report = minimize_in(&mut problem, *x0, &opts.lm, ws)?;
     Ok(quality(&report, views, opts))

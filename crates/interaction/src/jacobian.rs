@@ -55,8 +55,14 @@ pub struct PoseParameters {
 impl PoseParameters {
     /// From `x = [bto (m); θu(bRo) (rad)]`.
     pub fn new(x: &Vector6<f64>) -> Self {
+        Self::with_pose(x, pose_from_params(x))
+    }
+
+    /// From `x` and `bMo(x)` made by the caller already
+    /// ([`pose_from_params`]; the caller vouches that it is `x`'s).
+    pub fn with_pose(x: &Vector6<f64>, b_m_o: Isometry3<f64>) -> Self {
         Self {
-            b_m_o: pose_from_params(x),
+            b_m_o,
             left_jacobian: so3_left_jacobian(&x.fixed_rows::<3>(3).into_owned()),
         }
     }
