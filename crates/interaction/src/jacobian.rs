@@ -121,6 +121,7 @@ pub fn parameter_jacobian(
 /// the products of the full 9×6·6×6 one, and no `M` to build. Written
 /// column by column (nine rows at once, which vectorises) with each entry's
 /// sums in the order of a row-wise `dot` and `cross`.
+#[inline(always)]
 fn times_screw(
     l: &InteractionMatrix,
     s_m_b: &Isometry3<f64>,

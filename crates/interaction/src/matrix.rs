@@ -43,6 +43,7 @@ fn times_y(p: &Cubic) -> Cubic {
 /// `G_n = ∇f·n` the egg gradient along the image normal `n = u × w`.
 ///
 /// Infallible for a finite plane map; see [`Interaction::new`] for the checks.
+#[inline]
 pub fn raw_interaction(egg: &Egg, map: &PlaneMap) -> (Cubic, RawInteractionMatrix) {
     let (f, g) = map.coefficients_and_gradients(egg);
     let n = map.normal();
@@ -112,6 +113,7 @@ impl Interaction {
 /// `L_s` alone for a plane map: [`Interaction::of_plane`]'s matrix, the
 /// same numbers, without returning the coefficients' rates (a kilobyte a
 /// call that the estimator's Jacobian would copy and drop).
+#[inline(always)]
 pub(crate) fn matrix_of_plane(
     egg: &Egg,
     map: &PlaneMap,
