@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use sonoservo_features::{FeatureOptions, Features, features_from_cubic};
 use sonoservo_geometry::{Egg, PlaneMap};
 use sonoservo_interaction::{
-    PoseParameters, parameter_jacobian_with, params_from_pose, pose_from_params,
+    PoseParameters, SectionModel, parameter_jacobian_with, params_from_pose, pose_from_params,
 };
 
 use crate::EstimationError;
@@ -38,8 +38,11 @@ struct PoseProblem<'a> {
     opts: FeatureOptions,
     /// Row weights `k^(i+j−3)`: the residuals in the features' length unit.
     weights: [f64; 9],
-    /// The parameters of the last residuals and their `bMo(x)`.
+    /// The parameters of the last residuals and their `bMo(x)`, once
+    /// every view's residuals were made there.
     last: Option<(Vector6<f64>, Isometry3<f64>)>,
+    /// Each view's section at `last` (empty: not kept).
+    models: &'a mut [Option<SectionModel>],
 }
 
 impl LeastSquaresProblem for PoseProblem<'_> {
@@ -51,16 +54,28 @@ impl LeastSquaresProblem for PoseProblem<'_> {
     }
 
     fn residuals(&mut self, x: &Vector6<f64>, r: &mut OVector<f64, Dyn>) -> Result<(), Undefined> {
+        self.last = None;
         let b_m_o = pose_from_params(x);
-        self.last = Some((*x, b_m_o));
-        for (v, r) in self.views.iter().zip(r.as_mut_slice().chunks_exact_mut(9)) {
-            let map = PlaneMap::new(&(v.s_m_b * b_m_o)).map_err(|_| Undefined)?;
-            let m = features_from_cubic(&map.coefficients(self.egg), &self.opts)
-                .map_err(|_| Undefined)?;
+        let rows = r.as_mut_slice().chunks_exact_mut(9);
+        for (k, (v, r)) in self.views.iter().zip(rows).enumerate() {
+            let s_m_o = v.s_m_b * b_m_o;
+            // Made in its slot when kept (no copy), else only the features.
+            let m = match self.models.get_mut(k) {
+                Some(slot) => {
+                    let model = SectionModel::new(self.egg, &s_m_o, &self.opts);
+                    *slot.insert(model.map_err(|_| Undefined)?).features()
+                }
+                None => {
+                    let map = PlaneMap::new(&s_m_o).map_err(|_| Undefined)?;
+                    features_from_cubic(&map.coefficients(self.egg), &self.opts)
+                        .map_err(|_| Undefined)?
+                }
+            };
             for i in 0..9 {
                 r[i] = (v.features[i] - m[i]) * self.weights[i];
             }
         }
+        self.last = Some((*x, b_m_o));
         Ok(())
     }
 
@@ -70,16 +85,23 @@ impl LeastSquaresProblem for PoseProblem<'_> {
         j: &mut OMatrix<f64, Dyn, U6>,
     ) -> Result<(), Undefined> {
         // The solver asks for the Jacobian where it last accepted a trial,
-        // whose residuals made `bMo(x)` already (the same numbers).
-        let p = match self.last {
-            Some((lx, b_m_o)) if lx == *x => PoseParameters::with_pose(x, b_m_o),
-            _ => PoseParameters::new(x),
+        // whose residuals made `bMo(x)` and the sections already (the same
+        // numbers).
+        let (p, kept) = match self.last {
+            Some((lx, b_m_o)) if lx == *x => (
+                PoseParameters::with_pose(x, b_m_o),
+                self.models.len() >= self.views.len(),
+            ),
+            _ => (PoseParameters::new(x), false),
         };
         let m = j.nrows();
         let j = j.as_mut_slice();
         for (k, v) in self.views.iter().enumerate() {
-            let jk = parameter_jacobian_with(self.egg, &v.s_m_b, &p, &self.opts)
-                .map_err(|_| Undefined)?;
+            let jk = match (kept, self.models.get(k)) {
+                (true, Some(Some(model))) => model.parameter_jacobian(self.egg, &v.s_m_b, &p),
+                _ => parameter_jacobian_with(self.egg, &v.s_m_b, &p, &self.opts),
+            }
+            .map_err(|_| Undefined)?;
             // Column-major: column c of view k's rows is one slice of 9.
             for (c, src) in jk.as_slice().chunks_exact(9).enumerate() {
                 let dst = &mut j[c * m + 9 * k..c * m + 9 * k + 9];
@@ -336,12 +358,15 @@ pub(crate) fn estimate_report(
     }
 }
 
+/// `models`: a slot per view to keep the sections in between the
+/// residuals and the Jacobian, or empty to make them again.
 fn solve(
     egg: &Egg,
     views: &[View],
     x0: &Vector6<f64>,
     opts: &EstimatorOptions,
     ws: &mut Workspace<U6, Dyn>,
+    models: &mut [Option<SectionModel>],
 ) -> Result<PoseEstimate, EstimationError> {
     let mut problem = PoseProblem {
         egg,
@@ -352,6 +377,7 @@ fn solve(
             opts.feature_unit.powi(i as i32 + j as i32 - 3)
         }),
         last: None,
+        models,
     };
     let report = minimize_in(&mut problem, *x0, &opts.lm, ws)?;
     Ok(quality(&report, views, opts))
@@ -405,11 +431,14 @@ pub fn estimate_pose(
         return Err(EstimationError::NonFiniteParameter { index: 0 });
     }
     let mut ws = Workspace::new(U6, Dyn(9 * views.len()));
-    solve(egg, views, &x0, opts, &mut ws)
+    let mut models = vec![None; views.len()];
+    solve(egg, views, &x0, opts, &mut ws, &mut models)
 }
 
 /// [`estimate_pose`] in the caller's buffers (made by
-/// `Workspace::new(U6, Dyn(9 * views.len()))`): no heap allocation.
+/// `Workspace::new(U6, Dyn(9 * views.len()))`): no heap allocation. (It
+/// makes each Jacobian's sections again; [`OnlineEstimator`] keeps them
+/// from the residuals, in a buffer of its own.)
 pub fn estimate_pose_in(
     egg: &Egg,
     views: &[View],
@@ -423,7 +452,7 @@ pub fn estimate_pose_in(
     if x0.iter().any(|v| !v.is_finite()) {
         return Err(EstimationError::NonFiniteParameter { index: 0 });
     }
-    solve(egg, views, &x0, opts, ws)
+    solve(egg, views, &x0, opts, ws, &mut [])
 }
 
 /// Pairs robot poses with the features measured there; an error if the two
@@ -556,6 +585,8 @@ pub struct OnlineEstimator {
     x: Vector6<f64>,
     window: Window<View>,
     last: Option<PoseEstimate>,
+    /// A slot per view of the window for the solver's sections.
+    models: Vec<Option<SectionModel>>,
 }
 
 impl OnlineEstimator {
@@ -575,6 +606,7 @@ impl OnlineEstimator {
             x,
             window: Window::new(opts.window),
             last: None,
+            models: vec![None; opts.window],
             opts,
         })
     }
@@ -617,7 +649,7 @@ impl OnlineEstimator {
             .window
             .newest_keyframed(self.opts.keyframes, |v| v.s_m_b, || view) = view;
         let (views, ws) = self.window.parts(9);
-        let est = solve(&self.egg, views, &self.x, &self.opts, ws)?;
+        let est = solve(&self.egg, views, &self.x, &self.opts, ws, &mut self.models)?;
         self.x = est.x;
         self.last = Some(est);
         Ok(est)

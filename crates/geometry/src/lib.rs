@@ -46,8 +46,8 @@ pub use egg::Egg;
 pub use error::GeometryError;
 pub use pixel::PixelMapping;
 pub use section::{
-    Contour, ContourPoint, MIN_RAYS, MIN_SECTION_DEPTH, PlaneMap, Section, plane_to_object,
-    section_coefficients,
+    Contour, ContourPoint, MIN_RAYS, MIN_SECTION_DEPTH, PlaneMap, Section, SectionTerms,
+    plane_to_object, section_coefficients,
 };
 
 /// `√(a² + b²)` for Givens rotations: the plain formula where it cannot

@@ -81,9 +81,42 @@ impl PlaneMap {
     pub fn coefficients_and_gradients(&self, egg: &Egg) -> (Cubic, [Cubic; 3]) {
         let terms = section_terms(egg, self);
         (
-            coefficients_of_terms(egg, self, &terms),
+            coefficients_of_terms(egg, &terms),
             gradients_of_terms(egg, &terms),
         )
+    }
+
+    /// The section's factors, from which [`SectionTerms::coefficients`]
+    /// and [`SectionTerms::gradients`] give the same numbers as
+    /// [`Self::coefficients`] and [`Self::gradient_polynomials`]: for a
+    /// caller that needs the cubic now and the gradients later at the same
+    /// pose (an estimator's residuals, then its Jacobian).
+    #[inline]
+    pub fn terms(&self, egg: &Egg) -> SectionTerms {
+        section_terms(egg, self)
+    }
+}
+
+impl SectionTerms {
+    /// The plane map they were made from.
+    #[inline]
+    pub fn map(&self) -> &PlaneMap {
+        &self.map
+    }
+
+    /// The section cubic (as [`PlaneMap::coefficients`]); `egg` must be the
+    /// one the terms were made with.
+    #[inline]
+    pub fn coefficients(&self, egg: &Egg) -> Cubic {
+        coefficients_of_terms(egg, self)
+    }
+
+    /// The egg's gradient along the plane (as
+    /// [`PlaneMap::gradient_polynomials`]); `egg` as for
+    /// [`Self::coefficients`].
+    #[inline]
+    pub fn gradients(&self, egg: &Egg) -> [Cubic; 3] {
+        gradients_of_terms(egg, self)
     }
 }
 
@@ -152,8 +185,11 @@ pub fn section_coefficients(egg: &Egg, s_m_o: &Isometry3<f64>) -> Result<Cubic, 
 }
 
 /// The factors of eq. 6 along the plane: `Lx, Ly, Lz` (eq. 3, affine),
-/// `Q = Ly²/b² + Lz²/c²` and `K = 1 + (d² + 2d·Lx)/a²` as `(kx, ky, k0)`.
-struct SectionTerms {
+/// `Q = Ly²/b² + Lz²/c²` and `K = 1 + (d² + 2d·Lx)/a²` as `(kx, ky, k0)`,
+/// with the plane map they come from ([`PlaneMap::terms`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionTerms {
+    map: PlaneMap,
     lx: Cubic,
     ly: Cubic,
     lz: Cubic,
@@ -175,14 +211,22 @@ fn section_terms(egg: &Egg, m: &PlaneMap) -> SectionTerms {
         2.0 * d / a2 * m.w.x,
         1.0 + (d * d + 2.0 * d * m.q.x) / a2,
     );
-    SectionTerms { lx, ly, lz, q, k }
+    SectionTerms {
+        map: *m,
+        lx,
+        ly,
+        lz,
+        q,
+        k,
+    }
 }
 
 pub(crate) fn coefficients_of_map(egg: &Egg, m: &PlaneMap) -> Cubic {
-    coefficients_of_terms(egg, m, &section_terms(egg, m))
+    coefficients_of_terms(egg, &section_terms(egg, m))
 }
 
-fn coefficients_of_terms(egg: &Egg, m: &PlaneMap, t: &SectionTerms) -> Cubic {
+fn coefficients_of_terms(egg: &Egg, t: &SectionTerms) -> Cubic {
+    let m = &t.map;
     let a2 = egg.a() * egg.a();
     let (kx, ky, k0) = t.k;
     let mut f =

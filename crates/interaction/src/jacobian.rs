@@ -8,7 +8,7 @@ use sonoservo_geometry::{
     pose::{pose_from_theta_u, skew, so3_left_jacobian, theta_u},
 };
 
-use crate::{Interaction, InteractionError, InteractionMatrix, matrix::matrix_of_plane};
+use crate::{Interaction, InteractionError, InteractionMatrix, SectionModel};
 
 /// `bMo` from `x = [bto (m); θu(bRo) (rad)]`.
 pub fn pose_from_params(x: &Vector6<f64>) -> Isometry3<f64> {
@@ -165,9 +165,23 @@ pub fn parameter_jacobian_with(
     p: &PoseParameters,
     opts: &FeatureOptions,
 ) -> Result<SMatrix<f64, 9, 6>, InteractionError> {
-    let s_m_o = s_m_b * p.b_m_o;
-    let l = matrix_of_plane(egg, &PlaneMap::new(&s_m_o)?, opts)?;
-    Ok(times_screw(&l, s_m_b, &s_m_o, p))
+    SectionModel::new(egg, &(s_m_b * p.b_m_o), opts)?.parameter_jacobian(egg, s_m_b, p)
+}
+
+impl SectionModel {
+    /// [`parameter_jacobian_with`] at the pose this model was made at,
+    /// `sMo = sMb·bMo(x)` (the caller vouches for `sMb` and `p`): the same
+    /// numbers, without making the section again.
+    #[inline]
+    pub fn parameter_jacobian(
+        &self,
+        egg: &Egg,
+        s_m_b: &Isometry3<f64>,
+        p: &PoseParameters,
+    ) -> Result<SMatrix<f64, 9, 6>, InteractionError> {
+        let l = self.matrix(egg)?;
+        Ok(times_screw(&l, s_m_b, &(s_m_b * p.b_m_o), p))
+    }
 }
 
 #[cfg(test)]

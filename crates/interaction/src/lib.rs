@@ -14,6 +14,8 @@
 //!   `y·G_n`, `−x·G_n` and `x·F_y − y·F_x`;
 //! - [`Interaction`]: `L_s` (9×6) built from it, `L_s = (A_ij − p_ij·A_30)/a30`;
 //! - [`parameter_jacobian`]: `∂s/∂x` for a known `sMb`, `L_s·M(sMb, x)`;
+//! - [`SectionModel`]: one image's section at a pose, kept by an estimator
+//!   between its residuals and its Jacobian there;
 //! - [`Conditioning`]: singular values and condition number of `L_s`;
 //! - [`kinematics`]: eq. 12, the rates of `sMo` under a probe screw.
 //!
@@ -48,8 +50,8 @@ pub use jacobian::{
     pose_from_params, screw_per_parameter,
 };
 pub use matrix::{
-    Conditioning, Interaction, InteractionMatrix, RawInteractionMatrix, convert_length_unit,
-    raw_interaction,
+    Conditioning, Interaction, InteractionMatrix, RawInteractionMatrix, SectionModel,
+    convert_length_unit, raw_interaction,
 };
 
 use sonoservo_features::FeatureError;

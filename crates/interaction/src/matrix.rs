@@ -1,9 +1,9 @@
 //! The raw 10×6 coefficient-rate matrix and the 9×6 interaction matrix `L_s`.
 
-use nalgebra::{Isometry3, SMatrix, SVector, Vector6};
+use nalgebra::{Isometry3, SMatrix, SVector, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
 use sonoservo_features::{FEATURE_MONOMIALS, FeatureOptions, Features, features_from_cubic};
-use sonoservo_geometry::{Cubic, Egg, MONOMIALS, N_COEFFS, PlaneMap, Section, index};
+use sonoservo_geometry::{Cubic, Egg, MONOMIALS, N_COEFFS, PlaneMap, Section, SectionTerms, index};
 
 use crate::InteractionError;
 
@@ -46,7 +46,14 @@ fn times_y(p: &Cubic) -> Cubic {
 #[inline]
 pub fn raw_interaction(egg: &Egg, map: &PlaneMap) -> (Cubic, RawInteractionMatrix) {
     let (f, g) = map.coefficients_and_gradients(egg);
-    let n = map.normal();
+    let a = raw_of(&f, &g, &map.normal());
+    (f, a)
+}
+
+/// `A` from the section cubic `f`, the egg's gradient polynomials `g` and
+/// the image normal `n` in the object frame.
+#[inline(always)]
+fn raw_of(f: &Cubic, g: &[Cubic; 3], n: &Vector3<f64>) -> RawInteractionMatrix {
     let gn = g[0].scale(n.x).add(&g[1].scale(n.y)).add(&g[2].scale(n.z));
     let (fx, fy) = (f.dx(), f.dy());
     let cols = [
@@ -57,8 +64,7 @@ pub fn raw_interaction(egg: &Egg, map: &PlaneMap) -> (Cubic, RawInteractionMatri
         times_x(&gn).scale(-1.0),
         times_x(&fy).add(&times_y(&fx).scale(-1.0)),
     ];
-    let a = RawInteractionMatrix::from_fn(|r, c| cols[c].coeffs[r]);
-    (f, a)
+    RawInteractionMatrix::from_fn(|r, c| cols[c].coeffs[r])
 }
 
 /// The features and interaction matrix at one probe pose.
@@ -110,18 +116,78 @@ impl Interaction {
     }
 }
 
-/// `L_s` alone for a plane map: [`Interaction::of_plane`]'s matrix, the
-/// same numbers, without returning the coefficients' rates (a kilobyte a
-/// call that the estimator's Jacobian would copy and drop).
-#[inline(always)]
-pub(crate) fn matrix_of_plane(
-    egg: &Egg,
-    map: &PlaneMap,
-    opts: &FeatureOptions,
-) -> Result<InteractionMatrix, InteractionError> {
-    let (coefficients, raw) = raw_interaction(egg, map);
-    let features = features_from_cubic(&coefficients, opts)?;
-    normalised_rates(&coefficients, &raw, &features)
+/// One section as a model of one image: the plane map's factors, the
+/// cubic and the features at a probe pose `sMo`. An estimator's residuals
+/// make it, and its Jacobian at the same pose needs it again
+/// ([`SectionModel::parameter_jacobian`]): the map, the factors, the cubic
+/// and the features are then not made twice.
+///
+/// ```
+/// use sonoservo_interaction::{SectionModel, PoseParameters, parameter_jacobian_with, params_from_pose};
+/// use sonoservo_geometry::{Egg, pose::pose_from_rpy};
+/// use nalgebra::Vector3;
+/// let egg = Egg::paper();
+/// let deg = |r: f64, p: f64, y: f64| Vector3::new(r, p, y).map(f64::to_radians);
+/// let b_m_o = pose_from_rpy(&Vector3::new(-0.01, -0.01, -0.01), &deg(-10.0, -10.0, -10.0)).inverse();
+/// let s_m_o = pose_from_rpy(&Vector3::new(-0.010, -0.040, 0.003), &deg(-20.0, 30.0, -40.0));
+/// let s_m_b = s_m_o * b_m_o.inverse();
+/// let p = PoseParameters::new(&params_from_pose(&b_m_o));
+/// let opts = Default::default();
+/// let model = SectionModel::new(&egg, &(s_m_b * p.b_m_o), &opts)?;
+/// let j = model.parameter_jacobian(&egg, &s_m_b, &p)?;
+/// assert_eq!(j, parameter_jacobian_with(&egg, &s_m_b, &p, &opts)?);
+/// # Ok::<(), sonoservo_interaction::InteractionError>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SectionModel {
+    terms: SectionTerms,
+    coefficients: Cubic,
+    features: Features,
+}
+
+impl SectionModel {
+    /// The section at `sMo`: an error for a non-finite pose or a tiny
+    /// `a30` (the plane is assumed to cut the egg, as in
+    /// [`Interaction::of_plane`]).
+    #[inline]
+    pub fn new(
+        egg: &Egg,
+        s_m_o: &Isometry3<f64>,
+        opts: &FeatureOptions,
+    ) -> Result<Self, InteractionError> {
+        let terms = PlaneMap::new(s_m_o)?.terms(egg);
+        let coefficients = terms.coefficients(egg);
+        let features = features_from_cubic(&coefficients, opts)?;
+        Ok(Self {
+            terms,
+            coefficients,
+            features,
+        })
+    }
+
+    /// The features `s` (eq. 9).
+    pub fn features(&self) -> &Features {
+        &self.features
+    }
+
+    /// The section cubic's coefficients (eq. 7).
+    pub fn coefficients(&self) -> &Cubic {
+        &self.coefficients
+    }
+
+    /// The plane map.
+    pub fn map(&self) -> &PlaneMap {
+        self.terms.map()
+    }
+
+    /// `L_s` here ([`Interaction::of_plane`]'s matrix, the same numbers);
+    /// `egg` must be the one the model was made with.
+    #[inline(always)]
+    pub fn matrix(&self, egg: &Egg) -> Result<InteractionMatrix, InteractionError> {
+        let g = self.terms.gradients(egg);
+        let raw = raw_of(&self.coefficients, &g, &self.map().normal());
+        normalised_rates(&self.coefficients, &raw, &self.features)
+    }
 }
 
 /// The coefficient index of each feature's monomial.
