@@ -46,19 +46,17 @@ fn sweep_is_reproducible_and_classifies_every_start() {
     assert_eq!(sweep(&base, &a).unwrap(), results, "runs are deterministic");
 }
 
-/// Issue 6's basin target, in full: 200 starts up to 2 cm and 20°, ESM
-/// with the task-2 estimate error and on-line estimation (contour
-/// residuals, predicted features, the section guard of task3-robust.toml,
-/// no noise): ≥ 99 % of the starts whose plane meets the egg arrive.
-/// Measured: 99.5 % (197 of 198; 98.5 % without the guard).
+/// Issue 6's basin target: ESM with the task-2 estimate error and on-line
+/// estimation (contour residuals, predicted features, the section guard
+/// of task3-robust.toml, no noise) arrives from ≥ 99 % of the starts (up
+/// to 2 cm and 20°) whose plane meets the egg. Four seeds of 200 starts:
+/// one seed's rate moves by a start or two with any rounding change (the
+/// runs are chaotic), so the target is checked on 793 valid starts, not
+/// 198. Measured (session 6): seeds 1–4 give 98.99, 100, 98.99 and
+/// 98.48 %, 99.12 % in all (the estimator before session 6: 99.49, 99.49,
+/// 98.48, 98.99 %, also 99.12 %).
 #[test]
 fn the_robust_method_arrives_from_99_percent_of_the_basin() {
-    let spec = SweepSpec {
-        starts: 200,
-        max_translation: 0.02,
-        max_rotation: 20f64.to_radians(),
-        seed: 1,
-    };
     let (name, text) = builtin()
         .into_iter()
         .find(|(n, _)| *n == "task3-robust.toml")
@@ -71,9 +69,20 @@ fn the_robust_method_arrives_from_99_percent_of_the_basin() {
         *noise_px = 0.0;
     }
     assert!(sc.control.section_guard.is_some());
-    let results = sweep(&sc, &starts(&spec)).unwrap();
-    let rate = success_rate(&results);
-    println!("{:?}", counts(&results));
+    let mut all = Vec::new();
+    for seed in 1..=4 {
+        let spec = SweepSpec {
+            starts: 200,
+            max_translation: 0.02,
+            max_rotation: 20f64.to_radians(),
+            seed,
+        };
+        let results = sweep(&sc, &starts(&spec)).unwrap();
+        println!("seed {seed}: {:?}", counts(&results));
+        all.extend(results);
+    }
+    let rate = success_rate(&all);
+    println!("all: {:?}, success {rate}", counts(&all));
     assert!(rate >= 0.99, "success {rate}");
-    assert!(results.iter().all(|r| r.class != Class::FalseConvergence));
+    assert!(all.iter().all(|r| r.class != Class::FalseConvergence));
 }

@@ -5,12 +5,22 @@
 //! gives feature errors of several units (`docs/features.md`). Here each
 //! contour point `p` (image plane, m) of a view taken at `sMb` is mapped into
 //! the object frame, `oP = (sMb·bMo)⁻¹·[p; 0]`, and its residual is the
-//! first-order distance to the egg's surface, `f(oP)/‖∇f(oP)‖` (m). This is
-//! a well-conditioned problem, like registering points to a known surface.
+//! first-order distance to the egg's surface, `f(oP)/‖∇f(oP₀)‖` (m), with
+//! the normaliser taken at `oP₀`, the point at the estimate before the
+//! update (as Huber's weights are). This is a well-conditioned problem, like
+//! registering points to a known surface.
 //!
 //! With `bP = sMb⁻¹·[p; 0]` fixed and `bMo = (R(θu), t)`, `oP = Rᵀ(bP − t)`,
-//! `∂oP/∂t = −Rᵀ` and `∂oP/∂θu = Rᵀ·[bP − t]×·J_l(θu)`. The derivative of
-//! the normaliser is dropped, which is exact on the surface (where `f = 0`).
+//! `∂oP/∂t = −Rᵀ` and `∂oP/∂θu = Rᵀ·[bP − t]×·J_l(θu)`, and the residual's
+//! gradient in `oP` is `∇f(oP)/‖∇f(oP₀)‖`: the Jacobian is exact. (Until
+//! session 6 the normaliser moved with `oP` and its derivative was dropped:
+//! exact on the surface only. Noisy points lie off it, so at the noise
+//! floor the solver's steps aimed beside the minimum and it rejected step
+//! after step up to its iteration limit, about 8 residual evaluations per
+//! Jacobian. The derivative itself, `−(f/g³)·H·∇f`, is no remedy: it grows
+//! without bound towards the egg's centre, where `∇f → 0`, and with it the
+//! 200-start basin sweep arrived from 87.9 % of its starts instead of
+//! 99.5 %.)
 
 use nalgebra::{Dyn, Isometry3, OMatrix, OVector, Point2, Point3, U6, Vector6};
 use sonoservo_geometry::{Egg, pose::so3_left_jacobian};
@@ -32,15 +42,9 @@ pub struct ContourView {
     count: usize,
     /// √w per point: 1 for plain least squares, Huber's otherwise.
     sqrt_w: Vec<f64>,
-}
-
-/// The first-order signed distance of `op` (object frame) to the egg's
-/// surface, `f/‖∇f‖`, m: the residual, and what Huber's weights measure.
-/// `None` where the gradient vanishes.
-#[inline]
-fn surface_distance(egg: &Egg, op: &Point3<f64>) -> Option<f64> {
-    let g = egg.gradient(op).norm();
-    (g > 0.0).then(|| egg.value(op) / g)
+    /// `√w/‖∇f(oP₀)‖` per point, at the estimate before the update: the
+    /// residual is `f(oP)·scale`, its Jacobian exactly `∇f(oP)·scale`.
+    scale: Vec<f64>,
 }
 
 /// Every view owns `per_view` rows; a view with fewer points (rays
@@ -66,8 +70,8 @@ impl LeastSquaresProblem for ContourProblem<'_> {
         r.fill(0.0);
         for (i, v) in self.views.iter().enumerate() {
             for (k, bp) in v.points_b[..v.count].iter().enumerate() {
-                let d = surface_distance(self.egg, &(o_m_b * bp)).ok_or(Undefined)?;
-                r[i * self.per_view + k] = v.sqrt_w[k] * d;
+                let f = self.egg.value(&(o_m_b * bp));
+                r[i * self.per_view + k] = v.scale[k] * f;
             }
         }
         Ok(())
@@ -88,12 +92,7 @@ impl LeastSquaresProblem for ContourProblem<'_> {
                 let k = i * self.per_view + p;
                 let d = bp.coords - t;
                 let op = Point3::from(rt * d);
-                let grad = self.egg.gradient(&op);
-                let g = grad.norm();
-                if !(g > 0.0) {
-                    return Err(Undefined);
-                }
-                let n = grad * (v.sqrt_w[p] / g);
+                let n = self.egg.gradient(&op) * v.scale[p];
                 // With m = R·n: ∂/∂t = (−Rᵀ)ᵀn = −m, and ∂/∂θu =
                 // (Rᵀ[d]×J_l)ᵀn = J_lᵀ·[d]×ᵀ·m = J_lᵀ·(m × d): matrix-vector
                 // products only (the 3×3 products were most of this loop).
@@ -196,6 +195,7 @@ impl OnlineContourEstimator {
                 points_b: vec![Point3::origin(); per_view],
                 count: 0,
                 sqrt_w: vec![1.0; per_view],
+                scale: vec![0.0; per_view],
             },
         );
         v.s_m_b = *s_m_b;
@@ -203,16 +203,22 @@ impl OnlineContourEstimator {
         for (q, p) in v.points_b.iter_mut().zip(points) {
             *q = b_m_s * Point3::new(p.x, p.y, 0.0);
         }
-        if let Some(delta) = self.opts.huber {
-            // Huber's weights at the estimate before this update.
-            let o_m_b = pose_from_params(&self.x).inverse();
-            for v in self.window.views_mut() {
-                for (w, bp) in v.sqrt_w.iter_mut().zip(&v.points_b[..v.count]) {
-                    *w = match surface_distance(&self.egg, &(o_m_b * bp)) {
-                        Some(d) if d.abs() > delta => (delta / d.abs()).sqrt(),
-                        _ => 1.0,
-                    };
+        // The normalisers, and Huber's weights of the first-order distance
+        // f/‖∇f‖, at the estimate before this update.
+        let o_m_b = pose_from_params(&self.x).inverse();
+        let (egg, huber) = (&self.egg, self.opts.huber);
+        for v in self.window.views_mut() {
+            for k in 0..v.count {
+                let op = o_m_b * v.points_b[k];
+                let g = egg.gradient(&op).norm();
+                if !(g > 0.0) {
+                    return Err(EstimationError::UndefinedAtStart);
                 }
+                if let Some(delta) = huber {
+                    let d = (egg.value(&op) / g).abs();
+                    v.sqrt_w[k] = if d > delta { (delta / d).sqrt() } else { 1.0 };
+                }
+                v.scale[k] = v.sqrt_w[k] / g;
             }
         }
         let (views, ws) = self.window.parts(per_view);
@@ -284,6 +290,18 @@ mod tests {
                     .collect(),
                 count: pts.len(),
                 sqrt_w: vec![1.0; pts.len()],
+                // The normalisers at a pose off the truth, as before an
+                // update from an estimate.
+                scale: pts
+                    .iter()
+                    .map(|p| {
+                        let o_m_s = (s_m_b * b_m_o).inverse();
+                        let op =
+                            pose_from_rpy(&Vector3::new(1e-3, 0.0, -1e-3), &deg(2.0, -1.0, 1.0))
+                                * (o_m_s * Point3::new(p.x, p.y, 0.0));
+                        1.0 / egg.gradient(&op).norm()
+                    })
+                    .collect(),
             })
             .collect();
         let mut problem = ContourProblem {
@@ -291,13 +309,18 @@ mod tests {
             views: &cv,
             per_view: 20,
         };
-        // Away from the solution, where f ≠ 0 and the dropped term matters
-        // least at small residuals: check at a nearby pose.
-        let x = params_from_pose(&b_m_o) + Vector6::new(1e-4, -2e-4, 1e-4, 2e-3, -1e-3, 1e-3);
-        let check = check_jacobian_fd(&mut problem, &x, 1e-7).unwrap();
-        assert!(check.max_column_error < 2e-2, "{check:?}");
-        let at = check_jacobian_fd(&mut problem, &params_from_pose(&b_m_o), 1e-7).unwrap();
-        assert!(at.max_column_error < 1e-6, "{at:?}");
+        // Exact at the solution (f = 0) and away from it (f ≠ 0), near and
+        // far (with the normaliser moving and its derivative dropped, the
+        // second pose gave column errors of 1e-2).
+        let truth = params_from_pose(&b_m_o);
+        for dx in [
+            Vector6::zeros(),
+            Vector6::new(1e-4, -2e-4, 1e-4, 2e-3, -1e-3, 1e-3),
+            Vector6::new(-3e-3, 2e-3, 3e-3, 0.1, 0.05, -0.1),
+        ] {
+            let check = check_jacobian_fd(&mut problem, &(truth + dx), 1e-7).unwrap();
+            assert!(check.max_column_error < 1e-6, "{dx:?}: {check:?}");
+        }
     }
 
     #[test]
