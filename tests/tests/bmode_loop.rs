@@ -42,7 +42,7 @@ fn assert_ends_within(s: &Summary, cm: f64, deg: f64) {
 
 /// Without speckle the frames keep all the image formation's blur (PSF,
 /// slice thickness, log compression): the chain from frame to twist is
-/// right when the probe arrives. Measured: 0.0039 cm, 0.095° after 300
+/// right when the probe arrives. Measured: 0.0052 cm, 0.11° after 300
 /// steps.
 #[test]
 fn task2_on_speckle_free_frames_arrives() {
@@ -122,15 +122,15 @@ fn assert_median_within_goal(file: &str, n: u64) {
 
 /// The linear probe with speckle, phantoms 1–8 (from 1.72 cm and 25.9°
 /// away; peak measured 0.70 cm/s). Measured with this code: medians
-/// 0.016 cm and 0.19°, seven of eight within the goal.
+/// 0.010 cm and 0.30°, all eight within the goal.
 #[test]
 fn task2_on_speckled_frames_reaches_the_goal() {
     assert_median_within_goal("task2-bmode.toml", 8);
 }
 
 /// The curvilinear probe (`task2-bmode-convex.toml`), phantoms 1–5.
-/// Measured with this code: medians 0.024 cm and 0.44°, four of five
-/// within the goal.
+/// Measured with this code: medians 0.021 cm and 0.31°, all five within
+/// the goal.
 #[test]
 fn task2_on_convex_probe_frames_settles() {
     assert_median_within_goal("task2-bmode-convex.toml", 5);

@@ -231,64 +231,66 @@ pub fn combination_matrix(
 }
 
 /// Householder QR of a 9×6 matrix: the thin `Q` (9×6, orthonormal
-/// columns) and `R` (6×6, upper triangular), `L = Q·R`. Column slices of
-/// the column-major storage, so the inner loops have no index checks.
+/// columns) and `R` (6×6, upper triangular), `L = Q·R`. The columns as
+/// fixed arrays, so the loops' bounds are known and unchecked.
 fn thin_qr(l: &InteractionMatrix) -> (InteractionMatrix, Matrix6<f64>) {
     const M: usize = 9;
-    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
-    let axpy = |y: &mut [f64], f: f64, x: &[f64]| {
-        for (y, x) in y.iter_mut().zip(x) {
-            *y -= f * x;
-        }
-    };
-    let mut a = *l;
+    let mut a: [[f64; M]; 6] = std::array::from_fn(|c| std::array::from_fn(|i| l[(i, c)]));
     let mut v = [[0.0f64; M]; 6];
     let mut beta = [0.0f64; 6];
     let mut r = Matrix6::zeros();
-    let cols = a.as_mut_slice();
     for k in 0..6 {
-        let (head, tail) = cols.split_at_mut(M * (k + 1));
-        let x = &head[M * k + k..];
-        let norm = dot(x, x).sqrt();
-        let akk = x[0];
+        let mut ss = 0.0;
+        for x in &a[k][k..] {
+            ss += x * x;
+        }
+        let norm = ss.sqrt();
+        let akk = a[k][k];
         let alpha = if akk > 0.0 { -norm } else { norm };
         // ‖v‖² = 2·norm·(norm + |a_kk|) for v = x − α·e_k.
         let vnorm2 = 2.0 * norm * (norm + akk.abs());
-        let vk = &mut v[k][k..];
         if vnorm2 > 0.0 && vnorm2.is_finite() {
-            vk.copy_from_slice(x);
-            vk[0] -= alpha;
+            v[k][k..].copy_from_slice(&a[k][k..]);
+            v[k][k] -= alpha;
             beta[k] = 2.0 / vnorm2;
-            for col in tail.chunks_exact_mut(M) {
-                let y = &mut col[k..];
-                let f = beta[k] * dot(vk, y);
-                axpy(y, f, vk);
+            let vk = v[k];
+            for col in a.iter_mut().skip(k + 1) {
+                let mut d = 0.0;
+                for i in k..M {
+                    d += vk[i] * col[i];
+                }
+                let f = beta[k] * d;
+                for i in k..M {
+                    col[i] -= f * vk[i];
+                }
             }
             r[(k, k)] = alpha;
         } else {
             r[(k, k)] = akk;
         }
-        for (j, col) in tail.chunks_exact(M).enumerate() {
-            r[(k, k + 1 + j)] = col[k];
+        for j in k + 1..6 {
+            r[(k, j)] = a[j][k];
         }
     }
     // Q = H₁·…·H₆·[I; 0].
-    let mut q = InteractionMatrix::zeros();
-    for i in 0..6 {
-        q[(i, i)] = 1.0;
-    }
+    let mut q: [[f64; M]; 6] = std::array::from_fn(|c| std::array::from_fn(|i| f64::from(i == c)));
     for k in (0..6).rev() {
         if beta[k] == 0.0 {
             continue;
         }
-        let vk = &v[k][k..];
-        for col in q.as_mut_slice().chunks_exact_mut(M) {
-            let y = &mut col[k..];
-            let f = beta[k] * dot(vk, y);
-            axpy(y, f, vk);
+        let vk = v[k];
+        for col in q.iter_mut() {
+            let mut d = 0.0;
+            for i in k..M {
+                d += vk[i] * col[i];
+            }
+            let f = beta[k] * d;
+            for i in k..M {
+                col[i] -= f * vk[i];
+            }
         }
     }
-    (q, r)
+    (InteractionMatrix::from_fn(|i, c| q[c][i]), r)
 }
 
 /// The task function `e = C·(s − s*)` (eq. 19).

@@ -286,6 +286,11 @@ pub struct Servo {
     /// `L*` and `C = L*⁺` for the `bMo` they were computed with: with a
     /// known (or unchanged) estimate they are not made again.
     cache: Option<DesiredCache>,
+    /// `k^(i+j−3)` per feature row, `k` the feature unit: the law's rows
+    /// and features in that unit.
+    row_weights: [f64; 9],
+    /// `s*` in the feature unit.
+    s_star_k: Features,
     /// `‖e‖` of the last step and how many steps in a row it grew.
     last_e: Option<f64>,
     growth: usize,
@@ -340,11 +345,17 @@ impl Servo {
                     OnlineContourEstimator::new(egg, b_m_o, opts.contour_points, opts.estimator)?,
                 )),
             };
+        let row_weights = std::array::from_fn(|r| {
+            let (i, j) = FEATURE_MONOMIALS[r];
+            opts.feature_unit.powi(i as i32 + j as i32 - 3)
+        });
         Ok(Self {
             egg,
+            s_star_k: convert_length_unit(&desired.features, opts.feature_unit),
             desired,
             opts,
             pose,
+            row_weights,
             cache: None,
             last_e: None,
             growth: 0,
@@ -481,12 +492,14 @@ impl Servo {
         estimation_error: Option<EstimationError>,
     ) -> Result<StepOutput, ControlError> {
         let b_m_o = self.b_m_o();
-        let k = self.opts.feature_unit;
+        let w = self.row_weights;
+        // L's rows for the features in the feature unit (the twist's units
+        // unchanged): row ij times k^(i+j−3), as the features themselves.
         let interaction = |s_m_o: &Isometry3<f64>| -> Result<InteractionMatrix, ControlError> {
             let map =
                 PlaneMap::new(s_m_o).map_err(sonoservo_interaction::InteractionError::from)?;
             let l = Interaction::of_plane(&self.egg, &map, &self.opts.features)?.matrix;
-            Ok(scale_rows(&l, k))
+            Ok(InteractionMatrix::from_fn(|r, c| l[(r, c)] * w[r]))
         };
         let l_current = interaction(&(s_m_b * b_m_o))?;
         let cached = self.cache.filter(|c| c.b_m_o == b_m_o);
@@ -518,9 +531,9 @@ impl Servo {
                 .map_err(sonoservo_interaction::InteractionError::from)?
             }
         };
-        let s_k = convert_length_unit(&s_used, k);
-        let s_star_k = convert_length_unit(&self.desired.features, k);
-        let e = task_function(&c, &s_k, &s_star_k);
+        // The same numbers as convert_length_unit, without its powers.
+        let s_k = Features::from_fn(|r, _| s_used[r] * w[r]);
+        let e = task_function(&c, &s_k, &self.s_star_k);
         let lambda = self.opts.gain.value(e.norm());
         let unlimited = twist(
             &c,
@@ -550,15 +563,6 @@ impl Servo {
             desired_relative_sigma: rel,
         })
     }
-}
-
-/// The rows of `L` for features in units of `k` metres (the twist's units
-/// unchanged): row `ij` times `k^(i+j−3)`, as the features themselves.
-fn scale_rows(l: &InteractionMatrix, k: f64) -> InteractionMatrix {
-    InteractionMatrix::from_fn(|r, c| {
-        let (i, j) = FEATURE_MONOMIALS[r];
-        l[(r, c)] * k.powi(i as i32 + j as i32 - 3)
-    })
 }
 
 fn check_pose(s_m_b: &Isometry3<f64>) -> Result<(), ControlError> {
