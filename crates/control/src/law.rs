@@ -253,16 +253,8 @@ fn thin_qr(l: &InteractionMatrix) -> (InteractionMatrix, Matrix6<f64>) {
             v[k][k..].copy_from_slice(&a[k][k..]);
             v[k][k] -= alpha;
             beta[k] = 2.0 / vnorm2;
-            let vk = v[k];
             for col in a.iter_mut().skip(k + 1) {
-                let mut d = 0.0;
-                for i in k..M {
-                    d += vk[i] * col[i];
-                }
-                let f = beta[k] * d;
-                for i in k..M {
-                    col[i] -= f * vk[i];
-                }
+                reflect(col, &v[k], beta[k], k);
             }
             r[(k, k)] = alpha;
         } else {
@@ -278,19 +270,24 @@ fn thin_qr(l: &InteractionMatrix) -> (InteractionMatrix, Matrix6<f64>) {
         if beta[k] == 0.0 {
             continue;
         }
-        let vk = v[k];
         for col in q.iter_mut() {
-            let mut d = 0.0;
-            for i in k..M {
-                d += vk[i] * col[i];
-            }
-            let f = beta[k] * d;
-            for i in k..M {
-                col[i] -= f * vk[i];
-            }
+            reflect(col, &v[k], beta[k], k);
         }
     }
     (InteractionMatrix::from_fn(|i, c| q[c][i]), r)
+}
+
+/// `x ← (I − β·v·vᵀ)·x` on the entries `k..` (where `v` lives).
+#[inline(always)]
+fn reflect(x: &mut [f64; 9], v: &[f64; 9], beta: f64, k: usize) {
+    let mut d = 0.0;
+    for i in k..9 {
+        d += v[i] * x[i];
+    }
+    let f = beta * d;
+    for i in k..9 {
+        x[i] -= f * v[i];
+    }
 }
 
 /// The task function `e = C·(s − s*)` (eq. 19).
