@@ -59,7 +59,8 @@ impl LeastSquaresProblem for PoseProblem<'_> {
         let rows = r.as_mut_slice().chunks_exact_mut(9);
         for (k, (v, r)) in self.views.iter().zip(rows).enumerate() {
             let s_m_o = v.s_m_b * b_m_o;
-            // Made in its slot when kept (no copy), else only the features.
+            // The section kept in its slot for the Jacobian, or only the
+            // features when there is no slot.
             let m = match self.models.get_mut(k) {
                 Some(slot) => {
                     let model = SectionModel::new(self.egg, &s_m_o, &self.opts);

@@ -72,7 +72,7 @@ pub fn fast_hypot(a: f64, b: f64) -> f64 {
 /// Whether every number is finite, without an early exit: `x·0` is ±0
 /// for a finite `x` and NaN for ±∞ and NaN, and four running sums of it
 /// vectorise, where a search for the first bad entry runs one entry at a
-/// time (such checks took 8 % of a pose estimation). Callers that must
+/// time (such checks were 12 % of a pose estimation's instructions). Callers that must
 /// name the bad entry search for it only when this says there is one.
 ///
 /// ```
