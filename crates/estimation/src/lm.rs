@@ -279,8 +279,10 @@ where
     pub termination: Termination,
     /// The final damping μ.
     pub damping: f64,
-    /// The triangular factor `R` of `J = Q·R` at `x`: `JᵀJ = RᵀR`, for
-    /// covariances and conditioning.
+    /// An upper-triangular `R` with `JᵀJ = RᵀR` at `x`, for covariances
+    /// and conditioning: from the QR `J = Q·R`, or with
+    /// [`LinearSolver::NormalEquations`] the Cholesky factor of `JᵀJ` (the
+    /// QR's if that is not positive definite).
     pub r_factor: OMatrix<f64, N, N>,
 }
 
@@ -502,6 +504,36 @@ where
         ws.g[c] = dot(col, r);
         ws.cn[c] = ws.ata[(c, c)].sqrt();
     }
+}
+
+/// `R = Lᵀ` from the Cholesky factorisation `JᵀJ = L·Lᵀ` of `ws.ata` into
+/// `ws.rf`; false if `JᵀJ` is not (numerically) positive definite.
+fn gram_factor<N: Dim, M: Dim>(ws: &mut Workspace<N, M>) -> bool
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    let n = ws.rf.nrows();
+    let r = &mut ws.rf;
+    r.fill(0.0);
+    for j in 0..n {
+        let mut d = ws.ata[(j, j)];
+        for k in 0..j {
+            d -= r[(k, j)] * r[(k, j)];
+        }
+        if !(d > 0.0 && d.is_finite()) {
+            return false;
+        }
+        let rjj = d.sqrt();
+        r[(j, j)] = rjj;
+        for i in j + 1..n {
+            let mut v = ws.ata[(j, i)];
+            for k in 0..j {
+                v -= r[(k, j)] * r[(k, i)];
+            }
+            r[(j, i)] = v / rjj;
+        }
+    }
+    true
 }
 
 /// Solves `(JᵀJ + μD²)·h = −g` into `ws.h` by Cholesky (in `ws.w`); false
@@ -999,8 +1031,10 @@ where
             }
         }
     };
-    if normal {
-        // The report's R: one QR of the last J (which it overwrites).
+    // The report's R at x: with the normal equations the Cholesky factor of
+    // the JᵀJ they hold (a QR of J cost more than the last two LM
+    // iterations' solves), the QR of J when that fails.
+    if normal && !gram_factor(ws) {
         factor(ws);
     }
     Ok(LmReport {
@@ -1108,7 +1142,7 @@ mod tests {
         factor(&mut ws);
         let jtj = j.transpose() * &j;
         let rtr = ws.rf.transpose() * &ws.rf;
-        assert!((jtj - rtr).norm() < 1e-12, "RᵀR ≠ JᵀJ");
+        assert!((&jtj - rtr).norm() < 1e-12, "RᵀR ≠ JᵀJ");
         let jtr = j.transpose() * &r;
         assert!((jtr - &ws.g).norm() < 1e-12, "g ≠ Jᵀr");
         // Upper triangular.
@@ -1117,6 +1151,21 @@ mod tests {
                 assert_eq!(ws.rf[(a, b)], 0.0);
             }
         }
+        // The normal equations' report factor: Cholesky of the same JᵀJ.
+        ws.j.copy_from(&j);
+        normal_equations(&mut ws);
+        assert!(gram_factor(&mut ws));
+        let chol = ws.rf.transpose() * &ws.rf;
+        assert!((&jtj - chol).norm() < 1e-12, "RᵀR ≠ JᵀJ (Cholesky)");
+        for a in 0..n {
+            assert!(ws.rf[(a, a)] > 0.0);
+            for b in 0..a {
+                assert_eq!(ws.rf[(a, b)], 0.0);
+            }
+        }
+        // A rank-deficient JᵀJ is refused (the QR is used instead).
+        ws.ata.fill(1.0);
+        assert!(!gram_factor(&mut ws));
     }
 
     #[test]
