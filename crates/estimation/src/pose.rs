@@ -62,6 +62,12 @@ impl LeastSquaresProblem for PoseProblem<'_> {
             // The section kept in its slot for the Jacobian, or only the
             // features when there is no slot.
             let m = match self.models.get_mut(k) {
+                Some(Some(model)) => {
+                    model
+                        .set(self.egg, &s_m_o, &self.opts)
+                        .map_err(|_| Undefined)?;
+                    *model.features()
+                }
                 Some(slot) => {
                     let model = SectionModel::new(self.egg, &s_m_o, &self.opts);
                     *slot.insert(model.map_err(|_| Undefined)?).features()

@@ -140,19 +140,20 @@ fn times_screw(
         std::array::from_fn(|i| l4[i] + (lv[2][i] * t.x - lv[0][i] * t.z)),
         std::array::from_fn(|i| l5[i] + (lv[0][i] * t.y - lv[1][i] * t.x)),
     ];
-    let mut j = SMatrix::<f64, 9, 6>::zeros();
-    let (trans, rot) = j.as_mut_slice().split_at_mut(27);
-    let columns = |out: &mut [f64], a: &[[f64; 9]; 3], m: &Matrix3<f64>| {
-        for (c, out) in out.chunks_exact_mut(9).enumerate() {
-            let (m0, m1, m2) = (m[(0, c)], m[(1, c)], m[(2, c)]);
-            for (i, o) in out.iter_mut().enumerate() {
-                *o = -((a[0][i] * m0 + a[1][i] * m1) + a[2][i] * m2);
-            }
-        }
+    // Column c of a block: −(a₀·m₀c + a₁·m₁c) − a₂·m₂c, on fixed arrays.
+    let column = |a: &[[f64; 9]; 3], m: &Matrix3<f64>, c: usize| -> [f64; 9] {
+        let (m0, m1, m2) = (m[(0, c)], m[(1, c)], m[(2, c)]);
+        std::array::from_fn(|i| -((a[0][i] * m0 + a[1][i] * m1) + a[2][i] * m2))
     };
-    columns(trans, &lv, &r);
-    columns(rot, &lw, &rj);
-    j
+    let cols = [
+        column(&lv, &r, 0),
+        column(&lv, &r, 1),
+        column(&lv, &r, 2),
+        column(&lw, &rj, 0),
+        column(&lw, &rj, 1),
+        column(&lw, &rj, 2),
+    ];
+    SMatrix::<f64, 9, 6>::from_fn(|i, c| cols[c][i])
 }
 
 /// [`parameter_jacobian`]'s `∂s/∂x` alone, from the [`PoseParameters`] of

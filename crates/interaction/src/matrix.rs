@@ -165,6 +165,22 @@ impl SectionModel {
         })
     }
 
+    /// [`Self::new`] in place: the same numbers, without moving the
+    /// model's 650 bytes (an estimator's slots). On error the model is
+    /// left partly made: the caller must not use it.
+    #[inline]
+    pub fn set(
+        &mut self,
+        egg: &Egg,
+        s_m_o: &Isometry3<f64>,
+        opts: &FeatureOptions,
+    ) -> Result<(), InteractionError> {
+        self.terms = PlaneMap::new(s_m_o)?.terms(egg);
+        self.coefficients = self.terms.coefficients(egg);
+        self.features = features_from_cubic(&self.coefficients, opts)?;
+        Ok(())
+    }
+
     /// The features `s` (eq. 9).
     pub fn features(&self) -> &Features {
         &self.features
