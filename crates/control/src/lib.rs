@@ -45,7 +45,7 @@ pub enum ControlError {
     /// The desired interaction matrix may have too small a singular value
     /// for `C = L*⁺`.
     #[error(
-        "the desired interaction matrix is rank-deficient (relative smallest singular value {sigma:.3e} or less)"
+        "the desired interaction matrix is (nearly) rank-deficient (relative smallest singular value at least {sigma:.3e} and at most 6 times that)"
     )]
     RankDeficientDesired {
         /// The lower bound on its smallest singular value relative to the
