@@ -408,6 +408,44 @@ mod tests {
         ));
     }
 
+    /// `L = U·diag(σ)·Vᵀ` with chosen singular values: the QR's `C` is the
+    /// SVD's pseudo-inverse, the bound is within [σ_min/σ_max / 6, σ_min/σ_max],
+    /// and a relative σ_min of 1e-12 is refused, 1e-8 is not.
+    #[test]
+    fn the_qr_pseudo_inverse_and_its_bound() {
+        let u = InteractionMatrix::from_fn(|r, c| {
+            ((r * 5 + c * 7) % 13) as f64 - 6.0 + (r == c) as u8 as f64 * 9.0
+        })
+        .qr()
+        .q();
+        let v = nalgebra::Matrix6::from_fn(|r, c| {
+            ((r * 3 + c * 11) % 7) as f64 - 3.0 + (r == c) as u8 as f64 * 8.0
+        })
+        .qr()
+        .q();
+        let with = |smallest: f64| {
+            let s = Vector6::new(50.0, 40.0, 20.0, 10.0, 2.0, 50.0 * smallest);
+            u * nalgebra::Matrix6::from_diagonal(&s) * v.transpose()
+        };
+        for smallest in [0.03, 1e-4, 1e-8] {
+            let l = with(smallest);
+            let (c, rel) = combination_matrix(&l).unwrap();
+            let svd = l.svd(true, true).pseudo_inverse(0.0).unwrap();
+            // Both are backward stable: they agree to a few ε·κ, κ =
+            // 1/smallest (measured: 2e-17·κ to 8e-17·κ).
+            let diff = (c - svd).norm() / svd.norm();
+            assert!(diff <= 1e-15 / smallest, "{smallest}: {diff:e}");
+            assert!(
+                rel <= smallest * (1.0 + 1e-6) && rel >= smallest / 6.0,
+                "{smallest}: {rel}"
+            );
+        }
+        assert!(matches!(
+            combination_matrix(&with(1e-12)),
+            Err(ControlError::RankDeficientDesired { .. })
+        ));
+    }
+
     #[test]
     fn desired_choice_gives_minus_lambda_e() {
         let l = InteractionMatrix::from_fn(|r, c| {
