@@ -214,6 +214,13 @@ mod tests {
             let full = i.matrix * screw_per_parameter(&s_m_b, &x);
             assert!((full - want).norm() <= 1e-14 * full.norm());
             assert!(want.norm() > 0.0);
+            // A model made again in place equals one made anew.
+            let s_m_o = s_m_b * p.b_m_o;
+            let mut model =
+                SectionModel::new(&egg, &(s_m_o * pose_from_rpy(&t, &r)), &opts).unwrap();
+            model.set(&egg, &s_m_o, &opts).unwrap();
+            assert_eq!(model, SectionModel::new(&egg, &s_m_o, &opts).unwrap());
+            assert_eq!(model.parameter_jacobian(&egg, &s_m_b, &p).unwrap(), want);
         }
     }
 }
