@@ -507,30 +507,50 @@ where
 }
 
 /// `R = Lᵀ` from the Cholesky factorisation `JᵀJ = L·Lᵀ` of `ws.ata` into
-/// `ws.rf`; false if `JᵀJ` is not (numerically) positive definite.
+/// `ws.rf` (through `ws.w`); false if `JᵀJ` is not (numerically) positive
+/// definite.
 fn gram_factor<N: Dim, M: Dim>(ws: &mut Workspace<N, M>) -> bool
 where
     DefaultAllocator: LmDims<N, M>,
 {
+    ws.w.copy_from(&ws.ata);
+    if !cholesky_lower(&mut ws.w) {
+        return false;
+    }
     let n = ws.rf.nrows();
-    let r = &mut ws.rf;
-    r.fill(0.0);
+    ws.rf.fill(0.0);
     for j in 0..n {
-        let mut d = ws.ata[(j, j)];
-        for k in 0..j {
-            d -= r[(k, j)] * r[(k, j)];
+        for i in j..n {
+            ws.rf[(j, i)] = ws.w[(i, j)];
         }
-        if !(d > 0.0 && d.is_finite()) {
+    }
+    true
+}
+
+/// Cholesky in place: the lower triangle of the symmetric `w` becomes `L`,
+/// `L·Lᵀ = w` (the upper triangle is left as it was); false if `w` is not
+/// (numerically) positive definite.
+fn cholesky_lower<N: Dim>(w: &mut OMatrix<f64, N, N>) -> bool
+where
+    DefaultAllocator: Allocator<N, N>,
+{
+    let n = w.nrows();
+    for j in 0..n {
+        let mut djj = w[(j, j)];
+        for k in 0..j {
+            djj -= w[(j, k)] * w[(j, k)];
+        }
+        if !(djj > 0.0 && djj.is_finite()) {
             return false;
         }
-        let rjj = d.sqrt();
-        r[(j, j)] = rjj;
+        let ljj = djj.sqrt();
+        w[(j, j)] = ljj;
         for i in j + 1..n {
-            let mut v = ws.ata[(j, i)];
+            let mut v = w[(i, j)];
             for k in 0..j {
-                v -= r[(k, j)] * r[(k, i)];
+                v -= w[(i, k)] * w[(j, k)];
             }
-            r[(j, i)] = v / rjj;
+            w[(i, j)] = v / ljj;
         }
     }
     true
@@ -549,23 +569,8 @@ where
         w[(i, i)] += mu * ws.d[i] * ws.d[i];
     }
     // The lower triangle becomes L, with L·Lᵀ = JᵀJ + μD².
-    for j in 0..n {
-        let mut djj = w[(j, j)];
-        for k in 0..j {
-            djj -= w[(j, k)] * w[(j, k)];
-        }
-        if !(djj > 0.0 && djj.is_finite()) {
-            return false;
-        }
-        let ljj = djj.sqrt();
-        w[(j, j)] = ljj;
-        for i in j + 1..n {
-            let mut v = w[(i, j)];
-            for k in 0..j {
-                v -= w[(i, k)] * w[(j, k)];
-            }
-            w[(i, j)] = v / ljj;
-        }
+    if !cholesky_lower(w) {
+        return false;
     }
     // L·y = −g, then Lᵀ·h = y.
     for i in 0..n {
