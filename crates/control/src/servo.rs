@@ -7,8 +7,8 @@ use sonoservo_estimation::{
     EstimationError, EstimatorOptions, OnlineContourEstimator, OnlineEstimator, PoseEstimate,
 };
 use sonoservo_features::{FEATURE_MONOMIALS, FeatureOptions, Features, convert_length_unit};
-use sonoservo_geometry::{Egg, PlaneMap};
-use sonoservo_interaction::{Interaction, InteractionMatrix};
+use sonoservo_geometry::Egg;
+use sonoservo_interaction::{InteractionMatrix, SectionModel};
 
 use crate::ControlError;
 use crate::law::{Gain, InteractionChoice, Saturation, combination_matrix, task_function, twist};
@@ -495,18 +495,21 @@ impl Servo {
         let w = self.row_weights;
         // L's rows for the features in the feature unit (the twist's units
         // unchanged): row ij times k^(i+j−3), as the features themselves.
-        let interaction = |s_m_o: &Isometry3<f64>| -> Result<InteractionMatrix, ControlError> {
-            let map =
-                PlaneMap::new(s_m_o).map_err(sonoservo_interaction::InteractionError::from)?;
-            let l = Interaction::of_plane(&self.egg, &map, &self.opts.features)?.matrix;
+        let interaction = |model: &SectionModel| -> Result<InteractionMatrix, ControlError> {
+            let l = model.matrix(&self.egg)?;
             Ok(InteractionMatrix::from_fn(|r, c| l[(r, c)] * w[r]))
         };
-        let l_current = interaction(&(s_m_b * b_m_o))?;
+        let section =
+            |s_m_o: &Isometry3<f64>| SectionModel::new(&self.egg, s_m_o, &self.opts.features);
+        // The current section gives L̂ and, when asked for, the predicted
+        // features (one section, not two).
+        let current = section(&(s_m_b * b_m_o))?;
+        let l_current = interaction(&current)?;
         let cached = self.cache.filter(|c| c.b_m_o == b_m_o);
         let d = match cached {
             Some(d) => d,
             None => {
-                let l_desired = interaction(&(self.desired.b_m_s.inverse() * b_m_o))?;
+                let l_desired = interaction(&section(&(self.desired.b_m_s.inverse() * b_m_o))?)?;
                 let (c, rel) = combination_matrix(&l_desired)?;
                 let d = DesiredCache {
                     b_m_o,
@@ -521,15 +524,7 @@ impl Servo {
         let (c, rel, l_desired) = (d.c, d.rel, d.l_desired);
         let s_used = match (self.opts.task_features, s) {
             (TaskFeatures::Measured, Some(s)) => *s,
-            _ => {
-                let map = PlaneMap::new(&(s_m_b * b_m_o))
-                    .map_err(sonoservo_interaction::InteractionError::from)?;
-                sonoservo_features::features_from_cubic(
-                    &map.coefficients(&self.egg),
-                    &self.opts.features,
-                )
-                .map_err(sonoservo_interaction::InteractionError::from)?
-            }
+            _ => *current.features(),
         };
         // The same numbers as convert_length_unit, without its powers.
         let s_k = Features::from_fn(|r, _| s_used[r] * w[r]);
