@@ -491,6 +491,81 @@ fn normal_equations<N: Dim, M: Dim>(ws: &mut Workspace<N, M>)
 where
     DefaultAllocator: LmDims<N, M>,
 {
+    if ws.j.ncols() == 6 {
+        normal_equations_6(ws);
+    } else {
+        normal_equations_by_columns(ws);
+    }
+}
+
+/// [`normal_equations_by_columns`] for six parameters (the pose problem),
+/// with a column dotted against up to four of the columns after it and
+/// `r` in one pass: it is read once for all of them, in vectors of four
+/// rows, and the 27 sums need 9 loops, not 27. Every entry is summed
+/// exactly as [`dot`] sums it, so the two give the same numbers, bit for
+/// bit (`normal_equations_6_is_bit_identical`).
+fn normal_equations_6<N: Dim, M: Dim>(ws: &mut Workspace<N, M>)
+where
+    DefaultAllocator: LmDims<N, M>,
+{
+    let m = ws.j.nrows();
+    let a = ws.j.as_slice();
+    let r = &ws.r.as_slice()[..m];
+    let [j0, j1, j2, j3, j4, j5]: [&[f64]; 6] = std::array::from_fn(|c| &a[c * m..(c + 1) * m]);
+    let [v00, v01, v02, v03] = dots(j0, [j0, j1, j2, j3]);
+    let [v04, v05, g0] = dots(j0, [j4, j5, r]);
+    let [v11, v12, v13, v14] = dots(j1, [j1, j2, j3, j4]);
+    let [v15, g1] = dots(j1, [j5, r]);
+    let [v22, v23, v24, v25] = dots(j2, [j2, j3, j4, j5]);
+    let g2 = dot(j2, r);
+    let [v33, v34, v35, g3] = dots(j3, [j3, j4, j5, r]);
+    let [v44, v45, g4] = dots(j4, [j4, j5, r]);
+    let [v55, g5] = dots(j5, [j5, r]);
+    // Symmetric, so the column-major order is the row-major one.
+    let ata = [
+        v00, v01, v02, v03, v04, v05, //
+        v01, v11, v12, v13, v14, v15, //
+        v02, v12, v22, v23, v24, v25, //
+        v03, v13, v23, v33, v34, v35, //
+        v04, v14, v24, v34, v44, v45, //
+        v05, v15, v25, v35, v45, v55,
+    ];
+    ws.ata.as_mut_slice().copy_from_slice(&ata);
+    ws.g.as_mut_slice()
+        .copy_from_slice(&[g0, g1, g2, g3, g4, g5]);
+    let cn = [v00, v11, v22, v33, v44, v55].map(f64::sqrt);
+    ws.cn.as_mut_slice().copy_from_slice(&cn);
+}
+
+/// [`dot`]`(a, bs[k])` for each `k`, in one pass over `a`: the same sums
+/// in the same order (the four partial sums of an entry are one vector).
+#[inline(always)]
+fn dots<const K: usize>(a: &[f64], bs: [&[f64]; K]) -> [f64; K] {
+    use wide::f64x4;
+    let n = bs.iter().fold(a.len(), |n, b| n.min(b.len()));
+    let (xs, xt) = a[..n].as_chunks::<4>();
+    let nq = xs.len();
+    let split = bs.map(|b| b[..n].as_chunks::<4>());
+    let ys: [&[[f64; 4]]; K] = std::array::from_fn(|k| &split[k].0[..nq]);
+    let mut acc = [f64x4::ZERO; K];
+    for q in 0..nq {
+        let x = f64x4::new(xs[q]);
+        for k in 0..K {
+            acc[k] += x * f64x4::new(ys[k][q]);
+        }
+    }
+    std::array::from_fn(|k| {
+        let tail: f64 = xt.iter().zip(split[k].1).map(|(x, y)| x * y).sum();
+        let s = acc[k].to_array();
+        (s[0] + s[1]) + (s[2] + s[3]) + tail
+    })
+}
+
+/// `JᵀJ`, `g = Jᵀr` and the column norms by one [`dot`] per entry.
+fn normal_equations_by_columns<N: Dim, M: Dim>(ws: &mut Workspace<N, M>)
+where
+    DefaultAllocator: LmDims<N, M>,
+{
     let (m, n) = ws.j.shape();
     let a = ws.j.as_slice();
     let r = ws.r.as_slice();
@@ -1128,6 +1203,59 @@ where
 mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector, Dyn};
+
+    #[test]
+    fn normal_equations_6_is_bit_identical() {
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let u = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
+            // Signed zeros and a wide range of magnitudes, as well as
+            // plain values, so that any change of order shows.
+            match seed >> 60 {
+                0 => 0.0,
+                1 => -0.0,
+                2 => u * 1e-9,
+                3 => u * 1e9,
+                _ => u,
+            }
+        };
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for m in [1, 2, 3, 4, 5, 6, 7, 8, 9, 17, 18, 19, 20, 36, 54, 101] {
+            for _ in 0..20 {
+                let j = DMatrix::from_fn(m, 6, |_, _| next());
+                let r = DVector::from_fn(m, |_, _| next());
+                let mut a = Workspace::new(nalgebra::U6, Dyn(m));
+                a.j.copy_from(&j);
+                a.r.copy_from(&r);
+                normal_equations(&mut a);
+                let mut b = Workspace::new(Dyn(6), Dyn(m));
+                b.j.copy_from(&j);
+                b.r.copy_from(&r);
+                normal_equations_by_columns(&mut b);
+                assert_eq!(
+                    bits(a.ata.as_slice()),
+                    bits(b.ata.as_slice()),
+                    "JᵀJ, m = {m}"
+                );
+                assert_eq!(bits(a.g.as_slice()), bits(b.g.as_slice()), "Jᵀr, m = {m}");
+                assert_eq!(
+                    bits(a.cn.as_slice()),
+                    bits(b.cn.as_slice()),
+                    "norms, m = {m}"
+                );
+                // And the same as the textbook sums, to rounding.
+                let jtj = j.transpose() * &j;
+                let scale = jtj.amax().max(f64::MIN_POSITIVE);
+                assert!(
+                    (jtj - DMatrix::from_column_slice(6, 6, a.ata.as_slice())).amax()
+                        <= 1e-12 * scale
+                );
+            }
+        }
+    }
 
     #[test]
     fn householder_factor_reproduces_the_normal_equations() {
