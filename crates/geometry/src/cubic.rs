@@ -71,6 +71,7 @@ impl Cubic {
     }
 
     /// The constant polynomial `c`.
+    #[inline]
     pub fn constant(c: f64) -> Self {
         let mut p = Self::zero();
         p.coeffs[0] = c;
@@ -78,6 +79,7 @@ impl Cubic {
     }
 
     /// The affine polynomial `cx·x + cy·y + c0`.
+    #[inline]
     pub fn affine(cx: f64, cy: f64, c0: f64) -> Self {
         let mut p = Self::zero();
         p.coeffs[0] = c0;
@@ -207,6 +209,7 @@ impl Cubic {
     }
 
     /// `∂F/∂x` as a polynomial.
+    #[inline]
     pub fn dx(&self) -> Self {
         let mut out = Self::zero();
         for (k, &(i, j)) in MONOMIALS.iter().enumerate() {
@@ -218,6 +221,7 @@ impl Cubic {
     }
 
     /// `∂F/∂y` as a polynomial.
+    #[inline]
     pub fn dy(&self) -> Self {
         let mut out = Self::zero();
         for (k, &(i, j)) in MONOMIALS.iter().enumerate() {
@@ -229,6 +233,7 @@ impl Cubic {
     }
 
     /// `self + other`.
+    #[inline]
     pub fn add(&self, other: &Self) -> Self {
         let mut out = *self;
         for (o, b) in out.coeffs.iter_mut().zip(other.coeffs.iter()) {
@@ -238,6 +243,7 @@ impl Cubic {
     }
 
     /// `k · self`.
+    #[inline]
     pub fn scale(&self, k: f64) -> Self {
         let mut out = *self;
         for o in out.coeffs.iter_mut() {

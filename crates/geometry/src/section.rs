@@ -197,6 +197,7 @@ pub struct SectionTerms {
     k: (f64, f64, f64),
 }
 
+#[inline]
 fn section_terms(egg: &Egg, m: &PlaneMap) -> SectionTerms {
     let (a2, b2, c2) = (egg.a() * egg.a(), egg.b() * egg.b(), egg.c() * egg.c());
     let lx = Cubic::affine(m.u.x, m.w.x, m.q.x);
@@ -225,6 +226,7 @@ pub(crate) fn coefficients_of_map(egg: &Egg, m: &PlaneMap) -> Cubic {
     coefficients_of_terms(egg, &section_terms(egg, m))
 }
 
+#[inline]
 fn coefficients_of_terms(egg: &Egg, t: &SectionTerms) -> Cubic {
     let m = &t.map;
     let a2 = egg.a() * egg.a();
