@@ -120,6 +120,7 @@ impl SectionTerms {
     }
 }
 
+#[inline]
 fn gradients_of_terms(egg: &Egg, t: &SectionTerms) -> [Cubic; 3] {
     let (a2, b2, c2) = (egg.a() * egg.a(), egg.b() * egg.b(), egg.c() * egg.c());
     let d = egg.d();
