@@ -5,9 +5,7 @@ use nalgebra::{Dyn, Isometry3, Matrix6, OMatrix, OVector, U6, Vector6};
 use serde::{Deserialize, Serialize};
 use sonoservo_features::{FeatureOptions, Features, features_from_cubic};
 use sonoservo_geometry::{Egg, PlaneMap};
-use sonoservo_interaction::{
-    PoseParameters, SectionModel, parameter_jacobian_with, params_from_pose, pose_from_params,
-};
+use sonoservo_interaction::{PoseParameters, SectionModel, params_from_pose, pose_from_params};
 
 use crate::EstimationError;
 use crate::lm::{
@@ -103,19 +101,24 @@ impl LeastSquaresProblem for PoseProblem<'_> {
         };
         let m = j.nrows();
         let j = j.as_mut_slice();
+        // The residuals are (s − ŝ)·w: their Jacobian is ∂ŝ/∂x·(−w), the
+        // same products as −(∂ŝ/∂x)·w.
+        let scale = self.weights.map(|w| -w);
         for (k, v) in self.views.iter().enumerate() {
-            let jk = match (kept, self.models.get(k)) {
-                (true, Some(Some(model))) => model.parameter_jacobian(self.egg, &v.s_m_b, &p),
-                _ => parameter_jacobian_with(self.egg, &v.s_m_b, &p, &self.opts),
+            let block = j.get_mut(9 * k..).ok_or(Undefined)?;
+            match (kept, self.models.get(k)) {
+                (true, Some(Some(model))) => {
+                    model.scaled_parameter_jacobian_into(self.egg, &v.s_m_b, &p, &scale, block, m)
+                }
+                _ => SectionModel::new(self.egg, &(v.s_m_b * p.b_m_o), &self.opts).and_then(
+                    |model| {
+                        model.scaled_parameter_jacobian_into(
+                            self.egg, &v.s_m_b, &p, &scale, block, m,
+                        )
+                    },
+                ),
             }
             .map_err(|_| Undefined)?;
-            // Column-major: column c of view k's rows is one slice of 9.
-            for (c, src) in jk.as_slice().chunks_exact(9).enumerate() {
-                let dst = &mut j[c * m + 9 * k..c * m + 9 * k + 9];
-                for i in 0..9 {
-                    dst[i] = -src[i] * self.weights[i];
-                }
-            }
         }
         Ok(())
     }

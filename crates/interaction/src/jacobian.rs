@@ -128,6 +128,18 @@ fn times_screw(
     s_m_o: &Isometry3<f64>,
     p: &PoseParameters,
 ) -> SMatrix<f64, 9, 6> {
+    let cols = times_screw_columns(l, s_m_b, s_m_o, p);
+    SMatrix::<f64, 9, 6>::from_fn(|i, c| cols[c][i])
+}
+
+/// [`times_screw`]'s columns.
+#[inline(always)]
+fn times_screw_columns(
+    l: &InteractionMatrix,
+    s_m_b: &Isometry3<f64>,
+    s_m_o: &Isometry3<f64>,
+    p: &PoseParameters,
+) -> [[f64; 9]; 6] {
     let r = s_m_b.rotation.to_rotation_matrix().into_inner();
     let rj: Matrix3<f64> = r * p.left_jacobian;
     let t = s_m_o.translation.vector;
@@ -145,15 +157,14 @@ fn times_screw(
         let (m0, m1, m2) = (m[(0, c)], m[(1, c)], m[(2, c)]);
         std::array::from_fn(|i| -((a[0][i] * m0 + a[1][i] * m1) + a[2][i] * m2))
     };
-    let cols = [
+    [
         column(&lv, &r, 0),
         column(&lv, &r, 1),
         column(&lv, &r, 2),
         column(&lw, &rj, 0),
         column(&lw, &rj, 1),
         column(&lw, &rj, 2),
-    ];
-    SMatrix::<f64, 9, 6>::from_fn(|i, c| cols[c][i])
+    ]
 }
 
 /// [`parameter_jacobian`]'s `∂s/∂x` alone, from the [`PoseParameters`] of
@@ -182,6 +193,39 @@ impl SectionModel {
     ) -> Result<SMatrix<f64, 9, 6>, InteractionError> {
         let l = self.matrix(egg)?;
         Ok(times_screw(&l, s_m_b, &(s_m_b * p.b_m_o), p))
+    }
+
+    /// [`Self::parameter_jacobian`] with its row `i` times `row_scale[i]`,
+    /// written into `out`, column `c` at `out[c·stride..c·stride + 9]` (a
+    /// block of a column-major matrix with leading dimension `stride`, as
+    /// a least-squares problem's Jacobian): the same products as scaling
+    /// the returned matrix, in one pass and without it. Nothing is written
+    /// on error, and `out` must hold `5·stride + 9` values, `stride ≥ 9`.
+    #[inline]
+    pub fn scaled_parameter_jacobian_into(
+        &self,
+        egg: &Egg,
+        s_m_b: &Isometry3<f64>,
+        p: &PoseParameters,
+        row_scale: &[f64; 9],
+        out: &mut [f64],
+        stride: usize,
+    ) -> Result<(), InteractionError> {
+        if stride < 9 || out.len() < 5 * stride + 9 {
+            return Err(InteractionError::BadBuffer {
+                len: out.len(),
+                stride,
+            });
+        }
+        let l = self.matrix(egg)?;
+        let cols = times_screw_columns(&l, s_m_b, &(s_m_b * p.b_m_o), p);
+        for (c, col) in cols.iter().enumerate() {
+            let dst = &mut out[c * stride..c * stride + 9];
+            for i in 0..9 {
+                dst[i] = col[i] * row_scale[i];
+            }
+        }
+        Ok(())
     }
 }
 
@@ -221,6 +265,36 @@ mod tests {
             model.set(&egg, &s_m_o, &opts).unwrap();
             assert_eq!(model, SectionModel::new(&egg, &s_m_o, &opts).unwrap());
             assert_eq!(model.parameter_jacobian(&egg, &s_m_b, &p).unwrap(), want);
+            // Scaled into a block of a taller column-major matrix: the
+            // products of scaling `want`, bit for bit, and nothing else
+            // written.
+            let scale = [2.0, -0.5, 1e-3, 3.0, -7.0, 0.25, 1e4, -1.0, 0.1];
+            let stride = 20;
+            let mut out = vec![f64::NAN; 5 * stride + 9 + 4];
+            model
+                .scaled_parameter_jacobian_into(&egg, &s_m_b, &p, &scale, &mut out[2..], stride)
+                .unwrap();
+            for (k, v) in out.iter().enumerate() {
+                let (c, i) = (
+                    (k as isize - 2).div_euclid(stride as isize),
+                    (k as isize - 2).rem_euclid(stride as isize),
+                );
+                if (0..6).contains(&c) && i < 9 {
+                    let expected = want[(i as usize, c as usize)] * scale[i as usize];
+                    assert_eq!(v.to_bits(), expected.to_bits(), "entry ({i}, {c})");
+                } else {
+                    assert!(v.is_nan(), "wrote outside the block at {k}");
+                }
+            }
+            // A buffer too short, or a stride under 9, is refused.
+            for (len, stride) in [(5 * 20 + 8, 20), (100, 8)] {
+                let mut short = vec![0.0; len];
+                let err = model
+                    .scaled_parameter_jacobian_into(&egg, &s_m_b, &p, &scale, &mut short, stride)
+                    .unwrap_err();
+                assert!(matches!(err, InteractionError::BadBuffer { .. }), "{err}");
+                assert!(short.iter().all(|&v| v == 0.0));
+            }
         }
     }
 }

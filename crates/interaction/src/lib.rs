@@ -15,7 +15,9 @@
 //! - [`Interaction`]: `L_s` (9×6) built from it, `L_s = (A_ij − p_ij·A_30)/a30`;
 //! - [`parameter_jacobian`]: `∂s/∂x` for a known `sMb`, `L_s·M(sMb, x)`;
 //! - [`SectionModel`]: one image's section at a pose, kept by an estimator
-//!   between its residuals and its Jacobian there;
+//!   between its residuals and its Jacobian there, which it writes row-scaled
+//!   into a block of the estimator's Jacobian
+//!   ([`SectionModel::scaled_parameter_jacobian_into`]);
 //! - [`Conditioning`]: singular values and condition number of `L_s`;
 //! - [`kinematics`]: eq. 12, the rates of `sMo` under a probe screw.
 //!
@@ -72,5 +74,13 @@ pub enum InteractionError {
     NonFinite {
         /// Which input.
         what: &'static str,
+    },
+    /// An output buffer too short for its stride (or a stride under 9).
+    #[error("a buffer of {len} values cannot hold six columns of 9 at stride {stride}")]
+    BadBuffer {
+        /// The buffer's length.
+        len: usize,
+        /// The stride asked for.
+        stride: usize,
     },
 }
