@@ -559,8 +559,22 @@ impl Shape {
             let u = d / r;
             let w = weight(&u, r);
             let basis = Self::basis(&u, harmonics);
-            a += basis * basis.transpose() * w;
+            // a += (basis·basisᵀ)·w on the used block's upper triangle:
+            // each entry's product in that order, as the matrix
+            // expression makes it, without its two 9 × 9 temporaries.
+            // (The rest of `a` would gain only ±0 and stays +0.)
+            let k = 2 * harmonics + 1;
+            for col in 0..k {
+                for row in 0..=col {
+                    a[(row, col)] += (basis[row] * basis[col]) * w;
+                }
+            }
             b += basis * (w * r);
+        }
+        for col in 0..N {
+            for row in col + 1..N {
+                a[(row, col)] = a[(col, row)];
+            }
         }
         // Unused harmonics: identity rows, zero coefficients.
         for c in 2 * harmonics + 1..N {
