@@ -211,7 +211,9 @@ impl SectionModel {
         out: &mut [f64],
         stride: usize,
     ) -> Result<(), InteractionError> {
-        if stride < 9 || out.len() < 5 * stride + 9 {
+        // Checked: a huge stride must be refused, not wrap.
+        let needed = stride.checked_mul(5).and_then(|v| v.checked_add(9));
+        if stride < 9 || needed.is_none_or(|needed| out.len() < needed) {
             return Err(InteractionError::BadBuffer {
                 len: out.len(),
                 stride,
@@ -287,7 +289,7 @@ mod tests {
                 }
             }
             // A buffer too short, or a stride under 9, is refused.
-            for (len, stride) in [(5 * 20 + 8, 20), (100, 8)] {
+            for (len, stride) in [(5 * 20 + 8, 20), (100, 8), (100, usize::MAX / 4)] {
                 let mut short = vec![0.0; len];
                 let err = model
                     .scaled_parameter_jacobian_into(&egg, &s_m_b, &p, &scale, &mut short, stride)
