@@ -47,7 +47,7 @@ fn main() {
                     Ok(r) => {
                         let pd =
                             r.x.iter()
-                                .zip(&d.certified_values())
+                                .zip(&d.certified)
                                 .map(|(a, b)| digits(*a, *b))
                                 .fold(15.0, f64::min);
                         let rd = digits(2.0 * r.cost, d.certified_rss);

@@ -372,28 +372,9 @@ impl Dataset {
     }
 }
 
-/// Corrections to the shared files' certified parameters: `(index, NIST's
-/// value)`. Roszman1's b1 reads `1.20196866396E-0` in the shared file;
-/// NIST certifies 2.0196866396E-01 (the fit's RSS agrees with the certified
-/// RSS to 12 digits at b1 = 0.2019686640).
-pub fn certified_correction(name: &str) -> Option<(usize, f64)> {
-    (name == "Roszman1").then_some((0, 2.0196866396e-01))
-}
-
-impl Dataset {
-    /// The certified parameters with [`certified_correction`] applied.
-    pub fn certified_values(&self) -> Vec<f64> {
-        let mut c = self.certified.clone();
-        if let Some((i, v)) = certified_correction(&self.name) {
-            c[i] = v;
-        }
-        c
-    }
-}
-
-/// The directory of the shared NIST files, from the workspace root.
+/// The directory of the NIST files in this repository (`tests/data/nist-strd`).
 pub fn nist_dir() -> std::path::PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/data/nist-strd")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("data/nist-strd")
 }
 
 /// The 19 dataset names, lower then average difficulty.

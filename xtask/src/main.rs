@@ -3,7 +3,7 @@
 //! - `tidy`: checks the layering of the workspace (a layer crate depends only
 //!   on layers below it) and that every crate inherits the workspace lints.
 //! - `fuzz [--cases N] [--seed S]`: the hostile-input properties
-//!   (`tests/tests/hostile.rs`: geometry, features, fits, scenario files,
+//!   (`tests/tests/it/hostile.rs`: geometry, features, fits, scenario files,
 //!   image files and raw images)
 //!   with N cases each (default 40 000: 200 000 generated inputs over five
 //!   properties), from seed
@@ -83,7 +83,8 @@ fn fuzz(args: &[String]) -> ExitCode {
             "-p",
             "sonoservo-tests",
             "--test",
-            "hostile",
+            "it",
+            "hostile::",
             "--",
             "--nocapture",
         ])

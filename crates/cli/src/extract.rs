@@ -11,17 +11,7 @@ use sonoservo_sim::bmode::{BMode, BModeOptions};
 use sonoservo_sim::image_io::{GrayFrame, overlay_png, read_image};
 use sonoservo_sim::report::write_atomic;
 
-fn numbers(text: &str, n: usize, what: &str) -> Result<Vec<f64>, String> {
-    let v: Vec<f64> = text
-        .split(',')
-        .map(|s| s.trim().parse::<f64>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("{what}: {text:?} is not {n} numbers"))?;
-    if v.len() != n || v.iter().any(|x| !x.is_finite()) {
-        return Err(format!("{what} takes {n} finite numbers, got {text:?}"));
-    }
-    Ok(v)
-}
+use crate::args::list;
 
 /// The centre of the darkest 2 × 2 mm square (a hypoechoic target), by
 /// integral images over a grid of 4-pixel steps. Squares holding black
@@ -66,55 +56,52 @@ fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
     map.to_metric(&Point2::new(at.0 as f64, at.1 as f64))
 }
 
-/// Runs `extract` with the arguments after the command name.
-pub(crate) fn run(args: &[String]) -> Result<(), String> {
-    let mut image: Option<PathBuf> = None;
-    let mut mapping: Option<PixelMapping> = None;
-    let mut at_px: Option<Point2<f64>> = None;
-    let mut overlay: Option<PathBuf> = None;
+/// `sonoservo extract`'s arguments.
+#[derive(Debug, clap::Args)]
+pub(crate) struct ExtractArgs {
+    /// The frame: an 8-bit grayscale PNG or PGM.
+    image: PathBuf,
+    /// The pixel mapping (eq. 1): mm per pixel along columns and rows, and
+    /// the pixel of the probe origin (default: the synthesiser's 576x768
+    /// frame).
+    #[arg(long, value_parser = list::<4>, value_name = "SX,SY,IXC,IYC", allow_hyphen_values = true)]
+    mapping: Option<[f64; 4]>,
+    /// The pixel the rays start from (default: the darkest 2 mm square).
+    #[arg(long, value_parser = list::<2>, value_name = "COL,ROW")]
+    at: Option<[f64; 2]>,
+    /// Rays, 10 to 360.
+    #[arg(long, value_parser = clap::value_parser!(u16).range(10..=360))]
+    rays: Option<u16>,
+    /// The overlay PNG (default IMAGE-overlay.png in the current directory).
+    #[arg(long, value_name = "FILE.png")]
+    overlay: Option<PathBuf>,
+    /// JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Extracts the contour and writes the overlay.
+pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
+    let ExtractArgs {
+        image,
+        mapping,
+        at,
+        rays,
+        overlay,
+        json,
+    } = args;
+    let mapping = match mapping {
+        Some(v) => Some(
+            PixelMapping::new(v[0] * 1e-3, v[1] * 1e-3, v[2], v[3])
+                .map_err(|e| format!("--mapping: {e}"))?,
+        ),
+        None => None,
+    };
+    let at_px = at.map(|v| Point2::new(v[0], v[1]));
     let mut opts = ExtractOptions::default();
-    let mut json = false;
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--mapping" => {
-                let v = numbers(
-                    it.next().ok_or("--mapping needs SX,SY,IXC,IYC")?,
-                    4,
-                    "--mapping",
-                )?;
-                mapping = Some(
-                    PixelMapping::new(v[0] * 1e-3, v[1] * 1e-3, v[2], v[3])
-                        .map_err(|e| format!("--mapping: {e}"))?,
-                );
-            }
-            "--at" => {
-                let v = numbers(it.next().ok_or("--at needs COL,ROW")?, 2, "--at")?;
-                at_px = Some(Point2::new(v[0], v[1]));
-            }
-            "--rays" => {
-                opts.rays = it
-                    .next()
-                    .and_then(|s| s.parse().ok())
-                    .filter(|n| (10..=360).contains(n))
-                    .ok_or("--rays needs a number of rays from 10 to 360")?
-            }
-            "--overlay" => {
-                overlay = Some(PathBuf::from(
-                    it.next().ok_or("--overlay needs a .png file")?,
-                ))
-            }
-            "--json" => json = true,
-            s if s.starts_with("--") => {
-                return Err(format!(
-                    "extract: unknown option {s:?} (see sonoservo --help)"
-                ));
-            }
-            file if image.is_none() => image = Some(PathBuf::from(file)),
-            extra => return Err(format!("extract: one image only, {extra:?} is one more")),
-        }
+    if let Some(n) = rays {
+        opts.rays = usize::from(n);
     }
-    let image = image.ok_or("extract needs an image file (8-bit grayscale PNG or PGM)")?;
     let frame = read_image(&image).map_err(|e| e.to_string())?;
     let synth = BModeOptions::default();
     let mapping = match mapping {

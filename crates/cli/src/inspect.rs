@@ -6,29 +6,10 @@ use sonoservo_features::{FEATURE_NAMES, convert_length_unit};
 use sonoservo_geometry::{Egg, MONOMIALS, Section, pose::pose_from_rpy};
 use sonoservo_interaction::{Conditioning, Interaction, convert_length_unit as convert_l};
 
+use crate::args::list;
 use crate::{cm, deg, desired_pose};
 
 const SCREW: [&str; 6] = ["vx", "vy", "vz", "wx", "wy", "wz"];
-
-/// Parses `N` comma-separated finite numbers for option `name`.
-fn numbers<const N: usize>(name: &str, text: &str) -> Result<[f64; N], String> {
-    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
-    if parts.len() != N {
-        return Err(format!(
-            "{name} takes {N} comma-separated numbers, got {:?}",
-            text
-        ));
-    }
-    let mut out = [0.0; N];
-    for (o, p) in out.iter_mut().zip(parts) {
-        *o = p
-            .parse::<f64>()
-            .ok()
-            .filter(|v| v.is_finite())
-            .ok_or_else(|| format!("{name}: {p:?} is not a finite number"))?;
-    }
-    Ok(out)
-}
 
 struct Options {
     egg: Egg,
@@ -38,31 +19,25 @@ struct Options {
     json: bool,
 }
 
-fn parse(args: &[String]) -> Result<Options, String> {
-    let mut egg_cm = [2.0, 3.0, 2.5, 0.7];
-    let mut pose = [-1.0, -4.0, 0.3, -20.0, 30.0, -40.0];
-    let mut json = false;
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--egg" => {
-                let v = it.next().ok_or("--egg needs A,B,C,D (cm)")?;
-                egg_cm = numbers::<4>("--egg", v)?;
-            }
-            "--pose" => {
-                let v = it
-                    .next()
-                    .ok_or("--pose needs TX,TY,TZ,ROLL,PITCH,YAW (cm, deg)")?;
-                pose = numbers::<6>("--pose", v)?;
-            }
-            "--json" => json = true,
-            other => {
-                return Err(format!(
-                    "inspect: unknown option {other:?} (see sonoservo --help)"
-                ));
-            }
-        }
-    }
+/// `sonoservo inspect`'s arguments.
+#[derive(Debug, clap::Args)]
+pub(crate) struct InspectArgs {
+    /// The egg's parameters, cm.
+    #[arg(long, value_parser = list::<4>, value_name = "A,B,C,D", default_value = "2,3,2.5,0.7")]
+    egg: [f64; 4],
+    /// sMo: translation in cm, roll-pitch-yaw in degrees (default: the
+    /// paper's desired view -1,-4,0.3,-20,30,-40).
+    #[arg(long, value_parser = list::<6>, value_name = "TX,TY,TZ,R,P,Y", allow_hyphen_values = true)]
+    pose: Option<[f64; 6]>,
+    /// JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse(args: InspectArgs) -> Result<Options, String> {
+    let egg_cm = args.egg;
+    let json = args.json;
+    let pose = args.pose.unwrap_or([-1.0, -4.0, 0.3, -20.0, 30.0, -40.0]);
     let egg = Egg::new(
         egg_cm[0] * 0.01,
         egg_cm[1] * 0.01,
@@ -70,7 +45,7 @@ fn parse(args: &[String]) -> Result<Options, String> {
         egg_cm[3] * 0.01,
     )
     .map_err(|e| format!("--egg: {e}"))?;
-    let s_m_o = if args.iter().any(|a| a == "--pose") {
+    let s_m_o = if args.pose.is_some() {
         pose_from_rpy(
             &cm([pose[0], pose[1], pose[2]]),
             &deg([pose[3], pose[4], pose[5]]),
@@ -87,8 +62,8 @@ fn parse(args: &[String]) -> Result<Options, String> {
     })
 }
 
-/// Runs `inspect` with the arguments after the command name.
-pub(crate) fn run(args: &[String]) -> Result<(), String> {
+/// Prints the view in full.
+pub(crate) fn run(args: InspectArgs) -> Result<(), String> {
     let o = parse(args)?;
     let section = Section::new(&o.egg, &o.s_m_o).map_err(|e| e.to_string())?;
     let i = Interaction::of_section(&section, &Default::default()).map_err(|e| e.to_string())?;

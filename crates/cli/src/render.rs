@@ -6,49 +6,38 @@ use sonoservo_geometry::{Egg, pose::pose_from_rpy};
 use sonoservo_sim::bmode::{BMode, BModeOptions, pgm, png_bytes};
 use sonoservo_sim::report::write_atomic;
 
+use crate::args::list;
 use crate::{cm, deg, desired_pose};
 
-/// Runs `render` with the arguments after the command name.
-pub(crate) fn run(args: &[String]) -> Result<(), String> {
-    let mut out = PathBuf::from("frame.png");
-    let mut pose = None;
-    let mut seed = 1;
-    let mut convex = None;
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--out" => out = PathBuf::from(it.next().ok_or("--out needs a file (.png or .pgm)")?),
-            "--seed" => {
-                seed = it
-                    .next()
-                    .and_then(|s| s.parse().ok())
-                    .ok_or("--seed needs a non-negative integer")?
-            }
-            "--pose" => {
-                let text = it
-                    .next()
-                    .ok_or("--pose needs TX,TY,TZ,ROLL,PITCH,YAW (cm, deg)")?;
-                let v: Vec<f64> = text
-                    .split(',')
-                    .map(|s| s.trim().parse::<f64>())
-                    .collect::<Result<_, _>>()
-                    .map_err(|_| format!("--pose: {text:?} is not 6 numbers"))?;
-                if v.len() != 6 || v.iter().any(|x| !x.is_finite()) {
-                    return Err(format!("--pose takes 6 finite numbers, got {text:?}"));
-                }
-                pose = Some(pose_from_rpy(
-                    &cm([v[0], v[1], v[2]]),
-                    &deg([v[3], v[4], v[5]]),
-                ));
-            }
-            "--convex" => convex = Some(sonoservo_sim::bmode::ConvexArray::default()),
-            other => {
-                return Err(format!(
-                    "render: unknown option {other:?} (see sonoservo --help)"
-                ));
-            }
-        }
-    }
+/// `sonoservo render`'s arguments.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RenderArgs {
+    /// The probe pose sMo: translation in cm, roll-pitch-yaw in degrees
+    /// (default: the paper's desired view -1,-4,0.3,-20,30,-40).
+    #[arg(long, value_parser = list::<6>, value_name = "TX,TY,TZ,R,P,Y", allow_hyphen_values = true)]
+    pose: Option<[f64; 6]>,
+    /// Seed of the scatterer phantom.
+    #[arg(long, default_value = "1")]
+    seed: u64,
+    /// A curvilinear array (60 mm radius, 60 deg sector) instead of the
+    /// linear one.
+    #[arg(long)]
+    convex: bool,
+    /// The output file, .png or .pgm.
+    #[arg(long, default_value = "frame.png", value_name = "FILE")]
+    out: PathBuf,
+}
+
+/// Renders the frame and writes it.
+pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
+    let RenderArgs {
+        pose,
+        seed,
+        convex,
+        out,
+    } = args;
+    let pose = pose.map(|v| pose_from_rpy(&cm([v[0], v[1], v[2]]), &deg([v[3], v[4], v[5]])));
+    let convex = convex.then(sonoservo_sim::bmode::ConvexArray::default);
     let s_m_o = pose.unwrap_or_else(desired_pose);
     let mut b = BMode::new(BModeOptions {
         seed,

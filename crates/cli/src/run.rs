@@ -4,20 +4,33 @@ use std::path::PathBuf;
 
 use sonoservo_sim::{Run, Scenario, report, scenario::builtin};
 
-/// Runs `run` with the arguments after the command name.
-pub(crate) fn run(args: &[String]) -> Result<(), String> {
-    let mut files = Vec::new();
-    let mut out = PathBuf::from("out");
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--out" => out = PathBuf::from(it.next().ok_or("--out needs a directory")?),
-            s if s.starts_with('-') => {
-                return Err(format!("run: unknown option {s:?} (see sonoservo --help)"));
-            }
-            f => files.push(PathBuf::from(f)),
+use crate::progress::Progress;
+
+/// `sonoservo run`'s arguments.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RunArgs {
+    /// Scenario files (TOML; units stated in each). None: the paper's
+    /// built-in scenarios (tasks 1-3, task 3 made robust, task 2 on B-mode
+    /// frames of a linear and a convex probe).
+    files: Vec<PathBuf>,
+    /// The output directory: a folder per run (log.csv, run.json, SVG
+    /// plots) and report.html.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+}
+
+impl Default for RunArgs {
+    fn default() -> Self {
+        Self {
+            files: Vec::new(),
+            out: PathBuf::from("out"),
         }
     }
+}
+
+/// Runs the scenarios and writes their logs and the report.
+pub(crate) fn run(args: RunArgs) -> Result<(), String> {
+    let RunArgs { files, out } = args;
     let scenarios: Vec<Scenario> = if files.is_empty() {
         builtin()
             .into_iter()
@@ -44,7 +57,7 @@ pub(crate) fn run(args: &[String]) -> Result<(), String> {
         if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
             break;
         }
-        eprint!("{:<24}", sc.name);
+        let progress = Progress::new(&sc.name, sc.control.max_iterations.get() as u64, 250);
         let start = std::time::Instant::now();
         let folder = report::run_folder(&out, &sc.name).map_err(|e| e.to_string())?;
         let mut log =
@@ -55,9 +68,7 @@ pub(crate) fn run(args: &[String]) -> Result<(), String> {
                 log_error.get_or_insert(e.to_string());
                 return false;
             }
-            if r.iteration > 0 && r.iteration % 250 == 0 {
-                eprint!(" {}", r.iteration);
-            }
+            progress.set(r.iteration as u64);
             !interrupted.load(std::sync::atomic::Ordering::SeqCst)
         })
         .map_err(|e| e.to_string())?;
@@ -65,12 +76,12 @@ pub(crate) fn run(args: &[String]) -> Result<(), String> {
             return Err(e);
         }
         report::write_run(&run, &out, true).map_err(|e| e.to_string())?;
-        eprintln!(
-            " -> {} iterations in {:.0} ms, {}",
+        progress.finish(&format!(
+            "-> {} iterations in {:.0} ms, {}",
             run.records.len(),
             start.elapsed().as_secs_f64() * 1e3,
             folder.display()
-        );
+        ));
         runs.push(run);
     }
     report::write_html(&runs, &out, env!("CARGO_PKG_VERSION")).map_err(|e| e.to_string())?;

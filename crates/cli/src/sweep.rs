@@ -7,7 +7,35 @@ use std::path::PathBuf;
 use sonoservo_sim::Scenario;
 use sonoservo_sim::report::{line_plot_svg, write_atomic};
 use sonoservo_sim::scenario::{Law, builtin};
-use sonoservo_sim::sweep::{Class, SweepSpec, counts, csv, rate_by_size, starts, sweep};
+use sonoservo_sim::sweep::{
+    Class, SweepSpec, counts, csv, rate_by_size, starts, sweep_with_progress,
+};
+
+use crate::args::{at_least_one, positive};
+use crate::progress::Progress;
+
+/// `sonoservo sweep`'s arguments.
+#[derive(Debug, clap::Args)]
+pub(crate) struct SweepArgs {
+    /// Random starts (displacements D, magnitude and direction uniform).
+    #[arg(long, default_value = "200", value_parser = at_least_one)]
+    starts: usize,
+    /// Largest translation of a start, cm.
+    #[arg(long, default_value = "2", value_parser = positive, value_name = "CM")]
+    max_translation: f64,
+    /// Largest rotation of a start, degrees.
+    #[arg(long, default_value = "20", value_parser = positive, value_name = "DEG")]
+    max_rotation: f64,
+    /// Seed of the starts.
+    #[arg(long, default_value = "1")]
+    seed: u64,
+    /// Control steps per run.
+    #[arg(long, default_value = "1000", value_parser = at_least_one)]
+    iterations: usize,
+    /// The output directory (results in DIR/sweep).
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+}
 
 fn scenario(file: &str) -> Result<Scenario, String> {
     let (name, text) = builtin()
@@ -71,39 +99,16 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
     ])
 }
 
-/// Runs `sweep` with the arguments after the command name.
-pub(crate) fn run(args: &[String]) -> Result<(), String> {
-    let mut spec = SweepSpec {
-        starts: 200,
-        max_translation: 0.02,
-        max_rotation: 20f64.to_radians(),
-        seed: 1,
+/// Runs every configuration from the same starts; writes the CSVs, the
+/// plot and the table.
+pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
+    let spec = SweepSpec {
+        starts: args.starts,
+        max_translation: args.max_translation * 0.01,
+        max_rotation: args.max_rotation.to_radians(),
+        seed: args.seed,
     };
-    let mut iterations = 1000;
-    let mut out = PathBuf::from("out");
-    let mut it = args.iter();
-    let num = |name: &str, v: Option<&String>| -> Result<f64, String> {
-        v.and_then(|s| s.parse::<f64>().ok())
-            .filter(|v| v.is_finite() && *v > 0.0)
-            .ok_or(format!("{name} needs a positive number"))
-    };
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--starts" => spec.starts = num("--starts", it.next())? as usize,
-            "--max-translation" => {
-                spec.max_translation = num("--max-translation", it.next())? * 0.01
-            }
-            "--max-rotation" => spec.max_rotation = num("--max-rotation", it.next())?.to_radians(),
-            "--seed" => spec.seed = num("--seed", it.next())? as u64,
-            "--iterations" => iterations = num("--iterations", it.next())? as usize,
-            "--out" => out = PathBuf::from(it.next().ok_or("--out needs a directory")?),
-            other => {
-                return Err(format!(
-                    "sweep: unknown option {other:?} (see sonoservo --help)"
-                ));
-            }
-        }
-    }
+    let (iterations, out) = (args.iterations, args.out);
     let dir = out.join("sweep");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let starts = starts(&spec);
@@ -124,9 +129,10 @@ pub(crate) fn run(args: &[String]) -> Result<(), String> {
     let mut series = Vec::new();
     for (name, sc) in configs(iterations)? {
         let t = std::time::Instant::now();
-        eprint!("{name:<20}");
-        let results = sweep(&sc, &starts).map_err(|e| e.to_string())?;
-        eprintln!(" {:.1} s", t.elapsed().as_secs_f64());
+        let progress = Progress::new(&name, starts.len() as u64, u64::MAX);
+        let results =
+            sweep_with_progress(&sc, &starts, &|_| progress.inc()).map_err(|e| e.to_string())?;
+        progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
         write_atomic(&dir.join(format!("{name}.csv")), csv(&results).as_bytes())
             .map_err(|e| e.to_string())?;
         let rate = sonoservo_sim::sweep::success_rate(&results);

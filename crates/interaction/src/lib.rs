@@ -23,7 +23,7 @@
 //!
 //! No numerical differentiation is used; every matrix is tested against
 //! central finite differences of the exact geometry, moving the probe by the
-//! SE(3) exponential (`tests/tests/interaction.rs`).
+//! SE(3) exponential (`tests/tests/it/interaction.rs`).
 //!
 //! ```
 //! use sonoservo_interaction::Interaction;

@@ -145,19 +145,30 @@ fn with_displacement(base: &Scenario, d: &Isometry3<f64>) -> Scenario {
 
 /// Runs `base` (its displacement replaced) from every start, in parallel.
 pub fn sweep(base: &Scenario, starts: &[Start]) -> Result<Vec<StartResult>, SimError> {
+    sweep_with_progress(base, starts, &|_| {})
+}
+
+/// [`sweep`], calling `done` (from the worker threads) as each start ends.
+pub fn sweep_with_progress(
+    base: &Scenario,
+    starts: &[Start],
+    done: &(dyn Fn(&StartResult) + Sync),
+) -> Result<Vec<StartResult>, SimError> {
     let egg = base.egg().map_err(|e| SimError::Invalid(e.to_string()))?;
     let s_m_o_star = base.desired.to_isometry(&base.units);
     starts
         .par_iter()
         .map(|st| {
             if Section::new(&egg, &(st.displacement * s_m_o_star)).is_err() {
-                return Ok(StartResult {
+                let r = StartResult {
                     start: *st,
                     class: Class::PlaneMisses,
                     iterations: 0,
                     final_translation_error: f64::NAN,
                     final_rotation_error: f64::NAN,
-                });
+                };
+                done(&r);
+                return Ok(r);
             }
             let r = run(&with_displacement(base, &st.displacement), |_| {})?;
             let last = r.records.last();
@@ -168,13 +179,15 @@ pub fn sweep(base: &Scenario, starts: &[Start]) -> Result<Vec<StartResult>, SimE
                 Outcome::Failed(_) => Class::Failed,
                 _ => Class::NotArrived,
             };
-            Ok(StartResult {
+            let r = StartResult {
                 start: *st,
                 class,
                 iterations: r.records.len(),
                 final_translation_error: last.map_or(f64::NAN, |x| x.pose_translation_error),
                 final_rotation_error: last.map_or(f64::NAN, |x| x.pose_rotation_error),
-            })
+            };
+            done(&r);
+            Ok(r)
         })
         .collect()
 }

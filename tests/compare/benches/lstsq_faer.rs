@@ -4,7 +4,7 @@
 //! (m = 18: the paper's 2-image window; 40: 2 contours of 20 points; 500:
 //! 25 contours; 2000). Same matrix, same right-hand side, side by side.
 //!
-//! `cargo bench -p sonoservo-tests --bench lstsq_faer -- --warm-up-time 1 --measurement-time 2`
+//! `cargo bench -p sonoservo-compare --bench lstsq_faer -- --warm-up-time 1 --measurement-time 2`
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};

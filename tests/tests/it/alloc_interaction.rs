@@ -7,9 +7,6 @@ use sonoservo_features::{FeatureOptions, GradientOneOptions, gradient_one_fit_or
 use sonoservo_geometry::{ContourPoint, Egg, PlaneMap, Section, pose::pose_from_rpy};
 use sonoservo_interaction::{Interaction, parameter_jacobian, params_from_pose};
 
-#[global_allocator]
-static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
-
 #[test]
 fn section_contour_fit_and_interaction_do_not_allocate() {
     let egg = Egg::paper();

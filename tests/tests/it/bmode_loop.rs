@@ -1,5 +1,9 @@
-//! Issue 7's closed loop: the paper's task 2 with the features measured
+//! The closed loop on images: the paper's task 2 with the features measured
 //! from synthesised B-mode frames (`scenarios/task2-bmode.toml`).
+//!
+//! The default run takes the first phantoms of each probe; the whole
+//! study (8 linear, 5 convex) is `#[ignore]`d for time, and `.ci/run` runs
+//! it (`cargo test -p sonoservo-tests --test it -- --ignored`).
 
 use sonoservo_sim::scenario::{MeasurementSpec, builtin};
 use sonoservo_sim::{Outcome, Scenario, Summary, run};
@@ -74,12 +78,8 @@ fn with_phantom(file: &str, seed: u64) -> Scenario {
 ///
 /// A median and not one phantom: the final error is the estimate's bias
 /// from the keyframes' speckle, and it moves with any rounding-level
-/// change upstream. The linear probe's phantom 1 alone was at 0.49°
-/// (session 3), then 0.58° after the extraction's fixed-point walks (all
-/// of session 4's changes move the points of the desired view's frame by
-/// at most 3e-5 px, and none of `extract_study`'s statistics); phantom 4
-/// moved from 0.37° to 0.81° and back with such changes. Measured per
-/// phantom: `docs/bmode.md`.
+/// change upstream (by up to ±0.4° on one phantom: `docs/bmode.md`, which
+/// has the numbers per phantom).
 fn assert_median_within_goal(file: &str, n: u64) {
     let runs: Vec<(u64, Summary)> = std::thread::scope(|scope| {
         let threads: Vec<_> = [1u64, 2]
@@ -120,18 +120,33 @@ fn assert_median_within_goal(file: &str, n: u64) {
     assert!(cm <= 0.05 && deg <= 0.5, "median {cm} cm, {deg}°");
 }
 
-/// The linear probe with speckle, phantoms 1–8 (from 1.72 cm and 25.9°
-/// away; peak measured 0.70 cm/s). Measured with this code: medians
-/// 0.010 cm and 0.30°, all eight within the goal.
+/// The linear probe with speckle, phantoms 1–4 (from 1.72 cm and 25.9°
+/// away). Measured: 0.027, 0.006, 0.016, 0.006 cm and 0.497, 0.40, 0.15,
+/// 0.26° (`docs/bmode.md`).
 #[test]
 fn task2_on_speckled_frames_reaches_the_goal() {
+    assert_median_within_goal("task2-bmode.toml", 4);
+}
+
+/// The linear probe, phantoms 1–8: medians 0.010 cm and 0.30°, all eight
+/// within the goal.
+#[test]
+#[ignore = "the whole phantom study (about a minute): .ci/run runs it"]
+fn task2_on_speckled_frames_reaches_the_goal_on_eight_phantoms() {
     assert_median_within_goal("task2-bmode.toml", 8);
 }
 
-/// The curvilinear probe (`task2-bmode-convex.toml`), phantoms 1–5.
-/// Measured with this code: medians 0.021 cm and 0.31°, all five within
-/// the goal.
+/// The curvilinear probe (`task2-bmode-convex.toml`), phantoms 1–3:
+/// 0.014, 0.021, 0.010 cm and 0.29, 0.34, 0.26°.
 #[test]
 fn task2_on_convex_probe_frames_settles() {
+    assert_median_within_goal("task2-bmode-convex.toml", 3);
+}
+
+/// The curvilinear probe, phantoms 1–5: medians 0.021 cm and 0.31°, all
+/// five within the goal.
+#[test]
+#[ignore = "the whole phantom study (about a minute): .ci/run runs it"]
+fn task2_on_convex_probe_frames_settles_on_five_phantoms() {
     assert_median_within_goal("task2-bmode-convex.toml", 5);
 }

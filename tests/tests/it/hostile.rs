@@ -65,7 +65,7 @@ proptest! {
 /// tokens, keys misspelt. Parsing never panics, and every error is one line
 /// that names the file.
 fn mutated_scenario() -> impl Strategy<Value = String> {
-    let base = include_str!("../../scenarios/task3-noise.toml");
+    let base = include_str!("../../../scenarios/task3-noise.toml");
     let lines: Vec<String> = base.lines().map(str::to_string).collect();
     let n = lines.len();
     let token = prop_oneof![

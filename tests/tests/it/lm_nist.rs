@@ -1,5 +1,5 @@
 //! The LM solver on the 19 NIST StRD nonlinear regression sets of
-//! `../shared/data/nist-strd`, both starting points, both damping forms:
+//! `tests/data/nist-strd`, both starting points, both damping forms:
 //! the files are parsed as they are (model formula, starts, certified values,
 //! data) and the results compared digit by digit.
 
@@ -24,8 +24,7 @@ fn the_files_parse_into_their_stated_shapes() {
     assert_eq!(load("Hahn1").data.len(), 236);
     assert_eq!(load("Nelson").data[0].1.len(), 2);
     assert!(load("Nelson").log_response);
-    // The typo we correct for: if the file is fixed, drop `certified_correction`.
-    assert_eq!(load("Roszman1").certified[0], 1.20196866396);
+    assert_eq!(load("Roszman1").certified[0], 2.0196866396e-01);
 }
 
 #[test]
@@ -44,14 +43,13 @@ fn every_set_from_both_starts_matches_the_certified_values() {
         };
         for name in NIST_SETS {
             let d = load(name);
-            // Roszman1's b1 is corrected (see `certified_correction`).
-            let certified = d.certified_values();
+            let certified = &d.certified;
             for (k, start) in d.starts.iter().enumerate() {
                 let r = minimize(&mut d.problem(), DVector::from_vec(start.clone()), &opts)
                     .unwrap_or_else(|e| panic!("{name} start {}: {e}", k + 1));
                 let pd =
                     r.x.iter()
-                        .zip(&certified)
+                        .zip(certified)
                         .map(|(a, b)| digits(*a, *b))
                         .fold(15.0, f64::min);
                 let rd = digits(2.0 * r.cost, d.certified_rss);

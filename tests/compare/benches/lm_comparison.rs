@@ -2,7 +2,7 @@
 //! port) on the same problems, side by side in one run: time by criterion,
 //! and a table of iterations, evaluations and final cost printed first.
 //!
-//! `cargo bench -p sonoservo-tests --bench lm_comparison`
+//! `cargo bench -p sonoservo-compare --bench lm_comparison`
 //!
 //! Both solvers call the same residual and Jacobian code. For the other
 //! crate the results are copied into nalgebra 0.34 types, one copy per

@@ -11,9 +11,6 @@ use sonoservo_geometry::{Egg, Section};
 use sonoservo_sim::bmode::{BMode, BModeOptions};
 use sonoservo_tests::{desired_pose, o_m_b};
 
-#[global_allocator]
-static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
-
 #[test]
 fn a_thousand_steps_from_frames_allocate_nothing() {
     let egg = Egg::paper();

@@ -9,9 +9,6 @@ use sonoservo_sim::measure::Measurement;
 use sonoservo_sim::scenario::Noise;
 use sonoservo_tests::o_m_b;
 
-#[global_allocator]
-static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
-
 #[test]
 fn a_thousand_servo_steps_allocate_nothing() {
     assert_no_allocations(ServoOptions::default());

@@ -1,0 +1,24 @@
+//! sonoservo's end-to-end, property and allocation tests, as one test
+//! binary (each integration-test file would be another link): one module
+//! per concern. Run one with `cargo test -p sonoservo-tests --test it MODULE`.
+
+// Counts allocations per thread, only inside `count_allocations`: the
+// other tests of this binary run as under the system allocator.
+#[global_allocator]
+static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
+
+mod alloc_frame;
+mod alloc_interaction;
+mod alloc_servo;
+mod bmode;
+mod bmode_loop;
+mod estimation;
+mod features;
+mod geometry;
+mod hostile;
+mod interaction;
+mod lm_mgh;
+mod lm_nist;
+mod safety;
+mod sweep;
+mod tasks;
