@@ -107,6 +107,10 @@ impl Gain {
 
 /// Velocity limits. Whenever any is exceeded the whole twist is scaled down
 /// by one factor, so its direction is kept.
+///
+/// The default is [`Saturation::PROBE_ON_TISSUE`]: 2 cm/s and 20°/s in
+/// norm. [`Saturation::UNLIMITED`] is the paper's setting, an explicit
+/// opt-out.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Saturation {
@@ -121,18 +125,58 @@ pub struct Saturation {
 }
 
 impl Default for Saturation {
-    /// No limits (∞): the paper's laws unmodified.
+    /// [`Saturation::PROBE_ON_TISSUE`].
     fn default() -> Self {
-        Self {
-            max_linear_component: f64::INFINITY,
-            max_angular_component: f64::INFINITY,
-            max_linear_norm: f64::INFINITY,
-            max_angular_norm: f64::INFINITY,
-        }
+        Self::PROBE_ON_TISSUE
     }
 }
 
 impl Saturation {
+    /// The recommended limits for a probe held on a patient: ‖v‖ ≤ 2 cm/s
+    /// and ‖ω‖ ≤ 20°/s. Hand-held scanning moves a probe at about 1 cm/s;
+    /// twice that leaves the servo room to correct while a lost contact or
+    /// a wrong estimate can move the probe at most 0.8 mm and 0.8° in one
+    /// 40 ms period. The paper's tasks peak at 1.2 cm/s (ESM) when
+    /// they converge.
+    pub const PROBE_ON_TISSUE: Self = Self {
+        max_linear_component: f64::INFINITY,
+        max_angular_component: f64::INFINITY,
+        max_linear_norm: 0.02,
+        max_angular_norm: 20.0 * std::f64::consts::PI / 180.0,
+    };
+
+    /// No limits (∞): the paper's laws unmodified. An explicit opt-out.
+    pub const UNLIMITED: Self = Self {
+        max_linear_component: f64::INFINITY,
+        max_angular_component: f64::INFINITY,
+        max_linear_norm: f64::INFINITY,
+        max_angular_norm: f64::INFINITY,
+    };
+
+    /// Whether any limit is finite.
+    pub fn is_limited(&self) -> bool {
+        [
+            self.max_linear_component,
+            self.max_angular_component,
+            self.max_linear_norm,
+            self.max_angular_norm,
+        ]
+        .iter()
+        .any(|v| v.is_finite())
+    }
+
+    /// Whether `v` is within every limit, with a relative slack of `rel`
+    /// for rounding (`1e-12` is plenty for a twist this type scaled).
+    pub fn admits(&self, v: &Vector6<f64>, rel: f64) -> bool {
+        let lin = v.fixed_rows::<3>(0);
+        let ang = v.fixed_rows::<3>(3);
+        let within = |value: f64, limit: f64| value <= limit * (1.0 + rel);
+        within(lin.amax(), self.max_linear_component)
+            && within(ang.amax(), self.max_angular_component)
+            && within(lin.norm(), self.max_linear_norm)
+            && within(ang.norm(), self.max_angular_norm)
+    }
+
     /// Checks that every limit is positive (∞ allowed).
     pub fn validate(&self) -> Result<(), ControlError> {
         for (name, v) in [
@@ -163,6 +207,73 @@ impl Saturation {
             .min(ratio(lin.norm(), self.max_linear_norm))
             .min(ratio(ang.norm(), self.max_angular_norm));
         (v * k, k)
+    }
+}
+
+/// A bound on the twist's change from one period to the next: the
+/// commanded twist moves from the previous one by at most
+/// `max_linear·period` (m/s) and `max_angular·period` (rad/s), both parts
+/// scaled by one factor so the change keeps its direction.
+///
+/// Applied after the velocity limits, it keeps the twist within them (the
+/// result lies between two twists that are). Stops are exempt: a servo that
+/// stops commands zero at once.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccelerationLimit {
+    /// Largest ‖dv/dt‖, m/s².
+    pub max_linear: f64,
+    /// Largest ‖dω/dt‖, rad/s².
+    pub max_angular: f64,
+    /// The control period the twist is held for, s.
+    pub period: f64,
+}
+
+impl AccelerationLimit {
+    /// The recommended bound: 0.1 m/s² and 100°/s², so that
+    /// [`Saturation::PROBE_ON_TISSUE`]'s speeds are reached from rest in
+    /// 0.2 s (5 periods at 25 frames a second), never in one jump.
+    pub const PROBE_ON_TISSUE: Self = Self {
+        max_linear: 0.1,
+        max_angular: 100.0 * std::f64::consts::PI / 180.0,
+        period: 0.04,
+    };
+
+    /// Checks that the bounds and the period are positive (∞ allowed for
+    /// the bounds).
+    pub fn validate(&self) -> Result<(), ControlError> {
+        for (name, v) in [
+            ("max_linear_acceleration", self.max_linear),
+            ("max_angular_acceleration", self.max_angular),
+        ] {
+            if !(v > 0.0) {
+                return Err(ControlError::InvalidOption {
+                    name,
+                    value: v,
+                    reason: "must be positive (inf for no limit)",
+                });
+            }
+        }
+        if !(self.period.is_finite() && self.period > 0.0) {
+            return Err(ControlError::InvalidOption {
+                name: "acceleration period",
+                value: self.period,
+                reason: "must be finite and positive",
+            });
+        }
+        Ok(())
+    }
+
+    /// `v` moved toward `previous` until the change meets the bound, and
+    /// the factor applied to the change (1 = none).
+    pub fn apply(&self, previous: &Vector6<f64>, v: &Vector6<f64>) -> (Vector6<f64>, f64) {
+        let d = v - previous;
+        let ratio = |value: f64, limit: f64| if value > limit { limit / value } else { 1.0 };
+        let k = ratio(d.fixed_rows::<3>(0).norm(), self.max_linear * self.period).min(ratio(
+            d.fixed_rows::<3>(3).norm(),
+            self.max_angular * self.period,
+        ));
+        (previous + d * k, k)
     }
 }
 

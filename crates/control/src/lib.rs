@@ -21,7 +21,7 @@
 pub mod law;
 mod servo;
 
-pub use law::{Gain, InteractionChoice, Saturation};
+pub use law::{AccelerationLimit, Gain, InteractionChoice, Saturation};
 pub use servo::{
     Command, Desired, Residuals, SectionGuard, Servo, ServoOptions, StepOutput, StopReason,
     TaskFeatures, Watchdog,

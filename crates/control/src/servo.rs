@@ -11,7 +11,10 @@ use sonoservo_geometry::Egg;
 use sonoservo_interaction::{InteractionMatrix, SectionModel};
 
 use crate::ControlError;
-use crate::law::{Gain, InteractionChoice, Saturation, combination_matrix, task_function, twist};
+use crate::law::{
+    AccelerationLimit, Gain, InteractionChoice, Saturation, combination_matrix, task_function,
+    twist,
+};
 
 /// The view to reach.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -110,7 +113,13 @@ pub struct Watchdog {
     pub growth_steps: usize,
     /// Stop when the law asks for more than this multiple of a velocity
     /// limit (before saturation): a law that far outside its envelope is
-    /// diverging, not accelerating. Default 10 (only active with limits).
+    /// diverging, not accelerating. It acts whenever a limit is set, as it
+    /// is by default ([`Saturation::PROBE_ON_TISSUE`]).
+    ///
+    /// Default 50. Against the default limits the paper's task 2 asks for
+    /// 10.4× in its first step (the initial estimate of `bMo` is 0.9 cm and
+    /// 39° off) and task 1's classical law for 18.3×, and both then
+    /// converge; runs that diverge ask for hundreds.
     pub max_overshoot: f64,
 }
 
@@ -118,7 +127,7 @@ impl Default for Watchdog {
     fn default() -> Self {
         Self {
             growth_steps: 0,
-            max_overshoot: 10.0,
+            max_overshoot: 50.0,
         }
     }
 }
@@ -174,6 +183,13 @@ pub struct Command {
 }
 
 /// Options of [`Servo`].
+///
+/// `ServoOptions::default()` is the recommended, safe configuration: the ESM
+/// law with on-line estimation, velocity limits of 2 cm/s and 20°/s
+/// ([`Saturation::PROBE_ON_TISSUE`]), a bound on the twist's change
+/// ([`AccelerationLimit::PROBE_ON_TISSUE`]) and the watchdog acting on
+/// them. [`ServoOptions::paper`] is the paper's unlimited setting, an
+/// explicit opt-out.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServoOptions {
@@ -181,8 +197,11 @@ pub struct ServoOptions {
     pub interaction: InteractionChoice,
     /// The gain. Default: constant 0.64 s⁻¹ (SPEC.md).
     pub gain: Gain,
-    /// Velocity limits. Default: none.
+    /// Velocity limits. Default: [`Saturation::PROBE_ON_TISSUE`].
     pub saturation: Saturation,
+    /// The bound on the twist's change per period (None: unbounded).
+    /// Default: [`AccelerationLimit::PROBE_ON_TISSUE`].
+    pub acceleration: Option<AccelerationLimit>,
     /// Estimate `bMo` on line (eq. 14–18); if false, the initial `bMo` is
     /// taken as known and kept.
     pub estimate_online: bool,
@@ -217,7 +236,8 @@ impl Default for ServoOptions {
         Self {
             interaction: InteractionChoice::Mean,
             gain: Gain::Constant { lambda: 0.64 },
-            saturation: Saturation::default(),
+            saturation: Saturation::PROBE_ON_TISSUE,
+            acceleration: Some(AccelerationLimit::PROBE_ON_TISSUE),
             estimate_online: true,
             estimator: EstimatorOptions::default(),
             features: FeatureOptions::default(),
@@ -228,6 +248,19 @@ impl Default for ServoOptions {
             contour_points: 20,
             watchdog: Watchdog::default(),
             section_guard: None,
+        }
+    }
+}
+
+impl ServoOptions {
+    /// The paper's setting: the defaults without velocity limits or the
+    /// acceleration bound (so the watchdog's velocity test never acts).
+    /// For reproducing the paper, not for a probe on a patient.
+    pub fn paper() -> Self {
+        Self {
+            saturation: Saturation::UNLIMITED,
+            acceleration: None,
+            ..Self::default()
         }
     }
 }
@@ -243,6 +276,9 @@ pub struct StepOutput {
     pub saturation_factor: f64,
     /// The factor the section guard applied (1 = none, or no guard).
     pub section_factor: f64,
+    /// The factor the acceleration bound applied to the twist's change
+    /// (1 = none, or no bound).
+    pub acceleration_factor: f64,
     /// The task function `e = C·(s − s*)`, features in
     /// [`ServoOptions::feature_unit`].
     pub e: Vector6<f64>,
@@ -291,6 +327,9 @@ pub struct Servo {
     row_weights: [f64; 9],
     /// `s*` in the feature unit.
     s_star_k: Features,
+    /// The twist last returned (zero after a stop): the acceleration
+    /// bound's reference.
+    last_twist: Vector6<f64>,
     /// `‖e‖` of the last step and how many steps in a row it grew.
     last_e: Option<f64>,
     growth: usize,
@@ -316,6 +355,9 @@ impl Servo {
     ) -> Result<Self, ControlError> {
         opts.gain.validate()?;
         opts.saturation.validate()?;
+        if let Some(a) = &opts.acceleration {
+            a.validate()?;
+        }
         if !(opts.convergence_threshold.is_finite() && opts.convergence_threshold >= 0.0) {
             return Err(ControlError::InvalidOption {
                 name: "convergence_threshold",
@@ -357,6 +399,7 @@ impl Servo {
             pose,
             row_weights,
             cache: None,
+            last_twist: Vector6::zeros(),
             last_e: None,
             growth: 0,
             stopped: false,
@@ -392,13 +435,16 @@ impl Servo {
         points: Option<&[Point2<f64>]>,
         s_m_b: &Isometry3<f64>,
     ) -> Command {
-        let stop = |reason| Command {
-            twist: Vector6::zeros(),
-            output: None,
-            stop: Some(reason),
+        let stop = |servo: &mut Self, reason| {
+            servo.last_twist = Vector6::zeros();
+            Command {
+                twist: Vector6::zeros(),
+                output: None,
+                stop: Some(reason),
+            }
         };
         if self.stopped {
-            return stop(StopReason::Stopped);
+            return stop(self, StopReason::Stopped);
         }
         let result = match (points, s) {
             (Some(p), _) => self.step_contour(p, s_m_b),
@@ -409,7 +455,7 @@ impl Servo {
             Ok(o) => o,
             Err(e) => {
                 self.stopped = true;
-                return stop(StopReason::Error(e));
+                return stop(self, StopReason::Error(e));
             }
         };
         let e = out.e.norm();
@@ -421,12 +467,12 @@ impl Servo {
         let w = self.opts.watchdog;
         if w.growth_steps > 0 && self.growth >= w.growth_steps {
             self.stopped = true;
-            return stop(StopReason::Diverging { steps: self.growth });
+            return stop(self, StopReason::Diverging { steps: self.growth });
         }
         let factor = 1.0 / out.saturation_factor;
         if factor > w.max_overshoot {
             self.stopped = true;
-            return stop(StopReason::VelocityPeak { factor });
+            return stop(self, StopReason::VelocityPeak { factor });
         }
         Command {
             twist: out.twist,
@@ -435,9 +481,11 @@ impl Servo {
         }
     }
 
-    /// Re-arms the servo after a stop (the estimate is kept).
+    /// Re-arms the servo after a stop (the estimate is kept); the next
+    /// twist starts from rest.
     pub fn reset(&mut self) {
         self.stopped = false;
+        self.last_twist = Vector6::zeros();
         self.growth = 0;
         self.last_e = None;
     }
@@ -539,15 +587,23 @@ impl Servo {
             &e,
         )?;
         let (twist, saturation_factor) = self.opts.saturation.apply(&unlimited);
+        // From the last twist within the bound, then the guard, which only
+        // slows the probe down (toward rest, never past the limits).
+        let (twist, acceleration_factor) = match &self.opts.acceleration {
+            Some(a) => a.apply(&self.last_twist, &twist),
+            None => (twist, 1.0),
+        };
         let (twist, section_factor) = match self.opts.section_guard {
             Some(g) => g.apply(&self.egg, s_m_b, &b_m_o, twist),
             None => (twist, 1.0),
         };
+        self.last_twist = twist;
         Ok(StepOutput {
             twist,
             unlimited,
             saturation_factor,
             section_factor,
+            acceleration_factor,
             converged: e.norm() <= self.opts.convergence_threshold,
             e,
             lambda,

@@ -674,8 +674,9 @@ pub fn write_html(runs: &[Run], dir: &Path, version: &str) -> Result<(), SimErro
         let n = esc(&r.scenario.name);
         let _ = write!(
             h,
-            "<h2 id=\"{n}\">{}</h2><p>Log: <a href=\"{n}/log.csv\">{n}/log.csv</a></p><div>",
-            esc(&r.scenario.title)
+            "<h2 id=\"{n}\">{}</h2><p>Log: <a href=\"{n}/log.csv\">{n}/log.csv</a>. Safety: {}.</p><div>",
+            esc(&r.scenario.title),
+            esc(&r.scenario.safety_text())
         );
         for (file, _) in plots(r) {
             let _ = write!(h, "<img src=\"{n}/{file}\" alt=\"{file}\">");

@@ -143,6 +143,7 @@ pub fn run_until(
             interaction: scenario.control.law.choice(),
             gain: scenario.gain(),
             saturation: scenario.saturation(),
+            acceleration: scenario.acceleration(),
             estimate_online: scenario.estimation.online,
             convergence_threshold: scenario.control.convergence.0,
             task_features: scenario.control.task_features,

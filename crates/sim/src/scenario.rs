@@ -5,7 +5,7 @@ use std::path::Path;
 
 use nalgebra::{Isometry3, Vector3};
 use serde::{Deserialize, Serialize};
-use sonoservo_control::{Gain, InteractionChoice, Saturation};
+use sonoservo_control::{AccelerationLimit, Gain, InteractionChoice, Saturation};
 use sonoservo_geometry::{Egg, pose::pose_from_rpy};
 
 use crate::SimError;
@@ -25,6 +25,53 @@ impl<'de> Deserialize<'de> for Positive {
                 "{v} must be a finite number greater than 0"
             )))
         }
+    }
+}
+
+/// A table of settings, or the word `"none"` to switch them off
+/// (`limits = "none"`: the paper's unlimited servo).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum OrNone<T> {
+    /// `"none"`.
+    None,
+    /// The settings.
+    Some(T),
+}
+
+impl<T: Serialize> Serialize for OrNone<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            OrNone::None => s.serialize_str("none"),
+            OrNone::Some(t) => t.serialize(s),
+        }
+    }
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for OrNone<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V<T>(std::marker::PhantomData<T>);
+        impl<'de, T: Deserialize<'de>> serde::de::Visitor<'de> for V<T> {
+            type Value = OrNone<T>;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a table or \"none\"")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<Self::Value, E> {
+                if v == "none" {
+                    Ok(OrNone::None)
+                } else {
+                    Err(E::custom(format!(
+                        "expected a table or \"none\", found \"{v}\""
+                    )))
+                }
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                m: A,
+            ) -> Result<Self::Value, A::Error> {
+                T::deserialize(serde::de::value::MapAccessDeserializer::new(m)).map(OrNone::Some)
+            }
+        }
+        d.deserialize_any(V(std::marker::PhantomData))
     }
 }
 
@@ -204,14 +251,22 @@ pub struct ControlSpec {
     /// Stop when `‖e‖` (SI feature units) falls below this.
     pub convergence: Positive,
     /// Velocity limits, in the file's length unit per second and angle unit
-    /// per second (absent: none).
+    /// per second. Absent: the recommended 2 cm/s and 20°/s in norm
+    /// (`Saturation::PROBE_ON_TISSUE`); a table overrides the limits it
+    /// names; `"none"`: no limits (the paper's setting).
     #[serde(default)]
-    pub limits: Option<LimitsSpec>,
+    pub limits: Option<OrNone<LimitsSpec>>,
+    /// The bound on the twist's change, in the file's length and angle
+    /// units per second squared. Absent: the recommended 10 cm/s² and
+    /// 100°/s² (`AccelerationLimit::PROBE_ON_TISSUE`); `"none"`: unbounded
+    /// (the paper's setting).
+    #[serde(default)]
+    pub acceleration: Option<OrNone<AccelerationSpec>>,
     /// Features in the task function: `measured` (the paper) or `predicted`
     /// from the estimated `bMo`.
     #[serde(default)]
     pub task_features: sonoservo_control::TaskFeatures,
-    /// The divergence watchdog (default: a law asking for 10× a velocity
+    /// The divergence watchdog (default: a law asking for 50× a velocity
     /// limit stops the servo; the growth test is off, see
     /// `sonoservo_control::Watchdog`).
     #[serde(default)]
@@ -278,6 +333,16 @@ pub struct LimitsSpec {
     pub linear_norm: Option<Positive>,
     /// Largest rotational norm.
     pub angular_norm: Option<Positive>,
+}
+
+/// The acceleration bound in file units.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccelerationSpec {
+    /// Largest ‖dv/dt‖, file length unit per s².
+    pub linear: Positive,
+    /// Largest ‖dω/dt‖, file angle unit per s².
+    pub angular: Positive,
 }
 
 /// Noise distribution of the contour points.
@@ -509,8 +574,11 @@ impl Scenario {
 
     /// The velocity limits in SI units.
     pub fn saturation(&self) -> Saturation {
-        let mut s = Saturation::default();
-        if let Some(l) = self.control.limits {
+        let mut s = Saturation::PROBE_ON_TISSUE;
+        if let Some(OrNone::None) = self.control.limits {
+            return Saturation::UNLIMITED;
+        }
+        if let Some(OrNone::Some(l)) = self.control.limits {
             let (k, a) = (self.units.length.metres(), self.units.angle.radians());
             if let Some(v) = l.linear_component {
                 s.max_linear_component = v.0 * k;
@@ -526,6 +594,57 @@ impl Scenario {
             }
         }
         s
+    }
+}
+
+impl Scenario {
+    /// The velocity limits and the acceleration bound in words, for
+    /// reports: the paper's unlimited setting is named as the opt-out it is.
+    pub fn safety_text(&self) -> String {
+        let sat = self.saturation();
+        let limits = if sat.is_limited() {
+            let mut parts = Vec::new();
+            let (cm, deg) = (100.0, 180.0 / std::f64::consts::PI);
+            for (name, v, k, unit) in [
+                ("|v|", sat.max_linear_norm, cm, "cm/s"),
+                ("|ω|", sat.max_angular_norm, deg, "°/s"),
+                ("each v component", sat.max_linear_component, cm, "cm/s"),
+                ("each ω component", sat.max_angular_component, deg, "°/s"),
+            ] {
+                if v.is_finite() {
+                    parts.push(format!("{name} ≤ {} {unit}", v * k));
+                }
+            }
+            format!("velocity limits {}", parts.join(", "))
+        } else {
+            "no velocity limits (the paper's setting, an explicit opt-out)".to_string()
+        };
+        let acceleration = match self.acceleration() {
+            Some(a) => format!(
+                "acceleration ≤ {} cm/s² and {} °/s²",
+                a.max_linear * 100.0,
+                a.max_angular.to_degrees()
+            ),
+            None => "no acceleration bound".to_string(),
+        };
+        format!("{limits}; {acceleration}")
+    }
+
+    /// The acceleration bound in SI units, over the scenario's period.
+    pub fn acceleration(&self) -> Option<AccelerationLimit> {
+        let period = self.control.dt.0;
+        match self.control.acceleration {
+            None => Some(AccelerationLimit {
+                period,
+                ..AccelerationLimit::PROBE_ON_TISSUE
+            }),
+            Some(OrNone::None) => None,
+            Some(OrNone::Some(a)) => Some(AccelerationLimit {
+                max_linear: a.linear.0 * self.units.length.metres(),
+                max_angular: a.angular.0 * self.units.angle.radians(),
+                period,
+            }),
+        }
     }
 }
 

@@ -5,7 +5,7 @@
 use nalgebra::{Isometry3, Point2, Vector6};
 use sonoservo_control::Gain;
 use sonoservo_control::{
-    Desired, Residuals, Saturation, Servo, ServoOptions, StopReason, Watchdog,
+    AccelerationLimit, Desired, Residuals, Saturation, Servo, ServoOptions, StopReason, Watchdog,
 };
 use sonoservo_features::{Features, features};
 use sonoservo_geometry::{Egg, Section, pose::se3_exp, section_coefficients};
@@ -45,6 +45,59 @@ fn feature_loss_gives_zero_twist_in_that_step_and_latches() {
     // No measurement at all is a stop too.
     let none = sv.command(None, None, &b_m_s.inverse());
     assert_eq!(none.twist, Vector6::zeros());
+}
+
+#[test]
+fn the_defaults_are_safe_and_the_paper_opts_out() {
+    let d = ServoOptions::default();
+    assert_eq!(d.saturation, Saturation::PROBE_ON_TISSUE);
+    assert!(d.saturation.max_linear_norm <= 0.02 && d.saturation.max_angular_norm <= 0.35);
+    assert_eq!(d.acceleration, Some(AccelerationLimit::PROBE_ON_TISSUE));
+    assert!(d.watchdog.max_overshoot.is_finite());
+    assert_eq!(Saturation::default(), Saturation::PROBE_ON_TISSUE);
+    let p = ServoOptions::paper();
+    assert!(!p.saturation.is_limited() && p.acceleration.is_none());
+}
+
+/// With the defaults, every twist of the paper's task 2 (on-line
+/// estimation from its wrong initial estimate) and of higher gains stays
+/// within the limits, and changes by at most the bound from one period to
+/// the next, from rest. A stop (the watchdog's, at high gains) is zero.
+#[test]
+fn default_twists_stay_within_the_limits_and_the_acceleration_bound() {
+    for lambda in [0.64, 2.0, 5.0, 40.0] {
+        let opts = ServoOptions {
+            gain: Gain::Constant { lambda },
+            ..ServoOptions::default()
+        };
+        let (lim, acc) = (opts.saturation, AccelerationLimit::PROBE_ON_TISSUE);
+        let (mut sv, mut b_m_s) = servo(opts);
+        let mut previous = Vector6::zeros();
+        let mut moved = 0.0;
+        for k in 0..300 {
+            let cmd = sv.command(Some(&seen(&b_m_s)), None, &b_m_s.inverse());
+            let v = cmd.twist;
+            if cmd.stop.is_some() {
+                assert_eq!(v, Vector6::zeros());
+                assert!(lambda > 1.0, "λ={lambda} step {k}: {:?}", cmd.stop);
+                break;
+            }
+            assert!(lim.admits(&v, 1e-12), "λ={lambda} step {k}: {v}");
+            let d = v - previous;
+            let slack = 1.0 + 1e-12;
+            assert!(
+                d.fixed_rows::<3>(0).norm() <= acc.max_linear * acc.period * slack,
+                "λ={lambda} step {k}: Δv {d}"
+            );
+            assert!(d.fixed_rows::<3>(3).norm() <= acc.max_angular * acc.period * slack);
+            moved += v.norm();
+            previous = v;
+            b_m_s *= se3_exp(&(v * 0.04));
+        }
+        if lambda < 1.0 {
+            assert!(moved > 0.0, "λ={lambda}: the servo moved");
+        }
+    }
 }
 
 #[test]
@@ -88,9 +141,12 @@ fn limits_hold_on_every_output_whatever_the_gain() {
         max_angular_norm: 0.08,
     };
     for lambda in [0.64, 10.0, 1000.0] {
+        // No acceleration bound here, so that the twist is the law's
+        // scaled (the bound's own test is below).
         let opts = ServoOptions {
             gain: Gain::Constant { lambda },
             saturation: limits,
+            acceleration: None,
             watchdog: Watchdog {
                 growth_steps: 0,
                 max_overshoot: f64::INFINITY,
@@ -228,4 +284,50 @@ fn the_section_guard_halves_twists_that_leave_the_egg() {
     // Towards the egg, nothing changes.
     let (v, f) = guard.apply(&egg, &s_m_b, &b_m_o, -away);
     assert_eq!((v, f), (-away, 1.0));
+}
+
+/// A scenario without `limits` gets the safe defaults; `"none"` is the
+/// paper's opt-out; anything else is a one-line error naming the line.
+#[test]
+fn scenario_limits_default_to_safe_and_opt_out_by_name() {
+    use sonoservo_sim::Scenario;
+    let base = include_str!("../../../scenarios/task2-esm-estimation.toml");
+    let paper = Scenario::from_toml("paper", base).unwrap();
+    assert!(!paper.saturation().is_limited() && paper.acceleration().is_none());
+    assert!(
+        paper.safety_text().contains("opt-out"),
+        "{}",
+        paper.safety_text()
+    );
+    let safe_text = base
+        .replace("limits = \"none\"\n", "")
+        .replace("acceleration = \"none\"\n", "");
+    let safe = Scenario::from_toml("safe", &safe_text).unwrap();
+    assert_eq!(safe.saturation(), Saturation::PROBE_ON_TISSUE);
+    let a = safe.acceleration().unwrap();
+    assert_eq!(a.period, 0.04);
+    assert_eq!(a.max_linear, AccelerationLimit::PROBE_ON_TISSUE.max_linear);
+    // A table overrides what it names; the rest keeps the safe values.
+    let one = safe_text.replace(
+        "convergence = 1e-11",
+        "convergence = 1e-11\nlimits = { linear_norm = 1.0 }\nacceleration = { linear = 5.0, angular = 50.0 }",
+    );
+    let one = Scenario::from_toml("one", &one).unwrap();
+    assert!((one.saturation().max_linear_norm - 0.01).abs() < 1e-15);
+    assert_eq!(
+        one.saturation().max_angular_norm,
+        Saturation::PROBE_ON_TISSUE.max_angular_norm
+    );
+    assert!((one.acceleration().unwrap().max_linear - 0.05).abs() < 1e-15);
+    let bad = base.replace("limits = \"none\"", "limits = \"off\"");
+    let e = Scenario::from_toml("bad", &bad).unwrap_err().to_string();
+    assert!(
+        e.contains("line") && e.contains("none") && !e.contains('\n'),
+        "{e}"
+    );
+    // Safe defaults on the paper's task 2: every twist within the limits.
+    let r = sonoservo_sim::run(&safe, |_| {}).unwrap();
+    assert!(r.outcome.arrived(), "{:?}", r.outcome);
+    let lim = safe.saturation();
+    assert!(r.records.iter().all(|x| lim.admits(&x.v, 1e-12)));
 }
