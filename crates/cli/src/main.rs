@@ -28,6 +28,7 @@ mod progress;
 mod render;
 mod run;
 mod sweep;
+mod sweep_views;
 mod views;
 
 use nalgebra::{Isometry3, Vector3};

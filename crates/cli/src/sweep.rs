@@ -32,12 +32,22 @@ pub(crate) struct SweepArgs {
     /// Control steps per run.
     #[arg(long, default_value = "1000", value_parser = at_least_one)]
     iterations: usize,
-    /// The output directory (results in DIR/sweep).
+    /// The output directory (results in DIR/sweep, or DIR/sweep-views).
     #[arg(long, default_value = "out")]
     out: PathBuf,
+    /// Random eggs, desired views, object poses and initial estimates too,
+    /// not only random starts from the paper's view (--starts samples).
+    #[arg(long)]
+    random_views: bool,
+    /// With --random-views: the study from a TOML file (units stated; see
+    /// `sonoservo_sim::random_views::StudyFile`); it replaces --starts,
+    /// --seed, --max-translation, --max-rotation and, if it says,
+    /// --iterations.
+    #[arg(long, value_name = "FILE.toml", requires = "random_views")]
+    study: Option<PathBuf>,
 }
 
-fn scenario(file: &str) -> Result<Scenario, String> {
+pub(crate) fn scenario(file: &str) -> Result<Scenario, String> {
     let (name, text) = builtin()
         .into_iter()
         .find(|(n, _)| *n == file)
@@ -102,6 +112,9 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
 /// Runs every configuration from the same starts; writes the CSVs, the
 /// plot and the table.
 pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
+    if args.random_views {
+        return crate::sweep_views::run(args.into());
+    }
     let spec = SweepSpec {
         starts: args.starts,
         max_translation: args.max_translation * 0.01,
@@ -160,4 +173,18 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
     println!("\n{table}");
     println!("outputs: {}", dir.display());
     Ok(())
+}
+
+impl From<SweepArgs> for crate::sweep_views::ViewArgs {
+    fn from(a: SweepArgs) -> Self {
+        Self {
+            samples: a.starts,
+            max_translation: a.max_translation,
+            max_rotation: a.max_rotation,
+            seed: a.seed,
+            iterations: a.iterations,
+            out: a.out,
+            study: a.study,
+        }
+    }
 }

@@ -13,7 +13,9 @@
 //!   stop on convergence, on the iteration limit or on a failure (recorded
 //!   with its reason), and a summary;
 //! - [`report`]: CSV logs, SVG plots in the paper's layout and an HTML report;
-//! - [`sweep`]: the convergence basin by Monte Carlo over random starts, in parallel;
+//! - [`sweep`]: the convergence basin by Monte Carlo over random starts, in
+//!   parallel; [`random_views`]: the same over random eggs, desired views,
+//!   object poses and initial estimates;
 //! - [`bmode`]: B-mode frame synthesis; [`image_io`]: PNG/PGM input and
 //!   contour overlays;
 //! - [`Rng`]: the seeded noise source.
@@ -22,6 +24,7 @@
 pub mod bmode;
 pub mod image_io;
 pub mod measure;
+pub mod random_views;
 pub mod report;
 mod rng;
 pub mod runner;

@@ -13,7 +13,7 @@ use sonoservo_geometry::{
 
 use crate::SimError;
 use crate::rng::Rng;
-use crate::runner::{Outcome, run};
+use crate::runner::{Outcome, Run, run};
 use crate::scenario::{PoseSpec, Scenario};
 
 /// The random starts.
@@ -47,40 +47,80 @@ pub struct Start {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Class {
-    /// Within the arrival tolerance (converged or settled).
-    Arrived,
-    /// The initial image plane does not cut the egg: not a servo failure.
+    /// `e` vanished within the arrival tolerance.
+    Converged,
+    /// The iteration limit came first, within the arrival tolerance.
+    Settled,
+    /// The initial image plane does not cut the egg: not a servo failure,
+    /// counted apart.
     PlaneMisses,
     /// The section was lost during the run.
     SectionLost,
-    /// `e` vanished away from the goal.
+    /// `e` vanished away from the goal (never counted as a success).
     FalseConvergence,
     /// The iteration limit came first, away from the goal.
     NotArrived,
+    /// A commanded twist exceeded the scenario's velocity limits (whatever
+    /// the end: such a run is never a success).
+    LimitViolation,
+    /// The watchdog stopped the servo (zero twist): a law asking far more
+    /// than the limits, or `‖e‖` growing.
+    SafeStop,
     /// Another step failure.
     Failed,
 }
 
 impl Class {
     /// All classes, in report order.
-    pub const ALL: [Class; 6] = [
-        Class::Arrived,
+    pub const ALL: [Class; 9] = [
+        Class::Converged,
+        Class::Settled,
         Class::PlaneMisses,
         Class::SectionLost,
         Class::FalseConvergence,
         Class::NotArrived,
+        Class::LimitViolation,
+        Class::SafeStop,
         Class::Failed,
     ];
 
     /// The name used in CSV files and tables.
     pub fn name(self) -> &'static str {
         match self {
-            Class::Arrived => "arrived",
+            Class::Converged => "converged",
+            Class::Settled => "settled",
             Class::PlaneMisses => "plane_misses",
             Class::SectionLost => "section_lost",
             Class::FalseConvergence => "false_convergence",
-            Class::NotArrived => "not_arrived",
+            Class::NotArrived => "iteration_limit",
+            Class::LimitViolation => "limit_violation",
+            Class::SafeStop => "safe_stop",
             Class::Failed => "failed",
+        }
+    }
+
+    /// A success: converged or settled within the tolerance.
+    pub fn arrived(self) -> bool {
+        matches!(self, Class::Converged | Class::Settled)
+    }
+
+    /// The class of a finished run: a twist above the scenario's limits
+    /// first, then how it ended.
+    pub fn of(run: &Run) -> Class {
+        let limits = run.scenario.saturation();
+        if run.records.iter().any(|r| !limits.admits(&r.v, 1e-9)) {
+            return Class::LimitViolation;
+        }
+        match &run.outcome {
+            Outcome::Converged => Class::Converged,
+            Outcome::Settled => Class::Settled,
+            Outcome::FalseConvergence => Class::FalseConvergence,
+            Outcome::Failed(why) if why.contains("section lost") => Class::SectionLost,
+            Outcome::Failed(why) if why.contains("velocity peak") || why.contains("diverging") => {
+                Class::SafeStop
+            }
+            Outcome::Failed(_) => Class::Failed,
+            _ => Class::NotArrived,
         }
     }
 }
@@ -172,13 +212,7 @@ pub fn sweep_with_progress(
             }
             let r = run(&with_displacement(base, &st.displacement), |_| {})?;
             let last = r.records.last();
-            let class = match &r.outcome {
-                o if o.arrived() => Class::Arrived,
-                Outcome::FalseConvergence => Class::FalseConvergence,
-                Outcome::Failed(why) if why.contains("section lost") => Class::SectionLost,
-                Outcome::Failed(_) => Class::Failed,
-                _ => Class::NotArrived,
-            };
+            let class = Class::of(&r);
             let r = StartResult {
                 start: *st,
                 class,
@@ -206,7 +240,7 @@ pub fn success_rate(results: &[StartResult]) -> f64 {
         .iter()
         .filter(|r| r.class != Class::PlaneMisses)
         .count();
-    let ok = results.iter().filter(|r| r.class == Class::Arrived).count();
+    let ok = results.iter().filter(|r| r.class.arrived()).count();
     if valid == 0 {
         f64::NAN
     } else {
@@ -264,7 +298,7 @@ pub fn rate_by_size(
                     s >= lo && (s < hi || (b + 1 == bins && s <= hi))
                 })
                 .collect();
-            let ok = inbin.iter().filter(|r| r.class == Class::Arrived).count();
+            let ok = inbin.iter().filter(|r| r.class.arrived()).count();
             let rate = if inbin.is_empty() {
                 f64::NAN
             } else {

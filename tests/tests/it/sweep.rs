@@ -86,3 +86,57 @@ fn the_robust_method_arrives_from_99_percent_of_the_basin() {
     assert!(rate >= 0.99, "success {rate}");
     assert!(all.iter().all(|r| r.class != Class::FalseConvergence));
 }
+
+/// The sweep over random eggs and views: reproducible, every sample
+/// classified, and with the safe defaults no commanded twist above the
+/// limits in any run (the limit-violation class stays empty), while the
+/// paper's unlimited servo does exceed them on some samples.
+#[test]
+fn random_views_are_reproducible_and_the_safe_defaults_hold_every_twist() {
+    use sonoservo_sim::random_views::{RandomViewSpec, counts, random_views, sweep_views};
+    let spec = RandomViewSpec {
+        samples: 24,
+        seed: 5,
+        ..RandomViewSpec::default()
+    };
+    let views = random_views(&spec).unwrap();
+    let (name, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task1-esm.toml")
+        .unwrap();
+    let paper = Scenario::from_toml(name, text).unwrap();
+    let mut safe = paper.clone();
+    safe.control.limits = None;
+    safe.control.acceleration = None;
+    let limits = safe.saturation();
+    assert!(limits.is_limited());
+    let a = sweep_views(&safe, &views, &|_| {}).unwrap();
+    // Bit for bit (NaN final errors of plane misses compared as bits).
+    let key = |r: &sonoservo_sim::random_views::ViewResult| {
+        (
+            r.class,
+            r.iterations,
+            r.final_translation_error.to_bits(),
+            r.peak_angular.to_bits(),
+        )
+    };
+    let again = sweep_views(&safe, &views, &|_| {}).unwrap();
+    assert!(a.iter().map(key).eq(again.iter().map(key)), "deterministic");
+    assert_eq!(counts(&a).iter().map(|c| c.1).sum::<usize>(), 24);
+    assert!(a.iter().all(|r| r.class != Class::LimitViolation));
+    assert!(
+        a.iter()
+            .all(|r| r.peak_linear <= limits.max_linear_norm * (1.0 + 1e-12))
+    );
+    assert!(
+        a.iter()
+            .all(|r| r.peak_angular <= limits.max_angular_norm * (1.0 + 1e-12))
+    );
+    assert!(
+        a.iter().filter(|r| r.class.arrived()).count() >= 12,
+        "{:?}",
+        counts(&a)
+    );
+    let p = sweep_views(&paper, &views, &|_| {}).unwrap();
+    assert!(p.iter().any(|r| r.peak_linear > limits.max_linear_norm));
+}

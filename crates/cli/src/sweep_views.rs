@@ -1,0 +1,176 @@
+//! `sonoservo sweep --random-views`: the basin over random eggs, desired
+//! views, object poses, starts and initial estimates.
+
+use std::fmt::Write as _;
+use std::num::NonZeroUsize;
+use std::path::PathBuf;
+
+use sonoservo_sim::Scenario;
+use sonoservo_sim::random_views::{
+    RandomViewSpec, StudyFile, counts, csv, random_views, success_rate, sweep_views,
+};
+use sonoservo_sim::report::write_atomic;
+use sonoservo_sim::scenario::MeasurementSpec;
+use sonoservo_sim::sweep::Class;
+
+use crate::progress::Progress;
+use crate::sweep::scenario;
+
+/// The study's settings (from the sweep's flags or a study file).
+pub(crate) struct ViewArgs {
+    pub(crate) samples: usize,
+    pub(crate) max_translation: f64,
+    pub(crate) max_rotation: f64,
+    pub(crate) seed: u64,
+    pub(crate) iterations: usize,
+    pub(crate) out: PathBuf,
+    pub(crate) study: Option<PathBuf>,
+}
+
+/// The safe defaults in place of a shipped scenario's `"none"`.
+fn safe(mut s: Scenario) -> Scenario {
+    s.control.limits = None;
+    s.control.acceleration = None;
+    s
+}
+
+/// The safe defaults without the watchdog's velocity test: the limits
+/// alone keep the twist bounded, so this shows what that stop costs.
+fn limits_only(s: Scenario) -> Scenario {
+    let mut s = safe(s);
+    s.control.watchdog = Some(sonoservo_control::Watchdog {
+        growth_steps: 0,
+        max_overshoot: f64::INFINITY,
+    });
+    s
+}
+
+fn without_noise(mut s: Scenario) -> Scenario {
+    if let MeasurementSpec::NoisyContour { noise_px, .. } = &mut s.measurement {
+        *noise_px = 0.0;
+    }
+    s
+}
+
+/// The configurations: the paper's laws and estimator as shipped
+/// (unlimited), and the robust estimator with and without the safe
+/// defaults, with exact and with ±1 px contours.
+fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
+    let it = NonZeroUsize::new(iterations).ok_or("--iterations must be at least 1")?;
+    let robust = scenario("task3-robust.toml")?;
+    let list = vec![
+        ("paper-esm-known", scenario("task1-esm.toml")?),
+        ("paper-classical-known", scenario("task1-classical.toml")?),
+        ("esm-known-safe", safe(scenario("task1-esm.toml")?)),
+        (
+            "esm-known-limits-only",
+            limits_only(scenario("task1-esm.toml")?),
+        ),
+        ("paper-esm-online", scenario("task2-esm-estimation.toml")?),
+        ("robust-online", without_noise(robust.clone())),
+        ("robust-online-safe", safe(without_noise(robust.clone()))),
+        (
+            "robust-online-limits",
+            limits_only(without_noise(robust.clone())),
+        ),
+        ("robust-noise", robust.clone()),
+        ("robust-noise-safe", safe(robust.clone())),
+        ("robust-noise-limits", limits_only(robust)),
+    ];
+    Ok(list
+        .into_iter()
+        .map(|(n, mut s)| {
+            s.control.max_iterations = it;
+            (n.to_string(), s)
+        })
+        .collect())
+}
+
+/// Runs every configuration on the same samples; writes a CSV per
+/// configuration and the table.
+pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
+    let (spec, iterations) = match &args.study {
+        Some(f) => {
+            let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
+            let (spec, it) =
+                StudyFile::parse(&f.display().to_string(), &text).map_err(|e| e.to_string())?;
+            (spec, it.unwrap_or(args.iterations))
+        }
+        None => (
+            RandomViewSpec {
+                samples: args.samples,
+                seed: args.seed,
+                max_translation: args.max_translation * 0.01,
+                max_rotation: args.max_rotation.to_radians(),
+                ..RandomViewSpec::default()
+            },
+            args.iterations,
+        ),
+    };
+    spec.validate()?;
+    let views = random_views(&spec).map_err(|e| e.to_string())?;
+    let dir = args.out.join("sweep-views");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let redraws: usize = views.iter().map(|v| v.redraws).sum();
+    let mut table = format!(
+        "{} random eggs and views (seed {}, {} views refused and drawn again), starts up to {} cm and {:.1} deg, initial estimates up to {:.2} cm and {:.1} deg off, {} steps\n\n{:<22} {:>8}",
+        spec.samples,
+        spec.seed,
+        redraws,
+        spec.max_translation * 100.0,
+        spec.max_rotation.to_degrees(),
+        spec.estimate_translation * 100.0,
+        spec.estimate_rotation.to_degrees(),
+        iterations,
+        "configuration",
+        "success"
+    );
+    for c in Class::ALL {
+        let _ = write!(table, " {:>9}", short(c));
+    }
+    let _ = writeln!(table, " {:>9} {:>9}", "peak cm/s", "peak °/s");
+    for (name, sc) in configs(iterations)? {
+        let t = std::time::Instant::now();
+        let progress = Progress::new(&name, views.len() as u64, u64::MAX);
+        let results = sweep_views(&sc, &views, &|_| progress.inc()).map_err(|e| e.to_string())?;
+        progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
+        write_atomic(&dir.join(format!("{name}.csv")), csv(&results).as_bytes())
+            .map_err(|e| e.to_string())?;
+        let _ = write!(table, "{name:<22} {:>7.1}%", success_rate(&results) * 100.0);
+        for (_, n) in counts(&results) {
+            let _ = write!(table, " {n:>9}");
+        }
+        let peak = |f: fn(&sonoservo_sim::random_views::ViewResult) -> f64| {
+            results.iter().map(f).fold(0.0, f64::max)
+        };
+        let _ = writeln!(
+            table,
+            " {:>9.2} {:>9.1}",
+            peak(|r| r.peak_linear) * 100.0,
+            peak(|r| r.peak_angular).to_degrees()
+        );
+    }
+    table.push_str(
+        "\nsuccess = converged or settled within 0.05 cm and 0.5 deg, over the samples whose initial plane meets the egg\n\
+         conv/settl/miss/lost/false/iter/limit/safe/fail: converged, settled, initial plane misses, section lost, \
+         false convergence, iteration limit, limit violation, safe stop (watchdog), other failure\n",
+    );
+    write_atomic(&dir.join("summary.txt"), table.as_bytes()).map_err(|e| e.to_string())?;
+    println!("\n{table}");
+    println!("outputs: {}", dir.display());
+    Ok(())
+}
+
+fn short(c: Class) -> &'static str {
+    match c {
+        Class::Converged => "conv",
+        Class::Settled => "settl",
+        Class::PlaneMisses => "miss",
+        Class::SectionLost => "lost",
+        Class::FalseConvergence => "false",
+        Class::NotArrived => "iter",
+        Class::LimitViolation => "limit",
+        Class::SafeStop => "safe",
+        Class::Failed => "fail",
+    }
+}
