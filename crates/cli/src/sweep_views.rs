@@ -45,6 +45,26 @@ fn limits_only(s: Scenario) -> Scenario {
     s
 }
 
+/// The safe defaults and the planned path.
+fn path(s: Scenario) -> Scenario {
+    let mut s = safe(s);
+    s.control.strategy = Some(sonoservo_sim::scenario::StrategyName::PlannedPath);
+    s
+}
+
+/// The planned path with 10 keyframes 1 mm or 1° apart in the estimator's
+/// window: views spread along the path observe `bMo` better than two
+/// consecutive frames.
+fn path_keyframes(s: Scenario) -> Scenario {
+    let mut s = path(s);
+    s.estimation.window = NonZeroUsize::new(10).unwrap_or(NonZeroUsize::MIN);
+    s.estimation.keyframes = Some(sonoservo_sim::scenario::ArrivalSpec {
+        translation: sonoservo_sim::scenario::Positive(0.1),
+        rotation: sonoservo_sim::scenario::Positive(1.0),
+    });
+    s
+}
+
 fn without_noise(mut s: Scenario) -> Scenario {
     if let MeasurementSpec::NoisyContour { noise_px, .. } = &mut s.measurement {
         *noise_px = 0.0;
@@ -66,6 +86,7 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
             "esm-known-limits-only",
             limits_only(scenario("task1-esm.toml")?),
         ),
+        ("esm-known-path", path(scenario("task1-esm.toml")?)),
         ("paper-esm-online", scenario("task2-esm-estimation.toml")?),
         ("robust-online", without_noise(robust.clone())),
         ("robust-online-safe", safe(without_noise(robust.clone()))),
@@ -73,9 +94,16 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
             "robust-online-limits",
             limits_only(without_noise(robust.clone())),
         ),
+        ("robust-online-path", path(without_noise(robust.clone()))),
+        (
+            "robust-online-path-kf",
+            path_keyframes(without_noise(robust.clone())),
+        ),
         ("robust-noise", robust.clone()),
         ("robust-noise-safe", safe(robust.clone())),
-        ("robust-noise-limits", limits_only(robust)),
+        ("robust-noise-limits", limits_only(robust.clone())),
+        ("robust-noise-path", path(robust.clone())),
+        ("robust-noise-path-kf", path_keyframes(robust)),
     ];
     Ok(list
         .into_iter()

@@ -9,6 +9,8 @@
 //!
 //! It owns:
 //! - [`law`]: the pure functions (`combination_matrix`, `twist`, gains, limits);
+//! - [`path`]: the planned path of features ([`Strategy`]), a global
+//!   strategy on top of the laws;
 //! - [`Servo`]: one control step `(measured features, sMb) → twist`, holding
 //!   the desired features, the on-line estimator of `bMo` and its state, with
 //!   no heap allocation per step once warmed up.
@@ -19,9 +21,11 @@
 #![deny(missing_docs)]
 
 pub mod law;
+pub mod path;
 mod servo;
 
 pub use law::{AccelerationLimit, Gain, InteractionChoice, Saturation};
+pub use path::Strategy;
 pub use servo::{
     Command, Desired, Residuals, SectionGuard, Servo, ServoOptions, StepOutput, StopReason,
     TaskFeatures, Watchdog,

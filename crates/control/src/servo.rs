@@ -15,6 +15,7 @@ use crate::law::{
     AccelerationLimit, Gain, InteractionChoice, Saturation, combination_matrix, task_function,
     twist,
 };
+use crate::path::{Path, Strategy};
 
 /// The view to reach.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -185,11 +186,12 @@ pub struct Command {
 /// Options of [`Servo`].
 ///
 /// `ServoOptions::default()` is the recommended, safe configuration: the ESM
-/// law with on-line estimation, velocity limits of 2 cm/s and 20°/s
+/// law with on-line estimation, tracking a planned path of features
+/// ([`Strategy::PLANNED_PATH`]), velocity limits of 2 cm/s and 20°/s
 /// ([`Saturation::PROBE_ON_TISSUE`]), a bound on the twist's change
 /// ([`AccelerationLimit::PROBE_ON_TISSUE`]) and the watchdog acting on
-/// them. [`ServoOptions::paper`] is the paper's unlimited setting, an
-/// explicit opt-out.
+/// them. [`ServoOptions::paper`] is the paper's setting (the direct law,
+/// unlimited), an explicit opt-out.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServoOptions {
@@ -229,6 +231,10 @@ pub struct ServoOptions {
     /// Halve twists that would take the plane out of the object (off by
     /// default).
     pub section_guard: Option<SectionGuard>,
+    /// How the desired view is reached: a planned path of features
+    /// (default, [`Strategy::PLANNED_PATH`]) or the paper's direct law
+    /// ([`Strategy::Direct`]).
+    pub strategy: Strategy,
 }
 
 impl Default for ServoOptions {
@@ -248,18 +254,21 @@ impl Default for ServoOptions {
             contour_points: 20,
             watchdog: Watchdog::default(),
             section_guard: None,
+            strategy: Strategy::PLANNED_PATH,
         }
     }
 }
 
 impl ServoOptions {
-    /// The paper's setting: the defaults without velocity limits or the
-    /// acceleration bound (so the watchdog's velocity test never acts).
+    /// The paper's setting: the defaults with the direct law and without
+    /// velocity limits or the acceleration bound (so the watchdog's
+    /// velocity test never acts).
     /// For reproducing the paper, not for a probe on a patient.
     pub fn paper() -> Self {
         Self {
             saturation: Saturation::UNLIMITED,
             acceleration: None,
+            strategy: Strategy::Direct,
             ..Self::default()
         }
     }
@@ -284,8 +293,11 @@ pub struct StepOutput {
     pub e: Vector6<f64>,
     /// The gain used.
     pub lambda: f64,
-    /// `‖e‖` is below the convergence threshold.
+    /// `‖e‖` is below the convergence threshold (and the planned path, if
+    /// any, has ended).
     pub converged: bool,
+    /// The step tracked a planned path's point, not `s*` itself.
+    pub on_path: bool,
     /// The estimate of `bMo` used for this step.
     pub b_m_o: Isometry3<f64>,
     /// The estimator's report, when it ran and succeeded.
@@ -300,6 +312,16 @@ pub struct StepOutput {
     /// most 6× below it ([`crate::law::combination_matrix`]), as a
     /// conditioning measure.
     pub desired_relative_sigma: f64,
+}
+
+/// The planned path's state.
+#[derive(Debug, Clone, Copy)]
+enum PathState {
+    /// Not planned yet: planned at the next step from where the probe is.
+    Unplanned,
+    Active(Path),
+    /// Ended (or the strategy is direct).
+    Done,
 }
 
 #[derive(Debug, Clone)]
@@ -334,6 +356,7 @@ pub struct Servo {
     last_e: Option<f64>,
     growth: usize,
     stopped: bool,
+    path: PathState,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -355,6 +378,7 @@ impl Servo {
     ) -> Result<Self, ControlError> {
         opts.gain.validate()?;
         opts.saturation.validate()?;
+        opts.strategy.validate()?;
         if let Some(a) = &opts.acceleration {
             a.validate()?;
         }
@@ -403,6 +427,7 @@ impl Servo {
             last_e: None,
             growth: 0,
             stopped: false,
+            path: PathState::Unplanned,
         })
     }
 
@@ -482,9 +507,11 @@ impl Servo {
     }
 
     /// Re-arms the servo after a stop (the estimate is kept); the next
-    /// twist starts from rest.
+    /// twist starts from rest, and a planned path is planned again from
+    /// where the probe is.
     pub fn reset(&mut self) {
         self.stopped = false;
+        self.path = PathState::Unplanned;
         self.last_twist = Vector6::zeros();
         self.growth = 0;
         self.last_e = None;
@@ -569,14 +596,42 @@ impl Servo {
                 d
             }
         };
-        let (c, rel, l_desired) = (d.c, d.rel, d.l_desired);
+        // The planned path's point, when one is active: its features, L*
+        // and C there, and its twist fed forward. A point whose section or
+        // law does not exist (the plane off the egg, a30 ≈ 0 there) is
+        // skipped for s* itself.
+        if let PathState::Unplanned = self.path {
+            self.path = match Path::plan(&self.opts.strategy, &s_m_b.inverse(), &self.desired.b_m_s)
+            {
+                Some(p) => PathState::Active(p),
+                None => PathState::Done,
+            };
+        }
+        let point = match &mut self.path {
+            PathState::Active(p) => p.next(&s_m_b.inverse()),
+            _ => None,
+        };
+        if point.is_none() {
+            self.path = PathState::Done;
+        }
+        let on_path = point.and_then(|pt| {
+            let model = section(&(pt.b_m_s.inverse() * b_m_o)).ok()?;
+            let l = interaction(&model).ok()?;
+            let (c, rel) = combination_matrix(&l).ok()?;
+            let s_k = Features::from_fn(|r, _| model.features()[r] * w[r]);
+            Some((c, rel, l, s_k, pt.feedforward))
+        });
+        let (c, rel, l_desired, s_star_k, feedforward) = match on_path {
+            Some(t) => t,
+            None => (d.c, d.rel, d.l_desired, self.s_star_k, Vector6::zeros()),
+        };
         let s_used = match (self.opts.task_features, s) {
             (TaskFeatures::Measured, Some(s)) => *s,
             _ => *current.features(),
         };
         // The same numbers as convert_length_unit, without its powers.
         let s_k = Features::from_fn(|r, _| s_used[r] * w[r]);
-        let e = task_function(&c, &s_k, &self.s_star_k);
+        let e = task_function(&c, &s_k, &s_star_k);
         let lambda = self.opts.gain.value(e.norm());
         let unlimited = twist(
             &c,
@@ -585,7 +640,7 @@ impl Servo {
             self.opts.interaction,
             lambda,
             &e,
-        )?;
+        )? + feedforward;
         let (twist, saturation_factor) = self.opts.saturation.apply(&unlimited);
         // From the last twist within the bound, then the guard, which only
         // slows the probe down (toward rest, never past the limits).
@@ -604,7 +659,8 @@ impl Servo {
             saturation_factor,
             section_factor,
             acceleration_factor,
-            converged: e.norm() <= self.opts.convergence_threshold,
+            converged: on_path.is_none() && e.norm() <= self.opts.convergence_threshold,
+            on_path: on_path.is_some(),
             e,
             lambda,
             b_m_o,

@@ -144,6 +144,7 @@ pub fn run_until(
             gain: scenario.gain(),
             saturation: scenario.saturation(),
             acceleration: scenario.acceleration(),
+            strategy: scenario.strategy(),
             estimate_online: scenario.estimation.online,
             convergence_threshold: scenario.control.convergence.0,
             task_features: scenario.control.task_features,

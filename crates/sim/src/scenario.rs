@@ -275,11 +275,31 @@ pub struct ControlSpec {
     /// one period (absent: no guard, the paper). The period is `dt`.
     #[serde(default)]
     pub section_guard: Option<SectionGuardSpec>,
+    /// How the desired view is reached: `"planned_path"` (track the
+    /// features predicted along the geodesic to the desired pose;
+    /// `sonoservo_control::path`) or `"direct"` (the paper's law from the
+    /// first step). Absent: the planned path, the recommended strategy.
+    #[serde(default)]
+    pub strategy: Option<StrategyName>,
+    /// The planned path's peak speeds, in the file's length and angle units
+    /// per second (default 1 cm/s and 10°/s).
+    #[serde(default)]
+    pub path_speed: Option<ArrivalSpec>,
     /// How close to the desired probe pose counts as arrived, in the file's
     /// units (default 0.05 cm and 0.5°): a run whose `e` vanishes farther
     /// away is a false convergence, not a success.
     #[serde(default)]
     pub arrival: Option<ArrivalSpec>,
+}
+
+/// The strategies as named in files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrategyName {
+    /// The paper's law toward `s*` from the first step.
+    Direct,
+    /// The planned path of features.
+    PlannedPath,
 }
 
 /// A distance between two probe poses, in translation and rotation: the
@@ -598,8 +618,9 @@ impl Scenario {
 }
 
 impl Scenario {
-    /// The velocity limits and the acceleration bound in words, for
-    /// reports: the paper's unlimited setting is named as the opt-out it is.
+    /// The velocity limits, the acceleration bound and the strategy in
+    /// words, for reports: the paper's unlimited setting is named as the
+    /// opt-out it is.
     pub fn safety_text(&self) -> String {
         let sat = self.saturation();
         let limits = if sat.is_limited() {
@@ -627,7 +648,40 @@ impl Scenario {
             ),
             None => "no acceleration bound".to_string(),
         };
-        format!("{limits}; {acceleration}")
+        let strategy = match self.strategy() {
+            sonoservo_control::Strategy::Direct => "the direct law (the paper's)".to_string(),
+            sonoservo_control::Strategy::PlannedPath {
+                linear_speed,
+                angular_speed,
+                ..
+            } => format!(
+                "a planned path at up to {} cm/s and {} °/s",
+                linear_speed * 100.0,
+                angular_speed.to_degrees()
+            ),
+        };
+        format!("{limits}; {acceleration}; strategy: {strategy}")
+    }
+
+    /// The strategy in SI units, over the scenario's period.
+    pub fn strategy(&self) -> sonoservo_control::Strategy {
+        match self.control.strategy {
+            Some(StrategyName::Direct) => sonoservo_control::Strategy::Direct,
+            None | Some(StrategyName::PlannedPath) => {
+                let (lin, ang) = match self.control.path_speed {
+                    Some(p) => (
+                        p.translation.0 * self.units.length.metres(),
+                        p.rotation.0 * self.units.angle.radians(),
+                    ),
+                    None => (0.01, 10f64.to_radians()),
+                };
+                sonoservo_control::Strategy::PlannedPath {
+                    linear_speed: lin,
+                    angular_speed: ang,
+                    period: self.control.dt.0,
+                }
+            }
+        }
     }
 
     /// The acceleration bound in SI units, over the scenario's period.

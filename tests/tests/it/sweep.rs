@@ -140,3 +140,52 @@ fn random_views_are_reproducible_and_the_safe_defaults_hold_every_twist() {
     let p = sweep_views(&paper, &views, &|_| {}).unwrap();
     assert!(p.iter().any(|r| r.peak_linear > limits.max_linear_norm));
 }
+
+/// The planned path (the default strategy) against the paper's direct law
+/// on the same 50 random views (seed 1, starts up to 2 cm and 20°, the
+/// safe limits on both). Measured on these 50: `bMo` known, the path
+/// arrives from all but one valid sample (sample 12, which fails in its
+/// first 30 steps) and the direct law from fewer; on line (contour
+/// residuals, 10 keyframes 1 mm / 1° apart) the path arrives from at
+/// least 90 %. The full 200-sample table: `docs/robustness.md` §6.
+#[test]
+fn the_planned_path_arrives_where_the_direct_law_does_not() {
+    use sonoservo_sim::random_views::{RandomViewSpec, random_views, success_rate, sweep_views};
+    use sonoservo_sim::scenario::{ArrivalSpec, Positive, StrategyName};
+    let views = random_views(&RandomViewSpec {
+        samples: 50,
+        ..RandomViewSpec::default()
+    })
+    .unwrap();
+    let load = |file: &str| {
+        let (name, text) = builtin().into_iter().find(|(n, _)| *n == file).unwrap();
+        let mut s = Scenario::from_toml(name, text).unwrap();
+        s.control.limits = None;
+        s.control.acceleration = None;
+        s.control.max_iterations = std::num::NonZeroUsize::new(1000).unwrap();
+        s
+    };
+    let direct = load("task1-esm.toml");
+    let mut path = direct.clone();
+    path.control.strategy = Some(StrategyName::PlannedPath);
+    let rate = |s: &Scenario| success_rate(&sweep_views(s, &views, &|_| {}).unwrap());
+    let (d, p) = (rate(&direct), rate(&path));
+    println!("bMo known: direct {d}, planned path {p}");
+    assert!(p >= 0.97 && p > d, "planned path {p}, direct {d}");
+
+    let mut online = load("task3-robust.toml");
+    if let sonoservo_sim::scenario::MeasurementSpec::NoisyContour { noise_px, .. } =
+        &mut online.measurement
+    {
+        *noise_px = 0.0;
+    }
+    online.control.strategy = Some(StrategyName::PlannedPath);
+    online.estimation.window = std::num::NonZeroUsize::new(10).unwrap();
+    online.estimation.keyframes = Some(ArrivalSpec {
+        translation: Positive(0.1),
+        rotation: Positive(1.0),
+    });
+    let o = rate(&online);
+    println!("on line, planned path: {o}");
+    assert!(o >= 0.9, "on line {o}");
+}
