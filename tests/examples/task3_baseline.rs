@@ -36,12 +36,12 @@ fn main() {
             }
         }
         sc.control.max_iterations = std::num::NonZeroUsize::new(iterations).expect("non-zero");
-        sc.estimation.window = std::num::NonZeroUsize::new(window).expect("non-zero");
+        sc.estimation.window = std::num::NonZeroUsize::new(window);
         if predicted {
-            sc.control.task_features = sonoservo_control::TaskFeatures::Predicted;
+            sc.control.task_features = Some(sonoservo_control::TaskFeatures::Predicted);
         }
         if contour {
-            sc.estimation.residuals = sonoservo_control::Residuals::Contour;
+            sc.estimation.residuals = Some(sonoservo_control::Residuals::Contour);
         }
         let r = run(&sc, |_| {}).expect("starts");
         let m = r.summary();

@@ -64,7 +64,7 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
     let mut esm = task2.clone();
     esm.control.max_iterations = it;
     let mut known = esm.clone();
-    known.estimation.online = false;
+    known.estimation.online = Some(false);
     let mut classical = esm.clone();
     classical.control.law = Law::Classical;
     let mut paper_noise = scenario("task3-noise.toml")?;
@@ -80,19 +80,21 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
         *noise_px = 0.0;
     }
     let mut esm_w10 = esm.clone();
-    esm_w10.estimation.window = NonZeroUsize::new(10).ok_or("10")?;
+    esm_w10.estimation.window = Some(NonZeroUsize::new(10).ok_or("10")?);
     // Keyframes 1 mm or 1 degree apart (task2-bmode.toml's choice).
     let keyframes = |mut s: Scenario, window: usize| -> Result<Scenario, String> {
-        s.estimation.window = NonZeroUsize::new(window).ok_or("window")?;
-        s.estimation.keyframes = Some(sonoservo_sim::scenario::ArrivalSpec {
-            translation: sonoservo_sim::scenario::Positive(0.1),
-            rotation: sonoservo_sim::scenario::Positive(1.0),
-        });
+        s.estimation.window = Some(NonZeroUsize::new(window).ok_or("window")?);
+        s.estimation.keyframes = Some(sonoservo_sim::scenario::OrNone::Some(
+            sonoservo_sim::scenario::ArrivalSpec {
+                translation: sonoservo_sim::scenario::Positive(0.1),
+                rotation: sonoservo_sim::scenario::Positive(1.0),
+            },
+        ));
         Ok(s)
     };
     let contour_keyframes = keyframes(contour_exact.clone(), 10)?;
     let mut contour_no_guard = contour_exact.clone();
-    contour_no_guard.control.section_guard = None;
+    contour_no_guard.control.section_guard = Some(sonoservo_sim::scenario::OrNone::None);
     let robust_keyframes = keyframes(robust.clone(), 10)?;
     Ok(vec![
         ("esm-online".into(), esm),

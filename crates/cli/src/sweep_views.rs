@@ -57,11 +57,13 @@ fn path(s: Scenario) -> Scenario {
 /// consecutive frames.
 fn path_keyframes(s: Scenario) -> Scenario {
     let mut s = path(s);
-    s.estimation.window = NonZeroUsize::new(10).unwrap_or(NonZeroUsize::MIN);
-    s.estimation.keyframes = Some(sonoservo_sim::scenario::ArrivalSpec {
-        translation: sonoservo_sim::scenario::Positive(0.1),
-        rotation: sonoservo_sim::scenario::Positive(1.0),
-    });
+    s.estimation.window = Some(NonZeroUsize::new(10).unwrap_or(NonZeroUsize::MIN));
+    s.estimation.keyframes = Some(sonoservo_sim::scenario::OrNone::Some(
+        sonoservo_sim::scenario::ArrivalSpec {
+            translation: sonoservo_sim::scenario::Positive(0.1),
+            rotation: sonoservo_sim::scenario::Positive(1.0),
+        },
+    ));
     s
 }
 

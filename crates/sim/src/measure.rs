@@ -10,7 +10,17 @@ use sonoservo_geometry::{ContourPoint, Egg, Section};
 use crate::SimError;
 use crate::bmode::{BMode, Frame};
 use crate::rng::Rng;
-use crate::scenario::Noise;
+use serde::{Deserialize, Serialize};
+
+/// Noise distribution of the contour points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Noise {
+    /// Uniform in `[−k, k]` pixels per coordinate.
+    Uniform,
+    /// Gaussian with standard deviation `k` pixels per coordinate.
+    Gaussian,
+}
 
 /// The B-mode measurement's state: the synthesiser, the frame it renders,
 /// and the tracked contour.

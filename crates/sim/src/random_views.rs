@@ -254,7 +254,7 @@ pub fn scenario_for(base: &Scenario, v: &RandomView) -> Scenario {
     s.desired = pose_spec(&v.s_m_o_star, &u);
     s.object = pose_spec(&v.o_m_b, &u);
     s.displacement = pose_spec(&v.displacement, &u);
-    if s.estimation.online {
+    if s.online() {
         s.estimation.initial = Some(pose_spec(&v.o_m_b_estimate, &u));
     }
     match &mut s.measurement {

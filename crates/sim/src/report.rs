@@ -445,7 +445,7 @@ pub fn plots(run: &Run) -> Vec<(String, String)> {
         equal_axes: true,
     };
     out.push(("trajectory.svg".into(), tr.svg()));
-    if run.scenario.estimation.online {
+    if run.scenario.online() {
         // The estimate of bMo against the truth, one plot per part; the
         // initial estimate at iteration −1.
         let n = run.records.len().max(1) as f64;
@@ -543,7 +543,7 @@ pub fn run_folder(dir: &Path, name: &str) -> Result<PathBuf, SimError> {
 }
 
 /// Writes a run's plots and `run.json` (software version, scenario with its
-/// seed, outcome and summary) into `dir/<name>/`, and its CSV log unless
+/// seed, the configuration it resolved to, outcome and summary) into `dir/<name>/`, and its CSV log unless
 /// `log_written` (a [`LogWriter`] streamed it already); returns the folder.
 pub fn write_run(run: &Run, dir: &Path, log_written: bool) -> Result<PathBuf, SimError> {
     let folder = run_folder(dir, &run.scenario.name)?;
@@ -566,6 +566,7 @@ pub fn write_run(run: &Run, dir: &Path, log_written: bool) -> Result<PathBuf, Si
     let meta = RunMeta {
         software: concat!("sonoservo-sim ", env!("CARGO_PKG_VERSION")),
         scenario: &run.scenario,
+        resolved: run.scenario.resolved(),
         outcome: &run.outcome,
         summary: run.summary(),
     };
@@ -590,6 +591,8 @@ fn frame_files(run: &Run) -> Vec<(String, &crate::measure::FrameSnapshot)> {
 struct RunMeta<'a> {
     software: &'static str,
     scenario: &'a crate::Scenario,
+    /// The configuration run, every key the file left out filled in.
+    resolved: crate::scenario::Resolved,
     outcome: &'a Outcome,
     summary: Summary,
 }

@@ -134,57 +134,44 @@ pub fn run_until(
         &section_coefficients(&egg, &s_m_o_star).map_err(|e| SimError::Invalid(e.to_string()))?,
     )
     .map_err(|e| SimError::Invalid(format!("desired view: {e}")))?;
-    let estimate0 = match (scenario.estimation.online, scenario.estimation.initial) {
+    let estimate0 = match (scenario.online(), scenario.estimation.initial) {
         (true, Some(p)) => p.to_isometry(&u).inverse(),
         _ => b_m_o,
     };
-    let mut opts =
-        ServoOptions {
-            interaction: scenario.control.law.choice(),
-            gain: scenario.gain(),
-            saturation: scenario.saturation(),
-            acceleration: scenario.acceleration(),
-            strategy: scenario.strategy(),
-            estimate_online: scenario.estimation.online,
-            convergence_threshold: scenario.control.convergence.0,
-            task_features: scenario.control.task_features,
-            residuals: scenario.estimation.residuals,
-            watchdog: scenario.control.watchdog.unwrap_or_default(),
-            section_guard: scenario.control.section_guard.map(|g| {
-                sonoservo_control::SectionGuard {
-                    period: scenario.control.dt.0,
-                    min_depth: g.min_depth.0,
-                    halvings: g.halvings,
-                }
-            }),
-            contour_points: match scenario.measurement {
-                MeasurementSpec::NoisyContour { rays, .. }
-                | MeasurementSpec::Bmode { rays, .. } => rays.get(),
-                MeasurementSpec::Exact => 20,
-            },
-            ..ServoOptions::default()
-        };
+    let mut opts = ServoOptions {
+        interaction: scenario.control.law.choice(),
+        gain: scenario.gain(),
+        saturation: scenario.saturation(),
+        acceleration: scenario.acceleration(),
+        strategy: scenario.strategy(),
+        estimate_online: scenario.online(),
+        convergence_threshold: scenario.control.convergence.0,
+        task_features: scenario.task_features(),
+        residuals: scenario.residuals(),
+        watchdog: scenario.control.watchdog.unwrap_or_default(),
+        section_guard: scenario.section_guard(),
+        contour_points: match scenario.measurement {
+            MeasurementSpec::NoisyContour { rays, .. } | MeasurementSpec::Bmode { rays, .. } => {
+                rays.get()
+            }
+            MeasurementSpec::Exact => 20,
+        },
+        ..ServoOptions::default()
+    };
     opts.estimator = EstimatorOptions {
-        window: scenario.estimation.window.get(),
-        keyframes: scenario
-            .estimation
-            .keyframes
-            .map(|k| sonoservo_estimation::KeyframeSpacing {
-                translation: k.translation.0 * u.length.metres(),
-                rotation: k.rotation.0 * u.angle.radians(),
-            }),
+        window: scenario.window(),
+        keyframes: scenario.keyframes(),
         huber: scenario.estimation.huber.map(|h| h.0 * u.length.metres()),
         ..opts.estimator
     };
     opts.estimator.lm.max_iterations = scenario.estimation.max_iterations.get();
-    opts.estimator.lm.damping =
-        scenario
-            .estimation
-            .damping
-            .unwrap_or(match scenario.estimation.residuals {
-                Residuals::Features => Damping::Identity,
-                Residuals::Contour => Damping::Marquardt,
-            });
+    opts.estimator.lm.damping = scenario
+        .estimation
+        .damping
+        .unwrap_or(match scenario.residuals() {
+            Residuals::Features => Damping::Identity,
+            Residuals::Contour => Damping::Marquardt,
+        });
     opts.estimator.lm.update = scenario.estimation.damping_update;
     let mut servo = Servo::new(
         egg,
@@ -201,12 +188,12 @@ pub fn run_until(
         MeasurementSpec::NoisyContour {
             rays,
             noise_px,
-            pixel_size,
             distribution,
             seed,
+            ..
         } => Measurement::noisy_contour(
             rays.get(),
-            noise_px * pixel_size.0 * u.length.metres(),
+            noise_px * scenario.pixel_size(),
             distribution,
             seed,
         ),
@@ -241,8 +228,7 @@ pub fn run_until(
     for k in 0..scenario.control.max_iterations.get() {
         let s_m_b = b_m_s.inverse();
         let s_m_o = s_m_b * b_m_o;
-        let contour =
-            scenario.estimation.online && scenario.estimation.residuals == Residuals::Contour;
+        let contour = scenario.online() && scenario.residuals() == Residuals::Contour;
         // The safe step: zero twist and a reason whenever the servo stops.
         let measured = if contour {
             meas.contour_points(&egg, &s_m_o)

@@ -331,3 +331,44 @@ fn scenario_limits_default_to_safe_and_opt_out_by_name() {
     let lim = safe.saturation();
     assert!(r.records.iter().all(|x| lim.admits(&x.v, 1e-12)));
 }
+
+/// A scenario that states only the object, the views, the start, the
+/// initial estimate and the measurement runs the recommended
+/// configuration, safely: the paper's task 2 under ±1 px noise arrives
+/// (`scenarios/minimal.toml`), every twist within the default limits.
+#[test]
+fn a_minimal_scenario_runs_the_recommended_configuration() {
+    use sonoservo_control::{Residuals, Strategy, TaskFeatures};
+    use sonoservo_sim::Scenario;
+    let sc =
+        Scenario::from_toml("minimal", include_str!("../../../scenarios/minimal.toml")).unwrap();
+    let r = sc.resolved();
+    assert!(r.online);
+    assert_eq!(r.residuals, Residuals::Contour);
+    assert_eq!(r.task_features, TaskFeatures::Predicted);
+    assert_eq!(
+        (r.window, r.keyframes.map(|k| k.translation)),
+        (10, Some(1e-3))
+    );
+    assert!(r.section_guard.is_some_and(|g| g.min_depth == 0.05));
+    assert_eq!(r.strategy, Strategy::PLANNED_PATH);
+    assert_eq!(r.saturation, Saturation::PROBE_ON_TISSUE);
+    assert!((r.pixel_size - 1e-4).abs() < 1e-18);
+    assert_eq!(sc.title, "minimal");
+    let run = sonoservo_sim::run(&sc, |_| {}).unwrap();
+    let s = run.summary();
+    assert!(run.outcome.arrived(), "{:?}", run.outcome);
+    assert!(
+        s.final_translation_error_cm < 0.05 && s.final_rotation_error_deg < 0.5,
+        "{s:?}"
+    );
+    assert!(run.records.iter().all(|x| r.saturation.admits(&x.v, 1e-12)));
+    // Known bMo when no initial estimate is given; no guard then.
+    let known = include_str!("../../../scenarios/minimal.toml").replace(
+        "[estimation]\ninitial = { translation = [-0.5, -0.5, -0.5], rpy = [5.0, 10.0, 20.0] }\n",
+        "",
+    );
+    let known = Scenario::from_toml("known", &known).unwrap();
+    assert!(!known.online() && known.section_guard().is_none());
+    assert_eq!(known.residuals(), Residuals::Features);
+}

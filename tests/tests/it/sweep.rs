@@ -68,7 +68,7 @@ fn the_robust_method_arrives_from_99_percent_of_the_basin() {
     {
         *noise_px = 0.0;
     }
-    assert!(sc.control.section_guard.is_some());
+    assert!(sc.section_guard().is_some());
     let mut all = Vec::new();
     for seed in 1..=4 {
         let spec = SweepSpec {
@@ -180,11 +180,11 @@ fn the_planned_path_arrives_where_the_direct_law_does_not() {
         *noise_px = 0.0;
     }
     online.control.strategy = Some(StrategyName::PlannedPath);
-    online.estimation.window = std::num::NonZeroUsize::new(10).unwrap();
-    online.estimation.keyframes = Some(ArrivalSpec {
+    online.estimation.window = std::num::NonZeroUsize::new(10);
+    online.estimation.keyframes = Some(sonoservo_sim::scenario::OrNone::Some(ArrivalSpec {
         translation: Positive(0.1),
         rotation: Positive(1.0),
-    });
+    }));
     let o = rate(&online);
     println!("on line, planned path: {o}");
     assert!(o >= 0.9, "on line {o}");
