@@ -1,0 +1,45 @@
+//! Contour points from a B-mode image (section V.B of the paper), in two
+//! passes per ray.
+//!
+//! 1. **Coarse** (the paper): rays from the previous contour's centroid,
+//!    the image smoothed against speckle around each ray sample, a second
+//!    Gaussian along the ray, a one-directional gradient (dark inside to
+//!    bright outside), and the strongest edge per ray. Rays without a
+//!    clear edge are dropped. When the previous contour is known
+//!    ([`track_contour`]), each ray searches only a band around it (the
+//!    paper's tracked sub-block).
+//! 2. **Refinement** (ours, measured in `docs/bmode.md`): around the coarse
+//!    edge, samples averaged across the ray are converted back to linear
+//!    intensity (undoing the display's log compression) and a two-level
+//!    step is fitted by least squares, then a blurred step by the
+//!    quasi-likelihood of speckle. The strongest gradient of a
+//!    log-compressed image sits on the dark side of a blurred boundary
+//!    (the log steepens the dark half); the step in linear intensity does
+//!    not. When tracking, the strip across each ray follows the previous
+//!    contour's shape, so an oblique boundary is not smeared across it.
+//!
+//! A control loop keeps one [`ContourExtractor`], which makes the look-up
+//! tables and working arrays once; [`extract_contour`] and
+//! [`track_contour`] make them on each call.
+//!
+//! Files by concern: `gray` (the image and its sampling), `options`,
+//! `extractor` (the entry points), `shape` (the previous contour's shape),
+//! `rays` (the search and the refinement), `edge` (the step models and the
+//! speckle likelihood), `tests`.
+
+use crate::error::FeatureError;
+
+mod edge;
+mod extractor;
+mod gray;
+mod options;
+mod rays;
+mod shape;
+#[cfg(test)]
+mod tests;
+
+use self::extractor::*;
+pub use self::extractor::{ContourExtractor, extract_contour, track_contour};
+pub use self::gray::GrayImage;
+pub use self::options::ExtractOptions;
+use self::{edge::*, rays::*, shape::*};
