@@ -34,7 +34,9 @@ fn main() -> ExitCode {
     match args.first().map(String::as_str) {
         Some("tidy") => match tidy(&workspace_root()) {
             Ok(n) => {
-                println!("tidy: {n} crates, layering and lints OK");
+                println!(
+                    "tidy: {n} crates, layering and lints OK; no source file over {MAX_LINES} lines"
+                );
                 ExitCode::SUCCESS
             }
             Err(problems) => {
@@ -289,10 +291,51 @@ fn rank(name: &str) -> Option<usize> {
         .or_else(|| TOP.contains(&name).then_some(LAYERS.len()))
 }
 
-/// Checks every manifest under `root/crates`; returns the number of crates
-/// checked or the list of problems.
+/// The most lines of a Rust source file (tests included): a file a reader
+/// can hold.
+const MAX_LINES: usize = 700;
+
+/// The `.rs` files under `dir`, recursively (no `target`).
+fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for e in entries.filter_map(Result::ok) {
+        let p = e.path();
+        if p.is_dir() && p.file_name().is_some_and(|n| n != "target") {
+            rust_files(&p, out);
+        } else if p.extension().is_some_and(|x| x == "rs") {
+            out.push(p);
+        }
+    }
+}
+
+/// Source files longer than [`MAX_LINES`] under `root`'s crates, tests and
+/// xtask.
+fn long_files(root: &Path) -> Vec<String> {
+    let mut files = Vec::new();
+    for d in ["crates", "tests", "xtask"] {
+        rust_files(&root.join(d), &mut files);
+    }
+    files.sort();
+    files
+        .iter()
+        .filter_map(|f| {
+            let n = std::fs::read_to_string(f).ok()?.lines().count();
+            (n > MAX_LINES).then(|| {
+                format!(
+                    "{}: {n} lines, over {MAX_LINES}: split it by concern",
+                    f.display()
+                )
+            })
+        })
+        .collect()
+}
+
+/// Checks every manifest under `root/crates` and the length of every source
+/// file; returns the number of crates checked or the list of problems.
 fn tidy(root: &Path) -> Result<usize, Vec<String>> {
-    let mut problems = Vec::new();
+    let mut problems = long_files(root);
     let mut count = 0;
     let dir = root.join("crates");
     let entries = match std::fs::read_dir(&dir) {

@@ -482,92 +482,6 @@ impl BMode {
     }
 }
 
-fn elevation_offset(k: usize) -> f64 {
-    // −1.5σ … 1.5σ in equal steps.
-    -1.5 + 3.0 * k as f64 / (ELEVATION_SAMPLES - 1) as f64
-}
-
-fn elevation_weight(k: usize) -> f64 {
-    (-0.5 * elevation_offset(k).powi(2)).exp()
-}
-
-fn convolve_columns(src: &[f32], dst: &mut [f32], rows: usize, cols: usize, k: &[f32]) {
-    let half = (k.len() / 2) as isize;
-    for r in 0..rows as isize {
-        let row = &mut dst[r as usize * cols..(r as usize + 1) * cols];
-        row.fill(0.0);
-        for (t, w) in k.iter().enumerate() {
-            let rr = r + t as isize - half;
-            if rr < 0 || rr >= rows as isize {
-                continue;
-            }
-            let s = &src[rr as usize * cols..(rr as usize + 1) * cols];
-            for (d, v) in row.iter_mut().zip(s) {
-                *d += w * v;
-            }
-        }
-    }
-}
-
-fn convolve_rows(src: &[f32], dst: &mut [f32], rows: usize, cols: usize, k: &[f32]) {
-    convolve_rows_with(src, dst, rows, cols, |_| k)
-}
-
-/// Row `r` convolved with `kernel(r)`.
-fn convolve_rows_with<'k>(
-    src: &[f32],
-    dst: &mut [f32],
-    rows: usize,
-    cols: usize,
-    kernel: impl Fn(usize) -> &'k [f32],
-) {
-    for r in 0..rows {
-        let k = kernel(r);
-        let half = k.len() / 2;
-        let s = &src[r * cols..(r + 1) * cols];
-        let d = &mut dst[r * cols..(r + 1) * cols];
-        d.fill(0.0);
-        // Tap by tap, a shifted multiply-add over the row: vectorises.
-        for (t, w) in k.iter().enumerate() {
-            // d[c] += w·s[c + t − half] for the c where the source exists.
-            let (d_from, s_from) = if t >= half {
-                (0, t - half)
-            } else {
-                (half - t, 0)
-            };
-            let len = cols - d_from.max(s_from);
-            for (o, v) in d[d_from..d_from + len]
-                .iter_mut()
-                .zip(&s[s_from..s_from + len])
-            {
-                *o += w * v;
-            }
-        }
-    }
-}
-
-/// `row(r, re_r, im_r)` for every row of the two buffers, on all cores
-/// (rayon) or on one; the rows are independent, so the result is the same.
-fn each_row(
-    re: &mut [f32],
-    im: &mut [f32],
-    cols: usize,
-    parallel: bool,
-    row: impl Fn(usize, &mut [f32], &mut [f32]) + Sync,
-) {
-    if parallel {
-        use rayon::prelude::*;
-        re.par_chunks_mut(cols)
-            .zip(im.par_chunks_mut(cols))
-            .enumerate()
-            .for_each(|(r, (a, b))| row(r, a, b));
-    } else {
-        for (r, (a, b)) in re.chunks_mut(cols).zip(im.chunks_mut(cols)).enumerate() {
-            row(r, a, b);
-        }
-    }
-}
-
 /// What the scattering pass needs per point: the phantom and the egg.
 struct Scatter<'a> {
     egg: &'a Egg,
@@ -698,68 +612,6 @@ impl BMode {
     }
 }
 
-/// `10·log10(p)` for a power `p` (floored at 1e-30), without libm: the
-/// exponent from the bits, `ln` of the mantissa `m ∈ [1, 2)` by the series
-/// in `t = (m − 1)/(m + 1)` to `t⁷` (measured: |error| < 1e-4 dB, against the
-/// display's 0.2 dB per grey level). It is 8 % of a frame through libm.
-#[inline]
-fn db_of_power(p: f32) -> f32 {
-    let bits = p.max(1e-30).to_bits();
-    let exponent = ((bits >> 23) & 0xff) as i32 - 127;
-    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
-    let t = (m - 1.0) / (m + 1.0);
-    let t2 = t * t;
-    let ln_m = 2.0 * t * (1.0 + t2 * (1.0 / 3.0 + t2 * (0.2 + t2 * (1.0 / 7.0))));
-    // 10·log10(p) = (10/ln 10)·(e·ln 2 + ln m)
-    4.342_944_8 * (exponent as f32 * std::f32::consts::LN_2 + ln_m)
-}
-
-/// The envelope of the IQ image (rows `cols + 2·margin` wide) into
-/// `envelope` (`cols` wide), and each sample's display level, 0–255 as a
-/// float, to `put(index, level)`. White is 15 dB above the background's
-/// RMS envelope (the bright tail of its speckle), black `dynamic_range_db`
-/// below white, so the background sits at mid-grey. Row by row, so that
-/// the margin's offset needs no division per sample.
-fn display_levels(
-    (re, im): (&[f32], &[f32]),
-    envelope: &mut [f32],
-    (rows, cols, margin): (usize, usize, usize),
-    (background_rms, dr): (f32, f32),
-    mut put: impl FnMut(usize, f32),
-) {
-    // 20·log10(e/top) as 10·log10(e²) − 20·log10(top): one logarithm, no
-    // hypot.
-    let top_db = 20.0 * (background_rms * 10f32.powf(15.0 / 20.0)).log10();
-    for (row, env) in envelope.chunks_exact_mut(cols).take(rows).enumerate() {
-        let first = row * (cols + 2 * margin) + margin;
-        let (re, im) = (&re[first..first + cols], &im[first..first + cols]);
-        for (c, ((e, r), m)) in env.iter_mut().zip(re).zip(im).enumerate() {
-            let e2 = r * r + m * m;
-            *e = e2.sqrt();
-            let db = db_of_power(e2) - top_db;
-            put(row * cols + c, ((db + dr) / dr * 255.0).clamp(0.0, 255.0));
-        }
-    }
-}
-
-/// `floor(v)` as an integer without libm. For `|v| < 2⁵¹` (every lattice
-/// coordinate) by the float's bits: adding 1.5·2⁵² leaves `round(v)` in
-/// the low bits of the sum, then one correction. That skips the saturating
-/// cast's checks, which were a quarter of `Scatter::at`. Otherwise the
-/// truncation, corrected below 0.
-#[inline]
-fn floor_i64(v: f64) -> i64 {
-    const MAGIC: f64 = 6_755_399_441_055_744.0;
-    if v.abs() < 2_251_799_813_685_248.0 {
-        let t = v + MAGIC;
-        let r = (t.to_bits() as i64).wrapping_sub(MAGIC.to_bits() as i64);
-        r - i64::from(t - MAGIC > v)
-    } else {
-        let i = v as i64;
-        if (i as f64) > v { i - 1 } else { i }
-    }
-}
-
 /// Writes a frame as binary PGM (P5).
 pub fn pgm(frame: &Frame) -> Vec<u8> {
     let mut out = format!("P5\n{} {}\n255\n", frame.cols, frame.rows).into_bytes();
@@ -784,61 +636,8 @@ pub fn png_bytes(frame: &Frame) -> Result<Vec<u8>, SimError> {
     Ok(out)
 }
 
+mod kernels;
 #[cfg(test)]
-mod floor_tests {
-    use super::floor_i64;
+mod tests;
 
-    #[test]
-    fn floor_by_bits_is_floor() {
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        for _ in 0..200_000 {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            // Values from ±1e-3 to ±1e7, and halves and integers exactly.
-            let m = (x >> 11) as f64 / (1u64 << 53) as f64;
-            let e = ((x & 0xff) % 11) as i32 - 3;
-            let sign = if x & 0x100 == 0 { 1.0 } else { -1.0 };
-            for v in [sign * m * 10f64.powi(e), (sign * m * 1e4).round() * 0.5] {
-                assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
-            }
-        }
-        for v in [
-            0.0,
-            -0.0,
-            0.5,
-            -0.5,
-            1.0,
-            -1.0,
-            2.5,
-            -2.5,
-            4503599627370495.5,
-            -1e15 - 0.5,
-            3e15,
-            -3e17,
-        ] {
-            assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn db_of_power_matches_libm() {
-        let mut worst = 0.0f64;
-        let mut p = 1e-30f64;
-        while p < 1e8 {
-            let exact = 10.0 * p.log10();
-            let err = (db_of_power(p as f32) as f64 - exact).abs();
-            worst = worst.max(err);
-            p *= 1.0137;
-        }
-        // Measured 7.1e-5 dB, mostly the f32 rounding of the large terms.
-        println!("worst error {worst} dB");
-        assert!(worst < 2e-4, "worst error {worst} dB");
-        assert_eq!(db_of_power(0.0), db_of_power(1e-30));
-    }
-}
+use self::kernels::*;

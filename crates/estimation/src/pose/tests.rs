@@ -1,0 +1,44 @@
+use super::*;
+
+#[test]
+fn keyframes_keep_poses_apart_and_the_newest() {
+    let k = Some(KeyframeSpacing {
+        translation: 1e-3,
+        rotation: 1.0f64.to_radians(),
+    });
+    let at = |x: f64| Isometry3::translation(x, 0.0, 0.0);
+    let sorted = |w: &Window<Isometry3<f64>>| {
+        let mut xs: Vec<f64> = w.views.iter().map(|v| v.translation.x * 1e4).collect();
+        xs.sort_by(f64::total_cmp);
+        xs
+    };
+    // Steps of 0.4 mm: an image is kept once the next one arrives if it
+    // is 1 mm from the keyframe before it; else the next replaces it.
+    let mut w: Window<Isometry3<f64>> = Window::new(3);
+    for i in 0..12 {
+        let p = at(i as f64 * 0.4e-3);
+        *w.newest_keyframed(k, |v| *v, || p) = p;
+    }
+    let xs = sorted(&w);
+    assert_eq!(xs.len(), 3);
+    assert!((xs[2] - 44.0).abs() < 1e-9, "the newest is kept: {xs:?}");
+    assert!(xs[1] - xs[0] >= 10.0 - 1e-9, "keyframes 1 mm apart: {xs:?}");
+    // Without keyframes: the latest three images.
+    let mut w: Window<Isometry3<f64>> = Window::new(3);
+    for i in 0..12 {
+        let p = at(i as f64 * 0.4e-3);
+        *w.newest_keyframed(None, |v| *v, || p) = p;
+    }
+    let xs = sorted(&w);
+    assert!(
+        (xs[0] - 36.0).abs() < 1e-9 && (xs[2] - 44.0).abs() < 1e-9,
+        "{xs:?}"
+    );
+    // A rotation alone is spacing enough.
+    let r = |deg: f64| Isometry3::rotation(nalgebra::Vector3::z() * deg.to_radians());
+    let mut w: Window<Isometry3<f64>> = Window::new(3);
+    for d in [0.0, 1.5, 3.0] {
+        *w.newest_keyframed(k, |v| *v, || r(d)) = r(d);
+    }
+    assert_eq!(w.views.len(), 3);
+}
