@@ -1,4 +1,4 @@
-//! Issue 6, step 1: the paper's method as specified (20 rays, ±1 px uniform,
+//! Task 3 studied: the paper's method as specified (20 rays, ±1 px uniform,
 //! Gradient-one, 2-image window, ESM), over 100 seeds of task 3, with the
 //! failure causes.
 //!

@@ -95,7 +95,7 @@ fn mgh(
     }
 }
 
-/// The 13 MGH problems named in issue 4, from their standard starting points.
+/// The 13 MGH problems of the validation (docs/estimation.md), from their standard starting points.
 pub fn mgh_problems() -> Vec<Mgh> {
     use Minimum::*;
     let c = Dual::c;

@@ -12,12 +12,11 @@
 //!
 //! With `bP = sMb⁻¹·[p; 0]` fixed and `bMo = (R(θu), t)`, `oP = Rᵀ(bP − t)`,
 //! `∂oP/∂t = −Rᵀ` and `∂oP/∂θu = Rᵀ·[bP − t]×·J_l(θu)`, and the residual's
-//! gradient in `oP` is `∇f(oP)/‖∇f(oP₀)‖`: the Jacobian is exact. (Until
-//! session 6 the normaliser moved with `oP` and its derivative was dropped:
-//! exact on the surface only. Noisy points lie off it, so at the noise
-//! floor the solver's steps aimed beside the minimum and it rejected step
-//! after step up to its iteration limit, about 8 residual evaluations per
-//! Jacobian. The derivative itself, `−(f/g³)·H·∇f`, is no remedy: it grows
+//! gradient in `oP` is `∇f(oP)/‖∇f(oP₀)‖`: the Jacobian is exact. (A
+//! normaliser that moves with `oP`, its derivative dropped, is exact on the
+//! surface only. Noisy points lie off it, so at the noise floor the
+//! solver's steps aim beside the minimum and it rejects step after step up
+//! to its iteration limit, about 8 residual evaluations per Jacobian. The derivative itself, `−(f/g³)·H·∇f`, is no remedy: it grows
 //! without bound towards the egg's centre, where `∇f → 0`, and with it the
 //! 200-start basin sweep arrived from 87.9 % of its starts instead of
 //! 99.5 %.)

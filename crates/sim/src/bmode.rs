@@ -1,4 +1,4 @@
-//! B-mode image synthesis (issue 7, first part): the frame the probe would
+//! B-mode image synthesis: the frame the probe would
 //! see, from a 3-D scatterer phantom fixed in the object frame.
 //!
 //! The model, in the spirit of convolution simulators (COLE): scatterers on

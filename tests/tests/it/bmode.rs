@@ -216,7 +216,7 @@ fn bad_options_are_errors() {
 /// previous contour (the exact one 1 mm away) against the exact section
 /// along the same rays, for the paper's strongest gradient and for the
 /// default refinement (strips bent along the previous contour's shape).
-/// The goal (issue 7: median ≤ 1 px, 95th percentile ≤ 3 px) is asserted.
+/// The goal (median ≤ 1 px, 95th percentile ≤ 3 px) is asserted.
 /// Measured on these 16 frames (4 poses along the task-2 path × 4 seeds,
 /// 320 rays): median 0.73 px, p95 2.41 px; on 32 frames (`extract_study`,
 /// `docs/bmode.md`): 0.73 px and 2.57 px. The refinement must also remove

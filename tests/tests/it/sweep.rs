@@ -46,15 +46,14 @@ fn sweep_is_reproducible_and_classifies_every_start() {
     assert_eq!(sweep(&base, &a).unwrap(), results, "runs are deterministic");
 }
 
-/// Issue 6's basin target: ESM with the task-2 estimate error and on-line
+/// The basin target on the paper's view: ESM with the task-2 estimate error and on-line
 /// estimation (contour residuals, predicted features, the section guard
 /// of task3-robust.toml, no noise) arrives from ≥ 99 % of the starts (up
 /// to 2 cm and 20°) whose plane meets the egg. Four seeds of 200 starts:
 /// one seed's rate moves by a start or two with any rounding change (the
 /// runs are chaotic), so the target is checked on 793 valid starts, not
-/// 198. Measured (session 6): seeds 1–4 give 98.99, 100, 98.99 and
-/// 98.48 %, 99.12 % in all (the estimator before session 6: 99.49, 99.49,
-/// 98.48, 98.99 %, also 99.12 %).
+/// 198. Measured: seeds 1–4 give 98.99, 100, 98.99 and 98.48 %, 99.12 % in
+/// all.
 #[test]
 fn the_robust_method_arrives_from_99_percent_of_the_basin() {
     let (name, text) = builtin()

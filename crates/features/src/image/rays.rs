@@ -276,8 +276,8 @@ impl<'i, 'a> Rays<'i, 'a> {
         // continuous) and every 0.4 mm across it: the lateral speckle is
         // correlated over about a millimetre (measured on 32 frames with
         // ±4 mm strips: p95 2.66 px at 0.3 mm, 2.57 at 0.4, 2.92 at 0.5;
-        // session 2: 0.05 mm along and 0.2 mm across gave the same errors
-        // at 1.5× the cost).
+        // 0.05 mm along and 0.2 mm across give the same errors at 1.5× the
+        // cost).
         let h = o.step;
         let m = (o.refine_window / h).round() as usize;
         // The profile covers 1.5 windows each side, for the re-centred fit.
