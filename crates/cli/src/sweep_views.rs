@@ -7,9 +7,9 @@ use std::path::PathBuf;
 
 use sonoservo_sim::Scenario;
 use sonoservo_sim::random_views::{
-    RandomViewSpec, StudyFile, counts, csv, random_views, success_rate, sweep_views,
+    RandomViewSpec, StudyFile, counts, csv, random_views, rate_by_size, success_rate, sweep_views,
 };
-use sonoservo_sim::report::write_atomic;
+use sonoservo_sim::report::{line_plot_svg, write_atomic};
 use sonoservo_sim::scenario::MeasurementSpec;
 use sonoservo_sim::sweep::Class;
 
@@ -159,6 +159,7 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
         let _ = write!(table, " {:>9}", short(c));
     }
     let _ = writeln!(table, " {:>9} {:>9}", "peak cm/s", "peak °/s");
+    let mut series = Vec::new();
     for (name, sc) in configs(iterations)? {
         let t = std::time::Instant::now();
         let progress = Progress::new(&name, views.len() as u64, u64::MAX);
@@ -170,6 +171,12 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
         for (_, n) in counts(&results) {
             let _ = write!(table, " {n:>9}");
         }
+        let bins = rate_by_size(&results, &spec, 5);
+        series.push((
+            name.clone(),
+            bins.iter().map(|(x, r, _)| (*x, r * 100.0)).collect(),
+            false,
+        ));
         let peak = |f: fn(&sonoservo_sim::random_views::ViewResult) -> f64| {
             results.iter().map(f).fold(0.0, f64::max)
         };
@@ -185,6 +192,13 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
          conv/settl/miss/lost/false/iter/limit/safe/fail: converged, settled, initial plane misses, section lost, \
          false convergence, iteration limit, limit violation, safe stop (watchdog), other failure\n",
     );
+    let svg = line_plot_svg(
+        "Success rate on random views against the start's size",
+        "relative start size max(|t|/T, angle/R)",
+        "samples that arrive (%)",
+        series,
+    );
+    write_atomic(&dir.join("success_rate.svg"), svg.as_bytes()).map_err(|e| e.to_string())?;
     write_atomic(&dir.join("summary.txt"), table.as_bytes()).map_err(|e| e.to_string())?;
     println!("\n{table}");
     println!("outputs: {}", dir.display());

@@ -84,6 +84,66 @@ fn sweep_writes_a_csv_per_configuration_and_a_plot() {
 }
 
 #[test]
+fn sweep_over_random_views_from_flags_and_from_a_study_file() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-views-test-{}", std::process::id()));
+    let (ok, out, err) = run(&[
+        "sweep",
+        "--random-views",
+        "--starts",
+        "3",
+        "--iterations",
+        "40",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("esm-known-path") && out.contains("random eggs"),
+        "{out}"
+    );
+    for f in [
+        "paper-esm-known.csv",
+        "robust-noise-path-kf.csv",
+        "success_rate.svg",
+        "summary.txt",
+    ] {
+        assert!(dir.join("sweep-views").join(f).is_file(), "{f}");
+    }
+    let rows = std::fs::read_to_string(dir.join("sweep-views/esm-known-path.csv")).unwrap();
+    assert_eq!(rows.lines().count(), 4, "{rows}");
+    let study = dir.join("study.toml");
+    std::fs::write(
+        &study,
+        "units = { length = \"cm\", angle = \"deg\" }\nsamples = 2\nseed = 9\niterations = 30\nmax_translation = 4.0\nmax_rotation = 40.0\n",
+    )
+    .unwrap();
+    let (ok, out, err) = run(&[
+        "sweep",
+        "--random-views",
+        "--study",
+        study.to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("2 random eggs") && out.contains("up to 4 cm"),
+        "{out}"
+    );
+    std::fs::write(&study, "samples = 2\n").unwrap();
+    let (ok, _, err) = run(&[
+        "sweep",
+        "--random-views",
+        "--study",
+        study.to_str().unwrap(),
+    ]);
+    assert!(!ok && err.trim_end().lines().count() == 1, "{err}");
+    let (ok, _, err) = run(&["sweep", "--study", study.to_str().unwrap()]);
+    assert!(!ok && err.contains("random-views"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
 fn render_writes_a_png_frame() {
     let file = std::env::temp_dir().join(format!("sonoservo-frame-{}.png", std::process::id()));
     let (ok, out, err) = run(&["render", "--out", file.to_str().unwrap()]);

@@ -332,6 +332,41 @@ pub fn counts(results: &[ViewResult]) -> Vec<(Class, usize)> {
         .collect()
 }
 
+/// Success rate per bin of the start's relative size `max(|t|/T, θ/R)`
+/// (`T`, `R` the spec's largest start): `(bin centre, rate, samples in the
+/// bin)`, over the samples whose initial plane meets the egg.
+pub fn rate_by_size(
+    results: &[ViewResult],
+    spec: &RandomViewSpec,
+    bins: usize,
+) -> Vec<(f64, f64, usize)> {
+    let size = |r: &ViewResult| {
+        let d = &r.view.displacement;
+        (d.translation.vector.norm() / spec.max_translation)
+            .max(d.rotation.angle() / spec.max_rotation)
+    };
+    (0..bins)
+        .map(|b| {
+            let (lo, hi) = (b as f64 / bins as f64, (b + 1) as f64 / bins as f64);
+            let inbin: Vec<_> = results
+                .iter()
+                .filter(|r| r.class != Class::PlaneMisses)
+                .filter(|r| {
+                    let s = size(r);
+                    s >= lo && (s < hi || (b + 1 == bins && s <= hi))
+                })
+                .collect();
+            let ok = inbin.iter().filter(|r| r.class.arrived()).count();
+            let rate = if inbin.is_empty() {
+                f64::NAN
+            } else {
+                ok as f64 / inbin.len() as f64
+            };
+            (0.5 * (lo + hi), rate, inbin.len())
+        })
+        .collect()
+}
+
 /// One CSV row per sample: the egg (m), the desired view, `oMb`, the start
 /// and the estimate error (m, rad: translation then roll-pitch-yaw), and
 /// the result.
