@@ -312,24 +312,12 @@ pub fn sweep_views(
 
 /// Successes over the samples whose initial plane meets the egg.
 pub fn success_rate(results: &[ViewResult]) -> f64 {
-    let valid = results
-        .iter()
-        .filter(|r| r.class != Class::PlaneMisses)
-        .count();
-    let ok = results.iter().filter(|r| r.class.arrived()).count();
-    if valid == 0 {
-        f64::NAN
-    } else {
-        ok as f64 / valid as f64
-    }
+    crate::sweep::rate_of(results.iter().map(|r| r.class))
 }
 
 /// Counts per class.
 pub fn counts(results: &[ViewResult]) -> Vec<(Class, usize)> {
-    Class::ALL
-        .iter()
-        .map(|c| (*c, results.iter().filter(|r| r.class == *c).count()))
-        .collect()
+    crate::sweep::count_classes(results.iter().map(|r| r.class))
 }
 
 /// Success rate per bin of the start's relative size `max(|t|/T, θ/R)`
@@ -340,31 +328,16 @@ pub fn rate_by_size(
     spec: &RandomViewSpec,
     bins: usize,
 ) -> Vec<(f64, f64, usize)> {
-    let size = |r: &ViewResult| {
-        let d = &r.view.displacement;
-        (d.translation.vector.norm() / spec.max_translation)
-            .max(d.rotation.angle() / spec.max_rotation)
-    };
-    (0..bins)
-        .map(|b| {
-            let (lo, hi) = (b as f64 / bins as f64, (b + 1) as f64 / bins as f64);
-            let inbin: Vec<_> = results
-                .iter()
-                .filter(|r| r.class != Class::PlaneMisses)
-                .filter(|r| {
-                    let s = size(r);
-                    s >= lo && (s < hi || (b + 1 == bins && s <= hi))
-                })
-                .collect();
-            let ok = inbin.iter().filter(|r| r.class.arrived()).count();
-            let rate = if inbin.is_empty() {
-                f64::NAN
-            } else {
-                ok as f64 / inbin.len() as f64
-            };
-            (0.5 * (lo + hi), rate, inbin.len())
+    let runs: Vec<(Class, f64)> = results
+        .iter()
+        .map(|r| {
+            let d = &r.view.displacement;
+            let size = (d.translation.vector.norm() / spec.max_translation)
+                .max(d.rotation.angle() / spec.max_rotation);
+            (r.class, size)
         })
-        .collect()
+        .collect();
+    crate::sweep::binned_rates(&runs, bins)
 }
 
 /// One CSV row per sample: the egg (m), the desired view, `oMb`, the start

@@ -228,24 +228,57 @@ pub fn sweep_with_progress(
 
 /// Counts per class.
 pub fn counts(results: &[StartResult]) -> Vec<(Class, usize)> {
-    Class::ALL
-        .iter()
-        .map(|c| (*c, results.iter().filter(|r| r.class == *c).count()))
-        .collect()
+    count_classes(results.iter().map(|r| r.class))
 }
 
 /// Arrivals over the starts whose plane meets the egg.
 pub fn success_rate(results: &[StartResult]) -> f64 {
-    let valid = results
-        .iter()
-        .filter(|r| r.class != Class::PlaneMisses)
-        .count();
-    let ok = results.iter().filter(|r| r.class.arrived()).count();
+    rate_of(results.iter().map(|r| r.class))
+}
+
+/// Counts per class of any runs' classes, in [`Class::ALL`]'s order.
+pub fn count_classes(classes: impl IntoIterator<Item = Class>) -> Vec<(Class, usize)> {
+    let mut n = [0usize; Class::ALL.len()];
+    for c in classes {
+        if let Some(i) = Class::ALL.iter().position(|a| *a == c) {
+            n[i] += 1;
+        }
+    }
+    Class::ALL.iter().copied().zip(n).collect()
+}
+
+/// Successes over the runs whose initial plane meets the egg (NaN if none
+/// does).
+pub fn rate_of(classes: impl IntoIterator<Item = Class>) -> f64 {
+    let (mut valid, mut ok) = (0usize, 0usize);
+    for c in classes {
+        valid += usize::from(c != Class::PlaneMisses);
+        ok += usize::from(c.arrived());
+    }
     if valid == 0 {
         f64::NAN
     } else {
         ok as f64 / valid as f64
     }
+}
+
+/// Success rate per bin of a relative start size in `[0, 1]`, from
+/// `(class, size)` pairs: `(bin centre, rate, runs in the bin)`, over the
+/// runs whose initial plane meets the egg.
+pub fn binned_rates(runs: &[(Class, f64)], bins: usize) -> Vec<(f64, f64, usize)> {
+    (0..bins)
+        .map(|b| {
+            let (lo, hi) = (b as f64 / bins as f64, (b + 1) as f64 / bins as f64);
+            let inbin: Vec<Class> = runs
+                .iter()
+                .filter(|(c, s)| {
+                    *c != Class::PlaneMisses && *s >= lo && (*s < hi || (b + 1 == bins && *s <= hi))
+                })
+                .map(|(c, _)| *c)
+                .collect();
+            (0.5 * (lo + hi), rate_of(inbin.iter().copied()), inbin.len())
+        })
+        .collect()
 }
 
 /// One CSV row per start.
@@ -284,27 +317,13 @@ pub fn rate_by_size(
     spec: &SweepSpec,
     bins: usize,
 ) -> Vec<(f64, f64, usize)> {
-    let size = |r: &StartResult| {
-        (r.start.translation / spec.max_translation).max(r.start.rotation / spec.max_rotation)
-    };
-    (0..bins)
-        .map(|b| {
-            let (lo, hi) = (b as f64 / bins as f64, (b + 1) as f64 / bins as f64);
-            let inbin: Vec<_> = results
-                .iter()
-                .filter(|r| r.class != Class::PlaneMisses)
-                .filter(|r| {
-                    let s = size(r);
-                    s >= lo && (s < hi || (b + 1 == bins && s <= hi))
-                })
-                .collect();
-            let ok = inbin.iter().filter(|r| r.class.arrived()).count();
-            let rate = if inbin.is_empty() {
-                f64::NAN
-            } else {
-                ok as f64 / inbin.len() as f64
-            };
-            (0.5 * (lo + hi), rate, inbin.len())
+    let runs: Vec<(Class, f64)> = results
+        .iter()
+        .map(|r| {
+            let size = (r.start.translation / spec.max_translation)
+                .max(r.start.rotation / spec.max_rotation);
+            (r.class, size)
         })
-        .collect()
+        .collect();
+    binned_rates(&runs, bins)
 }
