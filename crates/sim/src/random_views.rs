@@ -119,25 +119,11 @@ pub struct ViewResult {
     pub peak_angular: f64,
 }
 
-fn unit_vector(rng: &mut Rng) -> Vector3<f64> {
-    loop {
-        let v = Vector3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-        );
-        let n = v.norm();
-        if n > 1e-3 && n <= 1.0 {
-            return v / n;
-        }
-    }
-}
-
 /// A pose `max_t`, `max_r` or less away from the identity (magnitudes
 /// uniform, directions uniform on the sphere).
 fn small_pose(rng: &mut Rng, max_t: f64, max_r: f64) -> Isometry3<f64> {
-    let t = unit_vector(rng) * (max_t * rng.uniform());
-    let r = unit_vector(rng) * (max_r * rng.uniform());
+    let t = rng.in_ball(max_t);
+    let r = rng.in_ball(max_r);
     Isometry3::from_parts(Translation3::from(t), rotation_from_theta_u(&r))
 }
 

@@ -34,6 +34,27 @@ impl Rng {
         lo + (hi - lo) * self.uniform()
     }
 
+    /// A direction uniform on the unit sphere (rejection from the cube).
+    pub fn unit_vector(&mut self) -> nalgebra::Vector3<f64> {
+        loop {
+            let v = nalgebra::Vector3::new(
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+                self.range(-1.0, 1.0),
+            );
+            let n = v.norm();
+            if n > 1e-3 && n <= 1.0 {
+                return v / n;
+            }
+        }
+    }
+
+    /// A vector of uniform direction and a length uniform in `[0, max)`:
+    /// how the sweeps draw displacements, rotation vectors and errors.
+    pub fn in_ball(&mut self, max: f64) -> nalgebra::Vector3<f64> {
+        self.unit_vector() * (max * self.uniform())
+    }
+
     /// Standard normal (Box–Muller).
     pub fn normal(&mut self) -> f64 {
         let u1 = 1.0 - self.uniform(); // (0, 1]

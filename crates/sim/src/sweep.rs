@@ -3,7 +3,7 @@
 
 use std::fmt::Write as _;
 
-use nalgebra::{Isometry3, Translation3, Vector3};
+use nalgebra::{Isometry3, Translation3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use sonoservo_geometry::{
@@ -143,21 +143,10 @@ pub struct StartResult {
 /// The starts of a sweep, reproducible from its seed.
 pub fn starts(spec: &SweepSpec) -> Vec<Start> {
     let mut rng = Rng::new(spec.seed);
-    let dir = |rng: &mut Rng| loop {
-        let v = Vector3::new(
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-            rng.range(-1.0, 1.0),
-        );
-        let n = v.norm();
-        if n > 1e-3 && n <= 1.0 {
-            return v / n;
-        }
-    };
     (0..spec.starts)
         .map(|index| {
-            let t = dir(&mut rng) * (spec.max_translation * rng.uniform());
-            let r = dir(&mut rng) * (spec.max_rotation * rng.uniform());
+            let t = rng.in_ball(spec.max_translation);
+            let r = rng.in_ball(spec.max_rotation);
             Start {
                 index,
                 displacement: Isometry3::from_parts(
