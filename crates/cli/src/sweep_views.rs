@@ -52,11 +52,15 @@ fn path(s: Scenario) -> Scenario {
     s
 }
 
-/// The planned path with 10 keyframes 1 mm or 1° apart in the estimator's
-/// window: views spread along the path observe `bMo` better than two
-/// consecutive frames.
+/// The recommended configuration: the planned path with 10 keyframes 1 mm
+/// or 1° apart in the estimator's window (views spread along the path
+/// observe `bMo` better than two consecutive frames) and the estimator's
+/// restarts.
 fn path_keyframes(s: Scenario) -> Scenario {
     let mut s = path(s);
+    // The recommended restarts of the contour estimator (the shipped
+    // robust scenario opts out of them).
+    s.estimation.multi_start = None;
     s.estimation.window = Some(NonZeroUsize::new(10).unwrap_or(NonZeroUsize::MIN));
     s.estimation.keyframes = Some(sonoservo_sim::scenario::OrNone::Some(
         sonoservo_sim::scenario::ArrivalSpec {

@@ -21,8 +21,11 @@
 //! 200-start basin sweep arrived from 87.9 % of its starts instead of
 //! 99.5 %.)
 
-use nalgebra::{Dyn, Isometry3, OMatrix, OVector, Point2, Point3, U6, Vector6};
-use sonoservo_geometry::{Egg, pose::so3_left_jacobian};
+use nalgebra::{Dyn, Isometry3, OMatrix, OVector, Point2, Point3, U6, Vector3, Vector6};
+use sonoservo_geometry::{
+    Egg,
+    pose::{rotation_from_theta_u, so3_left_jacobian, theta_u},
+};
 use sonoservo_interaction::{params_from_pose, pose_from_params};
 
 use crate::EstimationError;
@@ -122,6 +125,8 @@ pub struct OnlineContourEstimator {
     x: Vector6<f64>,
     window: Window<ContourView>,
     last: Option<PoseEstimate>,
+    /// Updates so far, the clock of [`crate::MultiStart`].
+    updates: usize,
 }
 
 impl OnlineContourEstimator {
@@ -151,6 +156,7 @@ impl OnlineContourEstimator {
             x,
             window: Window::new(opts.window),
             last: None,
+            updates: 0,
             opts,
         })
     }
@@ -228,7 +234,29 @@ impl OnlineContourEstimator {
             views,
             per_view,
         };
-        let report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
+        let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
+        self.updates += 1;
+        if let Some(m) = self.opts.multi_start
+            && self.updates.is_multiple_of(m.every)
+            && len >= m.min_views
+        {
+            // x = [t; θu(bRo)]: the start keeps t and turns bRo about one
+            // of the object's axes, bRo·R(±angle·e_k).
+            let x0 = report.x;
+            let r0 = rotation_from_theta_u(&Vector3::new(x0[3], x0[4], x0[5]));
+            for k in 0..6 {
+                let mut w = Vector3::zeros();
+                w[k % 3] = if k < 3 { m.angle } else { -m.angle };
+                let tu = theta_u(&(r0 * rotation_from_theta_u(&w)));
+                let start = Vector6::new(x0[0], x0[1], x0[2], tu.x, tu.y, tu.z);
+                // A start where the model is undefined is skipped.
+                if let Ok(alt) = minimize_in(&mut problem, start, &self.opts.lm, ws)
+                    && alt.cost < 0.5 * report.cost
+                {
+                    report = alt;
+                }
+            }
+        }
         let distinct = count_distinct(views, |v| &v.s_m_b, self.opts.distinct_tolerance);
         let est = estimate_report(&report, len, rows, distinct, &self.opts);
         self.x = est.x;

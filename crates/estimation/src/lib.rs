@@ -33,7 +33,7 @@ pub use lm::{
     solve_linear_in,
 };
 pub use pose::{
-    EstimatorOptions, KeyframeSpacing, OnlineEstimator, PoseEstimate, Posedness, View,
+    EstimatorOptions, KeyframeSpacing, MultiStart, OnlineEstimator, PoseEstimate, Posedness, View,
     estimate_pose, estimate_pose_in, views_from,
 };
 

@@ -8,10 +8,11 @@ use sonoservo_geometry::{Egg, PlaneMap};
 use sonoservo_interaction::{PoseParameters, SectionModel, params_from_pose, pose_from_params};
 
 use crate::EstimationError;
-use crate::lm::{
-    Damping, LeastSquaresProblem, LinearSolver, LmOptions, LmReport, Termination, Undefined,
-    Workspace, minimize_in,
-};
+
+mod options;
+pub use self::options::{EstimatorOptions, KeyframeSpacing, MultiStart};
+
+use crate::lm::{LeastSquaresProblem, LmReport, Termination, Undefined, Workspace, minimize_in};
 
 /// One image of the window: where the robot held the probe, and what it saw.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -168,132 +169,6 @@ pub struct PoseEstimate {
     pub covariance: Option<Matrix6<f64>>,
     /// Whether the data determine the pose.
     pub posedness: Posedness,
-}
-
-/// Options of the pose estimator.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct EstimatorOptions {
-    /// Images in the window (the paper: 2, the current and the previous).
-    pub window: usize,
-    /// Solver options; `max_iterations` is the per-call budget (the paper:
-    /// 10). Default: identity damping, normal equations.
-    pub lm: LmOptions,
-    /// Options of the features' `a30` guard in the model.
-    pub features: FeatureOptions,
-    /// Above this condition number of `JᵀJ` the estimate is ill-conditioned.
-    pub max_condition: f64,
-    /// Two probe poses closer than this (m and rad) count as one view.
-    pub distinct_tolerance: f64,
-    /// The length unit (m) of the feature residuals. The features have
-    /// different units (`p_ij` in m^(3−i−j)), so the unit decides their
-    /// weights in the least squares: in metres `a00` would count 10⁶ times
-    /// less than in cm. Default 0.01, the paper's centimetres (measured in
-    /// the convergence sweep, `docs/robustness.md`).
-    pub feature_unit: f64,
-    /// Keyframes instead of a plain sliding window (default: off, the
-    /// paper's window of the latest images). With a spacing, a new image
-    /// replaces the newest one unless that one is at least this far from
-    /// the keyframe before it; so the window holds the newest image and
-    /// `window − 1` keyframes spread along the probe's path. Images of one
-    /// pose repeat one speckle pattern, so their errors do not average;
-    /// keyframes bring other patterns.
-    pub keyframes: Option<KeyframeSpacing>,
-    /// Huber's threshold (m) on the contour residuals (absent: plain least
-    /// squares). Points farther from the surface than this weigh
-    /// `threshold/distance`, the weights taken at the estimate before each
-    /// update (one reweighting per image).
-    pub huber: Option<f64>,
-}
-
-/// How far apart (either test) two probe poses are for both to be kept.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct KeyframeSpacing {
-    /// Distance between the probe origins, m.
-    pub translation: f64,
-    /// Angle between the probe orientations, rad.
-    pub rotation: f64,
-}
-
-impl KeyframeSpacing {
-    /// Whether `a` and `b` are far enough apart.
-    pub fn apart(&self, a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
-        // The probe poses in the base frame: sMb⁻¹.
-        let d = a.inverse() * b;
-        d.translation.vector.norm() >= self.translation || d.rotation.angle() >= self.rotation
-    }
-}
-
-impl Default for EstimatorOptions {
-    fn default() -> Self {
-        Self {
-            window: 2,
-            lm: LmOptions {
-                max_iterations: 10,
-                damping: Damping::Identity,
-                // 6 parameters, well conditioned (checked below): a third
-                // of the QR's cost per iteration (docs/estimation.md).
-                solver: LinearSolver::NormalEquations,
-                ..LmOptions::default()
-            },
-            features: FeatureOptions::default(),
-            max_condition: 1e12,
-            distinct_tolerance: 1e-9,
-            feature_unit: 0.01,
-            keyframes: None,
-            huber: None,
-        }
-    }
-}
-
-impl EstimatorOptions {
-    pub(crate) fn validate(&self) -> Result<(), EstimationError> {
-        self.lm.validate()?;
-        if self.window == 0 {
-            return Err(EstimationError::InvalidOption {
-                name: "window",
-                value: 0.0,
-                reason: "must be at least 1",
-            });
-        }
-        for (name, v) in [
-            ("max_condition", self.max_condition),
-            ("distinct_tolerance", self.distinct_tolerance),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(EstimationError::InvalidOption {
-                    name,
-                    value: v,
-                    reason: "must be finite and positive",
-                });
-            }
-        }
-        if let Some(h) = self.huber
-            && !(h.is_finite() && h > 0.0)
-        {
-            return Err(EstimationError::InvalidOption {
-                name: "huber",
-                value: h,
-                reason: "must be finite and positive",
-            });
-        }
-        if let Some(k) = self.keyframes {
-            for (name, v) in [
-                ("keyframes.translation", k.translation),
-                ("keyframes.rotation", k.rotation),
-            ] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return Err(EstimationError::InvalidOption {
-                        name,
-                        value: v,
-                        reason: "must be finite and non-negative",
-                    });
-                }
-            }
-        }
-        Ok(())
-    }
 }
 
 /// Number of pairwise-distinct probe poses among `items`.

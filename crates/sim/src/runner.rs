@@ -161,6 +161,7 @@ pub fn run_until(
     opts.estimator = EstimatorOptions {
         window: scenario.window(),
         keyframes: scenario.keyframes(),
+        multi_start: scenario.multi_start(),
         huber: scenario.estimation.huber.map(|h| h.0 * u.length.metres()),
         ..opts.estimator
     };

@@ -28,6 +28,13 @@ fn a_thousand_steps_from_frames_allocate_nothing() {
     });
     opts.estimator.lm.damping = Damping::Marquardt;
     opts.estimator.huber = Some(5e-5);
+    // The estimator's restarts too: 40 rounds of six solves in the 1000
+    // steps, in the same workspace (from 2 views, so that the four frames'
+    // window surely holds enough).
+    opts.estimator.multi_start = Some(sonoservo_estimation::MultiStart {
+        min_views: 2,
+        ..Default::default()
+    });
     let (mut servo, start) = sonoservo_tests::task2_servo(opts);
     let b_m_s_star = b_m_o * desired_pose().inverse();
     // Four frames along the task-2 path, rendered beforehand: the

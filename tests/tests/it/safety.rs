@@ -354,6 +354,10 @@ fn a_minimal_scenario_runs_the_recommended_configuration() {
     assert_eq!(r.strategy, Strategy::PLANNED_PATH);
     assert_eq!(r.saturation, Saturation::PROBE_ON_TISSUE);
     assert!((r.pixel_size - 1e-4).abs() < 1e-18);
+    assert_eq!(
+        r.multi_start,
+        Some(sonoservo_estimation::MultiStart::default())
+    );
     assert_eq!(sc.title, "minimal");
     let run = sonoservo_sim::run(&sc, |_| {}).unwrap();
     let s = run.summary();

@@ -4,7 +4,7 @@
 use sonoservo_control::{
     AccelerationLimit, Gain, Residuals, Saturation, SectionGuard, TaskFeatures,
 };
-use sonoservo_estimation::KeyframeSpacing;
+use sonoservo_estimation::{KeyframeSpacing, MultiStart};
 use sonoservo_geometry::Egg;
 
 use super::{MeasurementSpec, OrNone, Scenario, StrategyName};
@@ -35,6 +35,8 @@ pub struct Resolved {
     pub gain: Gain,
     /// The contour's pixel size, m.
     pub pixel_size: f64,
+    /// The contour estimator's restarts.
+    pub multi_start: Option<MultiStart>,
 }
 
 impl Scenario {
@@ -52,6 +54,7 @@ impl Scenario {
             acceleration: self.acceleration(),
             gain: self.gain(),
             pixel_size: self.pixel_size(),
+            multi_start: self.multi_start(),
         }
     }
 
@@ -104,6 +107,16 @@ impl Scenario {
                 rotation: 1f64.to_radians(),
             }),
         }
+    }
+
+    /// The contour estimator's restarts: as stated, or else on with contour
+    /// residuals.
+    pub fn multi_start(&self) -> Option<MultiStart> {
+        let on = self
+            .estimation
+            .multi_start
+            .unwrap_or(self.residuals() == Residuals::Contour);
+        on.then(MultiStart::default)
     }
 
     /// The task function's features: as stated, or else predicted with

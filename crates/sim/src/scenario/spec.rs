@@ -205,6 +205,11 @@ pub struct EstimationSpec {
     /// (absent: plain least squares).
     #[serde(default)]
     pub huber: Option<Positive>,
+    /// Restart the contour estimator from other orientations every second
+    /// (`sonoservo_estimation::MultiStart`). Absent: on with contour
+    /// residuals (it acts once the window holds 5 views).
+    #[serde(default)]
+    pub multi_start: Option<bool>,
 }
 
 impl Default for EstimationSpec {
@@ -219,6 +224,7 @@ impl Default for EstimationSpec {
             damping_update: Default::default(),
             keyframes: None,
             huber: None,
+            multi_start: None,
         }
     }
 }
