@@ -5,7 +5,7 @@ use std::num::NonZeroUsize;
 use std::path::PathBuf;
 
 use sonoservo_sim::Scenario;
-use sonoservo_sim::report::{line_plot_svg, write_atomic};
+use sonoservo_sim::report::{Series, line_plot_svg, write_atomic};
 use sonoservo_sim::scenario::{Law, builtin};
 use sonoservo_sim::sweep::{
     Class, SweepSpec, counts, csv, rate_by_size, starts, sweep_with_progress,
@@ -157,19 +157,39 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         }
         table.push('\n');
         let bins = rate_by_size(&results, &spec, 5);
-        series.push((
-            name,
-            bins.iter().map(|(x, r, _)| (*x, r * 100.0)).collect(),
-            false,
-        ));
+        series.push(percent_series(name, &bins));
     }
     table.push_str("\nsuccess = arrived / starts whose initial plane meets the egg (within 0.05 cm and 0.5 deg)\n");
-    let svg = line_plot_svg(
-        "Success rate against the displacement size",
-        "relative displacement size max(|t|/T, angle/R)",
-        "starts that arrive (%)",
+    write_outputs(
+        &dir,
+        [
+            "Success rate against the displacement size",
+            "relative displacement size max(|t|/T, angle/R)",
+            "starts that arrive (%)",
+        ],
         series,
-    );
+        &table,
+    )
+}
+
+/// A success-rate series for the plot: `(bin centre, rate)` in percent.
+pub(crate) fn percent_series(name: String, bins: &[(f64, f64, usize)]) -> Series {
+    (
+        name,
+        bins.iter().map(|(x, r, _)| (*x, r * 100.0)).collect(),
+        false,
+    )
+}
+
+/// Writes a sweep's `success_rate.svg` (title, x and y labels) and
+/// `summary.txt` into `dir`, and prints the table.
+pub(crate) fn write_outputs(
+    dir: &std::path::Path,
+    labels: [&str; 3],
+    series: Vec<Series>,
+    table: &str,
+) -> Result<(), String> {
+    let svg = line_plot_svg(labels[0], labels[1], labels[2], series);
     write_atomic(&dir.join("success_rate.svg"), svg.as_bytes()).map_err(|e| e.to_string())?;
     write_atomic(&dir.join("summary.txt"), table.as_bytes()).map_err(|e| e.to_string())?;
     println!("\n{table}");

@@ -9,12 +9,12 @@ use sonoservo_sim::Scenario;
 use sonoservo_sim::random_views::{
     RandomViewSpec, StudyFile, counts, csv, random_views, rate_by_size, success_rate, sweep_views,
 };
-use sonoservo_sim::report::{line_plot_svg, write_atomic};
+use sonoservo_sim::report::write_atomic;
 use sonoservo_sim::scenario::MeasurementSpec;
 use sonoservo_sim::sweep::Class;
 
 use crate::progress::Progress;
-use crate::sweep::scenario;
+use crate::sweep::{percent_series, scenario, write_outputs};
 
 /// The study's settings (from the sweep's flags or a study file).
 pub(crate) struct ViewArgs {
@@ -176,11 +176,7 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
             let _ = write!(table, " {n:>9}");
         }
         let bins = rate_by_size(&results, &spec, 5);
-        series.push((
-            name.clone(),
-            bins.iter().map(|(x, r, _)| (*x, r * 100.0)).collect(),
-            false,
-        ));
+        series.push(percent_series(name.clone(), &bins));
         let peak = |f: fn(&sonoservo_sim::random_views::ViewResult) -> f64| {
             results.iter().map(f).fold(0.0, f64::max)
         };
@@ -196,17 +192,16 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
          conv/settl/miss/lost/false/iter/limit/safe/fail: converged, settled, initial plane misses, section lost, \
          false convergence, iteration limit, limit violation, safe stop (watchdog), other failure\n",
     );
-    let svg = line_plot_svg(
-        "Success rate on random views against the start's size",
-        "relative start size max(|t|/T, angle/R)",
-        "samples that arrive (%)",
+    write_outputs(
+        &dir,
+        [
+            "Success rate on random views against the start's size",
+            "relative start size max(|t|/T, angle/R)",
+            "samples that arrive (%)",
+        ],
         series,
-    );
-    write_atomic(&dir.join("success_rate.svg"), svg.as_bytes()).map_err(|e| e.to_string())?;
-    write_atomic(&dir.join("summary.txt"), table.as_bytes()).map_err(|e| e.to_string())?;
-    println!("\n{table}");
-    println!("outputs: {}", dir.display());
-    Ok(())
+        &table,
+    )
 }
 
 fn short(c: Class) -> &'static str {

@@ -318,8 +318,12 @@ pub fn rate_by_size(
         .iter()
         .map(|r| {
             let d = &r.view.displacement;
-            let size = (d.translation.vector.norm() / spec.max_translation)
-                .max(d.rotation.angle() / spec.max_rotation);
+            let size = crate::sweep::relative_size(
+                d.translation.vector.norm(),
+                d.rotation.angle(),
+                spec.max_translation,
+                spec.max_rotation,
+            );
             (r.class, size)
         })
         .collect();

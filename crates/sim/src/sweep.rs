@@ -299,6 +299,17 @@ pub fn csv(results: &[StartResult]) -> String {
     s
 }
 
+/// A start's relative size `max(|t|/T, θ/R)`, `T` and `R` the sweep's
+/// largest translation and rotation: what the success-rate plots bin.
+pub fn relative_size(
+    translation: f64,
+    rotation: f64,
+    max_translation: f64,
+    max_rotation: f64,
+) -> f64 {
+    (translation / max_translation).max(rotation / max_rotation)
+}
+
 /// Success rate per bin of the relative displacement size
 /// `max(|t|/T, θ/R)`: `(bin centre, rate, starts in the bin)`.
 pub fn rate_by_size(
@@ -309,8 +320,12 @@ pub fn rate_by_size(
     let runs: Vec<(Class, f64)> = results
         .iter()
         .map(|r| {
-            let size = (r.start.translation / spec.max_translation)
-                .max(r.start.rotation / spec.max_rotation);
+            let size = relative_size(
+                r.start.translation,
+                r.start.rotation,
+                spec.max_translation,
+                spec.max_rotation,
+            );
             (r.class, size)
         })
         .collect();
