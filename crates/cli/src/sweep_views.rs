@@ -39,8 +39,8 @@ fn safe(mut s: Scenario) -> Scenario {
 fn limits_only(s: Scenario) -> Scenario {
     let mut s = safe(s);
     s.control.watchdog = Some(sonoservo_control::Watchdog {
-        growth_steps: 0,
         max_overshoot: f64::INFINITY,
+        ..sonoservo_control::Watchdog::default()
     });
     s
 }
@@ -52,15 +52,16 @@ fn path(s: Scenario) -> Scenario {
     s
 }
 
-/// The recommended configuration: the planned path with 10 keyframes 1 mm
-/// or 1° apart in the estimator's window (views spread along the path
-/// observe `bMo` better than two consecutive frames) and the estimator's
-/// restarts.
+/// The planned path with 10 keyframes 1 mm or 1° apart in the estimator's
+/// window (views spread along the path observe `bMo` better than two
+/// consecutive frames) and the estimator's restarts, each keyframe its
+/// last image.
 fn path_keyframes(s: Scenario) -> Scenario {
     let mut s = path(s);
     // The recommended restarts of the contour estimator (the shipped
     // robust scenario opts out of them).
     s.estimation.multi_start = None;
+    s.estimation.keyframe_average = Some(false);
     s.estimation.window = Some(NonZeroUsize::new(10).unwrap_or(NonZeroUsize::MIN));
     s.estimation.keyframes = Some(sonoservo_sim::scenario::OrNone::Some(
         sonoservo_sim::scenario::ArrivalSpec {
@@ -68,6 +69,21 @@ fn path_keyframes(s: Scenario) -> Scenario {
             rotation: sonoservo_sim::scenario::Positive(1.0),
         },
     ));
+    s
+}
+
+/// The recommended configuration: every key the shipped robust scenario
+/// states about its method left to the defaults (`Scenario::resolved`).
+fn recommended(mut s: Scenario) -> Scenario {
+    s.control.strategy = None;
+    s.control.limits = None;
+    s.control.acceleration = None;
+    s.control.watchdog = None;
+    s.control.section_guard = None;
+    s.estimation.window = None;
+    s.estimation.keyframes = None;
+    s.estimation.multi_start = None;
+    s.estimation.keyframe_average = None;
     s
 }
 
@@ -105,11 +121,16 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
             "robust-online-path-kf",
             path_keyframes(without_noise(robust.clone())),
         ),
+        (
+            "robust-online-recommended",
+            recommended(without_noise(robust.clone())),
+        ),
         ("robust-noise", robust.clone()),
         ("robust-noise-safe", safe(robust.clone())),
         ("robust-noise-limits", limits_only(robust.clone())),
         ("robust-noise-path", path(robust.clone())),
-        ("robust-noise-path-kf", path_keyframes(robust)),
+        ("robust-noise-path-kf", path_keyframes(robust.clone())),
+        ("robust-noise-recommended", recommended(robust)),
     ];
     Ok(list
         .into_iter()
@@ -147,7 +168,7 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let redraws: usize = views.iter().map(|v| v.redraws).sum();
     let mut table = format!(
-        "{} random eggs and views (seed {}, {} views refused and drawn again), starts up to {} cm and {:.1} deg, initial estimates up to {:.2} cm and {:.1} deg off, {} steps\n\n{:<22} {:>8}",
+        "{} random eggs and views (seed {}, {} views refused and drawn again), starts up to {} cm and {:.1} deg, initial estimates up to {:.2} cm and {:.1} deg off, {} steps\n\n{:<26} {:>8}",
         spec.samples,
         spec.seed,
         redraws,
@@ -171,7 +192,7 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
         progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
         write_atomic(&dir.join(format!("{name}.csv")), csv(&results).as_bytes())
             .map_err(|e| e.to_string())?;
-        let _ = write!(table, "{name:<22} {:>7.1}%", success_rate(&results) * 100.0);
+        let _ = write!(table, "{name:<26} {:>7.1}%", success_rate(&results) * 100.0);
         for (_, n) in counts(&results) {
             let _ = write!(table, " {n:>9}");
         }

@@ -33,8 +33,8 @@ pub use lm::{
     solve_linear_in,
 };
 pub use pose::{
-    EstimatorOptions, KeyframeSpacing, MultiStart, OnlineEstimator, PoseEstimate, Posedness, View,
-    estimate_pose, estimate_pose_in, views_from,
+    EstimatorOptions, KeyframeAverage, KeyframeSpacing, MultiStart, OnlineEstimator, PoseEstimate,
+    Posedness, View, estimate_pose, estimate_pose_in, views_from,
 };
 
 use sonoservo_interaction::InteractionError;

@@ -10,7 +10,7 @@ use sonoservo_interaction::{PoseParameters, SectionModel, params_from_pose, pose
 use crate::EstimationError;
 
 mod options;
-pub use self::options::{EstimatorOptions, KeyframeSpacing, MultiStart};
+pub use self::options::{EstimatorOptions, KeyframeAverage, KeyframeSpacing, MultiStart};
 
 use crate::lm::{LeastSquaresProblem, LmReport, Termination, Undefined, Workspace, minimize_in};
 
@@ -411,13 +411,14 @@ impl<V> Window<V> {
 
     /// The slot for a new view at `pose` (of the view, by `pose_of`): with
     /// keyframes, the newest slot again unless the newest view is `spacing`
-    /// apart from the one before it; else as [`Window::newest`].
+    /// apart from the one before it; else as [`Window::newest`]. The flag
+    /// says whether the slot is the newest view again (`true`) or a new one.
     pub(crate) fn newest_keyframed(
         &mut self,
         spacing: Option<KeyframeSpacing>,
         pose_of: impl Fn(&V) -> Isometry3<f64>,
         make: impl FnOnce() -> V,
-    ) -> &mut V {
+    ) -> (&mut V, bool) {
         if let (Some(k), (Some(newest), Some(before))) = (spacing, self.last_two())
             && self.capacity > 1
             && !k.apart(&pose_of(newest), &pose_of(before))
@@ -428,9 +429,9 @@ impl<V> Window<V> {
             } else {
                 (self.next + self.capacity - 1) % self.capacity
             };
-            return &mut self.views[slot];
+            return (&mut self.views[slot], true);
         }
-        self.newest(make)
+        (self.newest(make), false)
     }
 
     /// The slot of the newest view: a new one made by `make` while the
@@ -532,7 +533,8 @@ impl OnlineEstimator {
         }
         *self
             .window
-            .newest_keyframed(self.opts.keyframes, |v| v.s_m_b, || view) = view;
+            .newest_keyframed(self.opts.keyframes, |v| v.s_m_b, || view)
+            .0 = view;
         let (views, ws) = self.window.parts(9);
         let est = solve(&self.egg, views, &self.x, &self.opts, ws, &mut self.models)?;
         self.x = est.x;

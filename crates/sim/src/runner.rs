@@ -2,7 +2,7 @@
 
 use nalgebra::{Isometry3, Vector3, Vector6};
 use serde::{Deserialize, Serialize};
-use sonoservo_control::{Desired, Residuals, Servo, ServoOptions};
+use sonoservo_control::{Desired, Residuals, Servo, ServoOptions, StopReason};
 use sonoservo_estimation::{Damping, EstimatorOptions};
 use sonoservo_features::{Features, features};
 use sonoservo_geometry::{Egg, pose::se3_exp, section_coefficients};
@@ -162,6 +162,7 @@ pub fn run_until(
         window: scenario.window(),
         keyframes: scenario.keyframes(),
         multi_start: scenario.multi_start(),
+        keyframe_average: scenario.keyframe_average(),
         huber: scenario.estimation.huber.map(|h| h.0 * u.length.metres()),
         ..opts.estimator
     };
@@ -239,6 +240,29 @@ pub fn run_until(
                 .map(|s| (servo.command(Some(&s), None, &s_m_b), Some(s)))
         };
         let (out, s) = match measured {
+            Ok((cmd, _)) if matches!(cmd.stop, Some(StopReason::Holding { .. })) => {
+                // Zero twist this frame: the probe stays; the log repeats
+                // the last record's values at this time.
+                if let Some(prev) = records.last() {
+                    let (pt, pr) = pose_error(&b_m_s, &b_m_s_desired);
+                    let rec = Record {
+                        iteration: k,
+                        time: k as f64 * dt,
+                        v: Vector6::zeros(),
+                        b_m_s,
+                        pose_translation_error: pt,
+                        pose_rotation_error: pr,
+                        ..*prev
+                    };
+                    if !on_record(&rec) {
+                        records.push(rec);
+                        outcome = Outcome::Interrupted;
+                        break;
+                    }
+                    records.push(rec);
+                }
+                continue;
+            }
             Ok((cmd, s)) => match (cmd.output, cmd.stop) {
                 (Some(o), None) => {
                     let s = match s {

@@ -22,7 +22,15 @@ fn seen(b_m_s: &Isometry3<f64>) -> Features {
 
 #[test]
 fn feature_loss_gives_zero_twist_in_that_step_and_latches() {
-    let (mut sv, b_m_s) = servo(ServoOptions::default());
+    // Without a hold (the default's is tested below), the first failure
+    // stops the servo.
+    let (mut sv, b_m_s) = servo(ServoOptions {
+        watchdog: Watchdog {
+            hold_frames: 0,
+            ..Watchdog::default()
+        },
+        ..ServoOptions::default()
+    });
     let ok = sv.command(Some(&seen(&b_m_s)), None, &b_m_s.inverse());
     assert!(ok.stop.is_none() && ok.twist.norm() > 0.0);
     let lost = sv.command(Some(&Features::repeat(f64::NAN)), None, &b_m_s.inverse());
@@ -123,13 +131,19 @@ fn degenerate_features_or_a_singular_law_stop_with_zero_twist() {
     )
     .unwrap();
     let b_m_s = b_m_o * desired_pose().inverse();
-    let cmd = sv.command(Some(&s_ok), None, &b_m_s.inverse());
-    assert_eq!(cmd.twist, Vector6::zeros());
-    assert!(
-        matches!(cmd.stop, Some(StopReason::Error(_))),
-        "{:?}",
-        cmd.stop
-    );
+    // Zero twist at every step: held (the default), then stopped.
+    for k in 0..=Watchdog::default().hold_frames {
+        let cmd = sv.command(Some(&s_ok), None, &b_m_s.inverse());
+        assert_eq!(cmd.twist, Vector6::zeros());
+        assert!(
+            matches!(
+                (k < Watchdog::default().hold_frames, &cmd.stop),
+                (true, Some(StopReason::Holding { .. })) | (false, Some(StopReason::Error(_)))
+            ),
+            "{k}: {:?}",
+            cmd.stop
+        );
+    }
 }
 
 #[test]
@@ -148,8 +162,8 @@ fn limits_hold_on_every_output_whatever_the_gain() {
             saturation: limits,
             acceleration: None,
             watchdog: Watchdog {
-                growth_steps: 0,
                 max_overshoot: f64::INFINITY,
+                ..Watchdog::default()
             },
             ..Default::default()
         };
@@ -188,12 +202,62 @@ fn limits_hold_on_every_output_whatever_the_gain() {
 }
 
 #[test]
+fn a_failed_step_holds_still_then_stops_when_it_persists() {
+    let hold = Watchdog::default().hold_frames;
+    assert!(hold >= 1);
+    let (mut sv, mut b_m_s) = servo(ServoOptions::default());
+    let broken = Features::repeat(f64::NAN);
+    // Failed steps up to the hold: zero twist, not stopped; a good image
+    // then moves the probe again.
+    for n in 1..=hold {
+        let cmd = sv.command(Some(&broken), None, &b_m_s.inverse());
+        assert_eq!(cmd.twist, Vector6::zeros());
+        assert!(
+            matches!(cmd.stop, Some(StopReason::Holding { frames, .. }) if frames == n),
+            "{:?}",
+            cmd.stop
+        );
+        assert!(!sv.is_stopped());
+    }
+    let cmd = sv.command(Some(&seen(&b_m_s)), None, &b_m_s.inverse());
+    assert!(cmd.stop.is_none(), "{:?}", cmd.stop);
+    b_m_s *= se3_exp(&(cmd.twist * 0.04));
+    // The count starts again after a good step; one failure more than
+    // the hold stops the servo until it is reset.
+    for _ in 0..hold {
+        let cmd = sv.command(Some(&broken), None, &b_m_s.inverse());
+        assert!(matches!(cmd.stop, Some(StopReason::Holding { .. })));
+    }
+    let cmd = sv.command(Some(&broken), None, &b_m_s.inverse());
+    assert!(
+        matches!(cmd.stop, Some(StopReason::Error(_))),
+        "{:?}",
+        cmd.stop
+    );
+    assert!(sv.is_stopped());
+    let cmd = sv.command(Some(&seen(&b_m_s)), None, &b_m_s.inverse());
+    assert!(matches!(cmd.stop, Some(StopReason::Stopped)));
+    // With no hold, the first failure stops it.
+    let opts = ServoOptions {
+        watchdog: Watchdog {
+            hold_frames: 0,
+            ..Watchdog::default()
+        },
+        ..ServoOptions::default()
+    };
+    let (mut sv, b_m_s) = servo(opts);
+    let cmd = sv.command(Some(&broken), None, &b_m_s.inverse());
+    assert!(matches!(cmd.stop, Some(StopReason::Error(_))));
+}
+
+#[test]
 fn the_watchdog_stops_a_diverging_servo() {
     let opts = ServoOptions {
         estimate_online: false,
         watchdog: Watchdog {
             growth_steps: 5,
             max_overshoot: 10.0,
+            ..Watchdog::default()
         },
         ..Default::default()
     };
@@ -348,7 +412,11 @@ fn a_minimal_scenario_runs_the_recommended_configuration() {
     assert_eq!(r.task_features, TaskFeatures::Predicted);
     assert_eq!(
         (r.window, r.keyframes.map(|k| k.translation)),
-        (10, Some(1e-3))
+        (20, Some(5e-4))
+    );
+    assert_eq!(
+        r.keyframe_average,
+        Some(sonoservo_estimation::KeyframeAverage::default())
     );
     assert!(r.section_guard.is_some_and(|g| g.min_depth == 0.05));
     assert_eq!(r.strategy, Strategy::PLANNED_PATH);

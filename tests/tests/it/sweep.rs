@@ -142,15 +142,15 @@ fn random_views_are_reproducible_and_the_safe_defaults_hold_every_twist() {
 
 /// The planned path (the default strategy) against the paper's direct law
 /// on the same 50 random views (seed 1, starts up to 2 cm and 20°, the
-/// safe limits on both). Measured on these 50: `bMo` known, the path
+/// safe limits on both), and the recommended on-line configuration with
+/// and without ±1 px noise. Measured on these 50: `bMo` known, the path
 /// arrives from all but one valid sample (sample 12, which fails in its
-/// first 30 steps) and the direct law from fewer; on line (contour
-/// residuals, 10 keyframes 1 mm / 1° apart) the path arrives from at
-/// least 90 %. The full 200-sample table: `docs/robustness.md` §6.
+/// first 30 steps) and the direct law from fewer. The full 200-sample
+/// table: `docs/robustness.md` §6.
 #[test]
 fn the_planned_path_arrives_where_the_direct_law_does_not() {
     use sonoservo_sim::random_views::{RandomViewSpec, random_views, success_rate, sweep_views};
-    use sonoservo_sim::scenario::{ArrivalSpec, Positive, StrategyName};
+    use sonoservo_sim::scenario::StrategyName;
     let views = random_views(&RandomViewSpec {
         samples: 50,
         ..RandomViewSpec::default()
@@ -172,19 +172,29 @@ fn the_planned_path_arrives_where_the_direct_law_does_not() {
     println!("bMo known: direct {d}, planned path {p}");
     assert!(p >= 0.97 && p > d, "planned path {p}, direct {d}");
 
-    let mut online = load("task3-robust.toml");
+    // The recommended configuration: task3-robust.toml's method with every
+    // key it states about the window, keyframes, restarts, averaging,
+    // strategy and hold left out.
+    let mut noisy = load("task3-robust.toml");
+    noisy.control.strategy = None;
+    noisy.control.watchdog = None;
+    noisy.estimation.window = None;
+    noisy.estimation.keyframes = None;
+    noisy.estimation.multi_start = None;
+    noisy.estimation.keyframe_average = None;
+    let mut exact = noisy.clone();
     if let sonoservo_sim::scenario::MeasurementSpec::NoisyContour { noise_px, .. } =
-        &mut online.measurement
+        &mut exact.measurement
     {
         *noise_px = 0.0;
     }
-    online.control.strategy = Some(StrategyName::PlannedPath);
-    online.estimation.window = std::num::NonZeroUsize::new(10);
-    online.estimation.keyframes = Some(sonoservo_sim::scenario::OrNone::Some(ArrivalSpec {
-        translation: Positive(0.1),
-        rotation: Positive(1.0),
-    }));
-    let o = rate(&online);
-    println!("on line, planned path: {o}");
-    assert!(o >= 0.9, "on line {o}");
+    let (o, n) = (rate(&exact), rate(&noisy));
+    println!("recommended, on line: exact {o}, ±1 px {n}");
+    // Measured on these 50: all valid samples but one arrive, without
+    // noise (sample 12, whose path crosses a30 ≈ 0) and with ±1 px (sample
+    // 16, 0.84° off at the iteration limit);
+    // the goals are 99 % and 98 % on 200 (docs/robustness.md §6), here
+    // with a margin of one failure more.
+    assert!(o >= 0.97, "on line, exact: {o}");
+    assert!(n >= 0.95, "on line, ±1 px: {n}");
 }

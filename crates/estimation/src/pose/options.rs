@@ -1,5 +1,5 @@
-//! The estimators' options: the window, keyframes, Huber's weights and the
-//! contour estimator's restarts.
+//! The estimators' options: the window, keyframes, Huber's weights, and the
+//! contour estimator's restarts and averaging of images.
 
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
@@ -45,6 +45,56 @@ pub struct EstimatorOptions {
     /// Restarts of the contour estimator from other orientations, to leave
     /// a second minimum of the fit (default: off).
     pub multi_start: Option<MultiStart>,
+    /// The contour estimator averages the images taken near its newest
+    /// view into it (default: off, each image replaces it).
+    pub keyframe_average: Option<KeyframeAverage>,
+}
+
+/// With keyframes, the contour estimator's newest view is replaced by each
+/// image until the probe has moved a keyframe's spacing: every keyframe
+/// then holds one image's noise, and a probe at rest fits its pose to that
+/// frozen noise. Instead, while the probe stays within `translation` and
+/// `rotation` of where the newest view began and the image has as many
+/// points, the image is averaged into that view point by point (the rays
+/// of consecutive images are nearly the same rays, and the points are
+/// averaged in the robot's base frame, where the egg does not move), and
+/// the view weighs as the `n` images it holds (`√n` on its residuals): the
+/// maximum-likelihood combination of images with independent noise. A
+/// point averaged over a motion `δ` lies off the surface by about
+/// `δ²·κ/8` (`κ` its curvature: 0.0125 mm for 1 mm on a 1 cm radius),
+/// under a pixel. `n` stops growing at `max_images` (an exponential
+/// average from then on), so an image noise that repeats (the speckle of
+/// one pose) weighs at most that much. Measured on 200 random views:
+/// `docs/robustness.md` §6.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct KeyframeAverage {
+    /// How far the probe origin may move from the view's first image, m.
+    pub translation: f64,
+    /// How far the probe may turn from the view's first image, rad.
+    pub rotation: f64,
+    /// The most images a view's weight counts.
+    pub max_images: usize,
+}
+
+impl Default for KeyframeAverage {
+    /// 1 mm and 1°, and 1000 images (40 s at 25 frames a second): the
+    /// best of the settings measured in `docs/robustness.md` §6.
+    fn default() -> Self {
+        Self {
+            translation: 1e-3,
+            rotation: 1f64.to_radians(),
+            max_images: 1000,
+        }
+    }
+}
+
+impl KeyframeAverage {
+    /// Whether a probe at `b` is still near where a view began at `a`.
+    pub fn within(&self, a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
+        let d = a.inverse() * b;
+        d.translation.vector.norm() <= self.translation && d.rotation.angle() <= self.rotation
+    }
 }
 
 /// Every `every` updates, once the window holds `min_views` views, the
@@ -115,6 +165,7 @@ impl Default for EstimatorOptions {
             keyframes: None,
             huber: None,
             multi_start: None,
+            keyframe_average: None,
         }
     }
 }
@@ -157,6 +208,18 @@ impl EstimatorOptions {
                 name: "huber",
                 value: h,
                 reason: "must be finite and positive",
+            });
+        }
+        if let Some(r) = &self.keyframe_average
+            && !(r.max_images >= 1
+                && [r.translation, r.rotation]
+                    .iter()
+                    .all(|v| v.is_finite() && *v >= 0.0))
+        {
+            return Err(EstimationError::InvalidOption {
+                name: "keyframe_average",
+                value: r.translation,
+                reason: "translation and rotation finite and non-negative, max_images at least 1",
             });
         }
         if let Some(k) = self.keyframes {

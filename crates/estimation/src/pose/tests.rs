@@ -17,7 +17,7 @@ fn keyframes_keep_poses_apart_and_the_newest() {
     let mut w: Window<Isometry3<f64>> = Window::new(3);
     for i in 0..12 {
         let p = at(i as f64 * 0.4e-3);
-        *w.newest_keyframed(k, |v| *v, || p) = p;
+        *w.newest_keyframed(k, |v| *v, || p).0 = p;
     }
     let xs = sorted(&w);
     assert_eq!(xs.len(), 3);
@@ -27,7 +27,7 @@ fn keyframes_keep_poses_apart_and_the_newest() {
     let mut w: Window<Isometry3<f64>> = Window::new(3);
     for i in 0..12 {
         let p = at(i as f64 * 0.4e-3);
-        *w.newest_keyframed(None, |v| *v, || p) = p;
+        *w.newest_keyframed(None, |v| *v, || p).0 = p;
     }
     let xs = sorted(&w);
     assert!(
@@ -38,7 +38,7 @@ fn keyframes_keep_poses_apart_and_the_newest() {
     let r = |deg: f64| Isometry3::rotation(nalgebra::Vector3::z() * deg.to_radians());
     let mut w: Window<Isometry3<f64>> = Window::new(3);
     for d in [0.0, 1.5, 3.0] {
-        *w.newest_keyframed(k, |v| *v, || r(d)) = r(d);
+        *w.newest_keyframed(k, |v| *v, || r(d)).0 = r(d);
     }
     assert_eq!(w.views.len(), 3);
 }

@@ -4,7 +4,7 @@
 use sonoservo_control::{
     AccelerationLimit, Gain, Residuals, Saturation, SectionGuard, TaskFeatures,
 };
-use sonoservo_estimation::{KeyframeSpacing, MultiStart};
+use sonoservo_estimation::{KeyframeAverage, KeyframeSpacing, MultiStart};
 use sonoservo_geometry::Egg;
 
 use super::{MeasurementSpec, OrNone, Scenario, StrategyName};
@@ -37,6 +37,8 @@ pub struct Resolved {
     pub pixel_size: f64,
     /// The contour estimator's restarts.
     pub multi_start: Option<MultiStart>,
+    /// The contour estimator's averaging of the images of each keyframe.
+    pub keyframe_average: Option<KeyframeAverage>,
 }
 
 impl Scenario {
@@ -55,6 +57,7 @@ impl Scenario {
             gain: self.gain(),
             pixel_size: self.pixel_size(),
             multi_start: self.multi_start(),
+            keyframe_average: self.keyframe_average(),
         }
     }
 
@@ -80,12 +83,12 @@ impl Scenario {
             })
     }
 
-    /// Images in the estimator's window: as stated, or else 10 with
+    /// Images in the estimator's window: as stated, or else 20 with
     /// contour residuals and 2 (the paper's) with feature residuals.
     pub fn window(&self) -> usize {
         self.estimation.window.map_or(
             match self.residuals() {
-                Residuals::Contour => 10,
+                Residuals::Contour => 20,
                 Residuals::Features => 2,
             },
             |w| w.get(),
@@ -93,7 +96,7 @@ impl Scenario {
     }
 
     /// The keyframes' spacing in SI units: as stated (`"none"`: the latest
-    /// images), or else 1 mm or 1° with contour residuals.
+    /// images), or else 0.5 mm or 0.5° with contour residuals.
     pub fn keyframes(&self) -> Option<KeyframeSpacing> {
         let (k, a) = (self.units.length.metres(), self.units.angle.radians());
         match self.estimation.keyframes {
@@ -103,8 +106,8 @@ impl Scenario {
                 rotation: s.rotation.0 * a,
             }),
             None => (self.residuals() == Residuals::Contour).then_some(KeyframeSpacing {
-                translation: 1e-3,
-                rotation: 1f64.to_radians(),
+                translation: 5e-4,
+                rotation: 0.5f64.to_radians(),
             }),
         }
     }
@@ -117,6 +120,16 @@ impl Scenario {
             .multi_start
             .unwrap_or(self.residuals() == Residuals::Contour);
         on.then(MultiStart::default)
+    }
+
+    /// The contour estimator's averaging of the images of each keyframe:
+    /// as stated, or else on with contour residuals.
+    pub fn keyframe_average(&self) -> Option<KeyframeAverage> {
+        let on = self
+            .estimation
+            .keyframe_average
+            .unwrap_or(self.residuals() == Residuals::Contour);
+        on.then(KeyframeAverage::default)
     }
 
     /// The task function's features: as stated, or else predicted with

@@ -197,7 +197,7 @@ pub struct EstimationSpec {
     pub damping_update: sonoservo_estimation::DampingUpdate,
     /// Keep keyframes this far apart (file units: length and angle) in the
     /// window instead of the latest images; `"none"`: the latest images.
-    /// Absent: 1 mm or 1° apart with contour residuals (views spread along
+    /// Absent: 0.5 mm or 0.5° apart with contour residuals (views spread along
     /// the path observe `bMo` better), the latest images otherwise.
     #[serde(default)]
     pub keyframes: Option<OrNone<ArrivalSpec>>,
@@ -210,6 +210,11 @@ pub struct EstimationSpec {
     /// residuals (it acts once the window holds 5 views).
     #[serde(default)]
     pub multi_start: Option<bool>,
+    /// Average the images of a probe at rest into the contour estimator's
+    /// newest view (`sonoservo_estimation::KeyframeAverage`). Absent: on with
+    /// contour residuals.
+    #[serde(default)]
+    pub keyframe_average: Option<bool>,
 }
 
 impl Default for EstimationSpec {
@@ -225,6 +230,7 @@ impl Default for EstimationSpec {
             keyframes: None,
             huber: None,
             multi_start: None,
+            keyframe_average: None,
         }
     }
 }
