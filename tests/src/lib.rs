@@ -185,6 +185,34 @@ thread_local! {
     // Per thread, so that two tests counting at once in one binary (the
     // harness runs them on parallel threads) do not see each other's.
     static ALLOCATIONS: std::cell::Cell<usize> = const { std::cell::Cell::new(0) };
+    // Bytes live and their high-water mark, inside `peak_heap` only.
+    static TRACKING: std::cell::Cell<bool> = const { std::cell::Cell::new(false) };
+    static LIVE: std::cell::Cell<isize> = const { std::cell::Cell::new(0) };
+    static PEAK: std::cell::Cell<isize> = const { std::cell::Cell::new(0) };
+}
+
+/// Runs `f` and returns its result with the high-water mark of the heap
+/// bytes it held at once on this thread (with [`Counting`] installed):
+/// allocations made in `f` minus those it freed.
+pub fn peak_heap<T>(f: impl FnOnce() -> T) -> (T, usize) {
+    LIVE.with(|l| l.set(0));
+    PEAK.with(|p| p.set(0));
+    TRACKING.with(|t| t.set(true));
+    let out = f();
+    TRACKING.with(|t| t.set(false));
+    (out, PEAK.with(|p| p.get()).max(0) as usize)
+}
+
+fn track(delta: isize) {
+    if TRACKING.try_with(|t| t.get()).unwrap_or(false) {
+        let live = LIVE.try_with(|l| {
+            l.set(l.get() + delta);
+            l.get()
+        });
+        if let Ok(live) = live {
+            let _ = PEAK.try_with(|p| p.set(p.get().max(live)));
+        }
+    }
 }
 
 /// Runs `f` and returns its result with the number of heap allocations it
@@ -203,10 +231,12 @@ unsafe impl std::alloc::GlobalAlloc for Counting {
         if COUNTING.try_with(|c| c.get()).unwrap_or(false) {
             let _ = ALLOCATIONS.try_with(|a| a.set(a.get() + 1));
         }
+        track(layout.size() as isize);
         // SAFETY: the caller's contract is the system allocator's.
         unsafe { std::alloc::System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: std::alloc::Layout) {
+        track(-(layout.size() as isize));
         // SAFETY: the caller's contract is the system allocator's.
         unsafe { std::alloc::System.dealloc(ptr, layout) }
     }

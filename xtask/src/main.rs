@@ -86,8 +86,9 @@ fn fuzz(args: &[String]) -> ExitCode {
             "sonoservo-tests",
             "--test",
             "it",
-            "hostile::",
             "--",
+            "hostile::",
+            "scenario_values::",
             "--nocapture",
         ])
         .env("SONOSERVO_FUZZ_CASES", cases.to_string())

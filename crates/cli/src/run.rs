@@ -57,7 +57,9 @@ pub(crate) fn run(args: RunArgs) -> Result<(), String> {
         if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
             break;
         }
-        let progress = Progress::new(&sc.name, sc.control.max_iterations.get() as u64, 250);
+        // A mark every 250 steps, at most 20 marks a run off a terminal.
+        let steps = sc.control.max_iterations.get() as u64;
+        let progress = Progress::new(&sc.name, steps, 250.max(steps.div_ceil(20)));
         let start = std::time::Instant::now();
         let folder = report::run_folder(&out, &sc.name).map_err(|e| e.to_string())?;
         let mut log =
@@ -78,7 +80,7 @@ pub(crate) fn run(args: RunArgs) -> Result<(), String> {
         report::write_run(&run, &out, true).map_err(|e| e.to_string())?;
         progress.finish(&format!(
             "-> {} iterations in {:.0} ms, {}",
-            run.records.len(),
+            run.tally.iterations,
             start.elapsed().as_secs_f64() * 1e3,
             folder.display()
         ));

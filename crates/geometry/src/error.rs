@@ -1,5 +1,34 @@
 //! The geometry layer's error type.
 
+/// A number for messages, short at every scale: as written (`0.02`,
+/// `-3.5`) between 10⁻³ and 10⁷, in exponent form (`1e-300`, `2.5e12`)
+/// outside, so that no message spells out hundreds of zeros.
+///
+/// ```
+/// use sonoservo_geometry::Compact;
+/// assert_eq!(Compact(1e-300).to_string(), "1e-300");
+/// assert_eq!(Compact(0.02).to_string(), "0.02");
+/// assert_eq!(Compact(f64::NAN).to_string(), "NaN");
+/// assert_eq!(Compact(0.7 * 0.01).to_string(), "0.007");
+/// assert_eq!(Compact(1e-300 * 0.01).to_string(), "1e-302");
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Compact(pub f64);
+
+impl std::fmt::Display for Compact {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // 15 significant digits: a unit conversion's last-bit noise
+        // (0.7 cm = 0.006999999999999999 m) is not shown.
+        let v = self.0;
+        let r: f64 = format!("{v:.14e}").parse().unwrap_or(v);
+        if r == 0.0 || !r.is_finite() || (1e-3..1e7).contains(&r.abs()) {
+            write!(f, "{r}")
+        } else {
+            write!(f, "{r:e}")
+        }
+    }
+}
+
 /// Every way a geometric input can be rejected.
 ///
 /// Library functions never panic on input: they return one of these.
@@ -7,7 +36,7 @@
 #[non_exhaustive]
 pub enum GeometryError {
     /// A number that must be finite was NaN or infinite.
-    #[error("{what} must be finite, got {value}")]
+    #[error("{what} must be finite, got {}", Compact(*.value))]
     NonFinite {
         /// Which input.
         what: &'static str,
@@ -15,7 +44,13 @@ pub enum GeometryError {
         value: f64,
     },
     /// The egg parameters do not describe a closed convex egg.
-    #[error("invalid egg (a={a}, b={b}, c={c}, d={d}): {reason}")]
+    #[error(
+        "invalid egg (a={} m, b={} m, c={} m, d={} m): {reason}",
+        Compact(*.a),
+        Compact(*.b),
+        Compact(*.c),
+        Compact(*.d)
+    )]
     InvalidEgg {
         /// Why the parameters were rejected.
         reason: &'static str,

@@ -43,7 +43,7 @@ mod section;
 
 pub use cubic::{Cubic, MONOMIALS, N_COEFFS, index};
 pub use egg::Egg;
-pub use error::GeometryError;
+pub use error::{Compact, GeometryError};
 pub use pixel::PixelMapping;
 pub use section::{
     Contour, ContourPoint, MIN_RAYS, MIN_SECTION_DEPTH, PlaneMap, Section, SectionTerms,

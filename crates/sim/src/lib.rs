@@ -30,6 +30,7 @@ mod rng;
 pub mod runner;
 pub mod scenario;
 pub mod sweep;
+pub mod trace;
 
 pub use rng::Rng;
 pub use runner::{Outcome, Record, Run, Summary, run, run_until};

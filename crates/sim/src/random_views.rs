@@ -276,18 +276,15 @@ pub fn sweep_views(
                 }
             } else {
                 let r = run(&sc, |_| {})?;
-                let last = r.records.last();
-                let peak = |f: fn(&nalgebra::Vector6<f64>) -> f64| {
-                    r.records.iter().map(|x| f(&x.v)).fold(0.0, f64::max)
-                };
+                let last = r.tally.last;
                 ViewResult {
                     view: *v,
                     class: Class::of(&r),
-                    iterations: r.records.len(),
+                    iterations: r.tally.iterations,
                     final_translation_error: last.map_or(f64::NAN, |x| x.pose_translation_error),
                     final_rotation_error: last.map_or(f64::NAN, |x| x.pose_rotation_error),
-                    peak_linear: peak(|v| v.fixed_rows::<3>(0).norm()),
-                    peak_angular: peak(|v| v.fixed_rows::<3>(3).norm()),
+                    peak_linear: r.tally.peak_linear_norm,
+                    peak_angular: r.tally.peak_angular_norm,
                 }
             };
             done(&result);

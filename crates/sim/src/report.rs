@@ -322,7 +322,9 @@ pub fn run_folder(dir: &Path, name: &str) -> Result<PathBuf, SimError> {
 
 /// Writes a run's plots and `run.json` (software version, scenario with its
 /// seed, the configuration it resolved to, outcome and summary) into `dir/<name>/`, and its CSV log unless
-/// `log_written` (a [`LogWriter`] streamed it already); returns the folder.
+/// `log_written` (a [`LogWriter`] streamed it already: the run's kept
+/// records are decimated past [`crate::trace::TRACE_CAPACITY`] steps);
+/// returns the folder.
 pub fn write_run(run: &Run, dir: &Path, log_written: bool) -> Result<PathBuf, SimError> {
     let folder = run_folder(dir, &run.scenario.name)?;
     if !log_written {

@@ -82,8 +82,13 @@ impl Outcome {
 pub struct Run {
     /// The scenario.
     pub scenario: Scenario,
-    /// Per-iteration records.
+    /// Per-iteration records: every one for a run of up to
+    /// [`crate::trace::TRACE_CAPACITY`] steps, else evenly decimated, the
+    /// last always kept (the CSV log streamed by [`run_until`]'s callback
+    /// has every one).
     pub records: Vec<Record>,
+    /// Totals over every step.
+    pub tally: crate::trace::Tally,
     /// How it ended.
     pub outcome: Outcome,
     /// The desired probe pose `bMs*`.
@@ -224,7 +229,7 @@ pub fn run_until(
     };
     let dt = scenario.control.dt.0;
     let arrival = scenario.arrival();
-    let mut records = Vec::with_capacity(scenario.control.max_iterations.get());
+    let mut records = crate::trace::Trace::new(scenario.control.max_iterations.get());
     let mut outcome = Outcome::IterationLimit;
     let mut frames = Vec::new();
     for k in 0..scenario.control.max_iterations.get() {
@@ -243,7 +248,7 @@ pub fn run_until(
             Ok((cmd, _)) if matches!(cmd.stop, Some(StopReason::Holding { .. })) => {
                 // Zero twist this frame: the probe stays; the log repeats
                 // the last record's values at this time.
-                if let Some(prev) = records.last() {
+                if let Some(prev) = records.tally.last {
                     let (pt, pr) = pose_error(&b_m_s, &b_m_s_desired);
                     let rec = Record {
                         iteration: k,
@@ -252,7 +257,7 @@ pub fn run_until(
                         b_m_s,
                         pose_translation_error: pt,
                         pose_rotation_error: pr,
-                        ..*prev
+                        ..prev
                     };
                     if !on_record(&rec) {
                         records.push(rec);
@@ -328,15 +333,17 @@ pub fn run_until(
         }
         b_m_s *= se3_exp(&(out.twist * dt));
     }
-    if let (Measurement::Image(t), Some(last)) = (&meas, records.last())
+    if let (Measurement::Image(t), Some(last)) = (&meas, records.tally.last)
         && last.iteration > 0
     {
         frames.push(t.snapshot(last.iteration));
     }
+    let (records, tally) = records.finish();
     Ok(Run {
         frames,
         scenario: scenario.clone(),
         records,
+        tally,
         outcome,
         b_m_s_desired,
         b_m_o_true: b_m_o,
@@ -372,29 +379,20 @@ pub struct Summary {
 impl Run {
     /// The summary of the run.
     pub fn summary(&self) -> Summary {
-        let last = self.records.last();
-        let peak_lin = self
-            .records
-            .iter()
-            .map(|r| r.v.fixed_rows::<3>(0).amax())
-            .fold(0.0, f64::max);
-        let peak_ang = self
-            .records
-            .iter()
-            .map(|r| r.v.fixed_rows::<3>(3).amax())
-            .fold(0.0, f64::max);
-        let path: f64 = self
-            .records
-            .windows(2)
-            .map(|w| (w[1].b_m_s.translation.vector - w[0].b_m_s.translation.vector).norm())
-            .sum();
-        let straight = self.records.first().map_or(0.0, |r| {
+        let t = &self.tally;
+        let last = t.last.as_ref();
+        let (peak_lin, peak_ang, path) = (
+            t.peak_linear_component,
+            t.peak_angular_component,
+            t.path_length,
+        );
+        let straight = t.first.as_ref().map_or(0.0, |r| {
             (r.b_m_s.translation.vector - self.b_m_s_desired.translation.vector).norm()
         });
         Summary {
             name: self.scenario.name.clone(),
             outcome: self.outcome.clone(),
-            iterations: self.records.len(),
+            iterations: t.iterations,
             final_translation_error_cm: last.map_or(f64::NAN, |r| r.pose_translation_error * 100.0),
             final_rotation_error_deg: last.map_or(f64::NAN, |r| r.pose_rotation_error.to_degrees()),
             peak_linear_cm_s: peak_lin * 100.0,

@@ -108,7 +108,7 @@ impl Class {
     /// first, then how it ended.
     pub fn of(run: &Run) -> Class {
         let limits = run.scenario.saturation();
-        if run.records.iter().any(|r| !limits.admits(&r.v, 1e-9)) {
+        if !run.tally.admitted_by(&limits, 1e-9) {
             return Class::LimitViolation;
         }
         match &run.outcome {
@@ -200,12 +200,12 @@ pub fn sweep_with_progress(
                 return Ok(r);
             }
             let r = run(&with_displacement(base, &st.displacement), |_| {})?;
-            let last = r.records.last();
+            let last = r.tally.last;
             let class = Class::of(&r);
             let r = StartResult {
                 start: *st,
                 class,
-                iterations: r.records.len(),
+                iterations: r.tally.iterations,
                 final_translation_error: last.map_or(f64::NAN, |x| x.pose_translation_error),
                 final_rotation_error: last.map_or(f64::NAN, |x| x.pose_rotation_error),
             };

@@ -20,5 +20,7 @@ mod interaction;
 mod lm_mgh;
 mod lm_nist;
 mod safety;
+mod scenario_values;
+mod soak;
 mod sweep;
 mod tasks;

@@ -393,7 +393,7 @@ fn scenario_limits_default_to_safe_and_opt_out_by_name() {
     let r = sonoservo_sim::run(&safe, |_| {}).unwrap();
     assert!(r.outcome.arrived(), "{:?}", r.outcome);
     let lim = safe.saturation();
-    assert!(r.records.iter().all(|x| lim.admits(&x.v, 1e-12)));
+    assert!(r.tally.admitted_by(&lim, 1e-12));
 }
 
 /// A scenario that states only the object, the views, the start, the
@@ -434,7 +434,7 @@ fn a_minimal_scenario_runs_the_recommended_configuration() {
         s.final_translation_error_cm < 0.05 && s.final_rotation_error_deg < 0.5,
         "{s:?}"
     );
-    assert!(run.records.iter().all(|x| r.saturation.admits(&x.v, 1e-12)));
+    assert!(run.tally.admitted_by(&r.saturation, 1e-12));
     // Known bMo when no initial estimate is given; no guard then.
     let known = include_str!("../../../scenarios/minimal.toml").replace(
         "[estimation]\ninitial = { translation = [-0.5, -0.5, -0.5], rpy = [5.0, 10.0, 20.0] }\n",

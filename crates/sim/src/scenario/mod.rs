@@ -10,8 +10,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::SimError;
 
+mod ranges;
 mod resolve;
 pub mod spec;
+
+pub use ranges::MAX_STEPS;
 
 pub use resolve::Resolved;
 pub use spec::*;
@@ -58,6 +61,14 @@ impl Scenario {
             s.title = s.name.clone();
         }
         s.validate(origin)?;
+        s.check_ranges()
+            .map_err(|(key, message)| SimError::Scenario {
+                file: origin.to_string(),
+                message: match ranges::line_of(text, key) {
+                    Some(line) => format!("line {line}: {key}: {message}"),
+                    None => format!("{key}: {message}"),
+                },
+            })?;
         Ok(s)
     }
 
@@ -150,7 +161,7 @@ impl Scenario {
 
 /// A TOML error as one line: `line L, column C: message (at `the line`)`.
 fn one_line(e: &toml::de::Error, text: &str) -> String {
-    let message = e.message().replace('\n', " ");
+    let message = compact_numbers(&e.message().replace('\n', " "));
     match e.span() {
         Some(span) => {
             let start = span.start.min(text.len());
@@ -162,6 +173,30 @@ fn one_line(e: &toml::de::Error, text: &str) -> String {
         }
         None => message,
     }
+}
+
+/// `message` with every number of more than 16 characters written short
+/// (the TOML parser spells `1e308` out in 309 digits).
+fn compact_numbers(message: &str) -> String {
+    let mut out = String::new();
+    let mut token = String::new();
+    let flush = |token: &mut String, out: &mut String| {
+        match token.parse::<f64>() {
+            Ok(v) if token.len() > 16 => out.push_str(&sonoservo_geometry::Compact(v).to_string()),
+            _ => out.push_str(token),
+        }
+        token.clear();
+    };
+    for ch in message.chars() {
+        if ch.is_ascii_digit() || (ch == '.' && !token.is_empty()) {
+            token.push(ch);
+        } else {
+            flush(&mut token, &mut out);
+            out.push(ch);
+        }
+    }
+    flush(&mut token, &mut out);
+    out
 }
 
 /// The paper's scenarios (SPEC.md), as shipped in `scenarios/`.
