@@ -349,6 +349,7 @@ pub fn write_run(run: &Run, dir: &Path, log_written: bool) -> Result<PathBuf, Si
         resolved: run.scenario.resolved(),
         outcome: &run.outcome,
         summary: run.summary(),
+        timing: run.timing,
     };
     let json = serde_json::to_string_pretty(&meta).map_err(|e| SimError::Io {
         path: folder.join("run.json").display().to_string(),
@@ -375,6 +376,8 @@ struct RunMeta<'a> {
     resolved: crate::scenario::Resolved,
     outcome: &'a Outcome,
     summary: Summary,
+    /// Wall time per step early and late (not reproducible: the machine's).
+    timing: crate::runner::Timing,
 }
 
 fn outcome_text(o: &Outcome) -> String {

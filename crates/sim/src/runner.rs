@@ -77,6 +77,18 @@ impl Outcome {
     }
 }
 
+/// Wall time per step (s) over the first and the last tenth of a run's
+/// steps (0 for runs under 10 steps): a step's cost must not grow with
+/// the run's length. A measurement of the machine, not of the method: it
+/// differs between two runs of one scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Timing {
+    /// Mean over the first tenth, s.
+    pub first_tenth_s: f64,
+    /// Mean over the last tenth, s.
+    pub last_tenth_s: f64,
+}
+
 /// A finished run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Run {
@@ -89,6 +101,8 @@ pub struct Run {
     pub records: Vec<Record>,
     /// Totals over every step.
     pub tally: crate::trace::Tally,
+    /// Wall time per step early and late in the run.
+    pub timing: Timing,
     /// How it ended.
     pub outcome: Outcome,
     /// The desired probe pose `bMs*`.
@@ -232,7 +246,16 @@ pub fn run_until(
     let mut records = crate::trace::Trace::new(scenario.control.max_iterations.get());
     let mut outcome = Outcome::IterationLimit;
     let mut frames = Vec::new();
+    let clock = std::time::Instant::now();
+    // Steps done and the clock when the first tenth ended and the last
+    // began (known once the run ends; marks every tenth of max_iterations
+    // until then).
+    let tenth = scenario.control.max_iterations.get() / 10;
+    let mut marks: Vec<(usize, std::time::Duration)> = Vec::with_capacity(12);
     for k in 0..scenario.control.max_iterations.get() {
+        if tenth > 0 && k % tenth == 0 {
+            marks.push((k, clock.elapsed()));
+        }
         let s_m_b = b_m_s.inverse();
         let s_m_o = s_m_b * b_m_o;
         let contour = scenario.online() && scenario.residuals() == Residuals::Contour;
@@ -339,16 +362,40 @@ pub fn run_until(
         frames.push(t.snapshot(last.iteration));
     }
     let (records, tally) = records.finish();
+    let timing = timing_of(&marks, tally.iterations, clock.elapsed());
     Ok(Run {
         frames,
         scenario: scenario.clone(),
         records,
         tally,
+        timing,
         outcome,
         b_m_s_desired,
         b_m_o_true: b_m_o,
         b_m_o_initial: estimate0,
     })
+}
+
+/// The mean step time of the first and the last tenth of `steps`, from
+/// the clock read every tenth of the planned steps (`marks`) and at the
+/// end.
+fn timing_of(
+    marks: &[(usize, std::time::Duration)],
+    steps: usize,
+    end: std::time::Duration,
+) -> Timing {
+    let (Some(&(_, t0)), Some(&(k1, t1))) = (marks.first(), marks.get(1)) else {
+        return Timing::default();
+    };
+    // The last mark at least a tenth before the end.
+    let Some(&(kl, tl)) = marks.iter().rev().find(|(k, _)| *k + k1 <= steps && *k > 0) else {
+        return Timing::default();
+    };
+    let per = |d: std::time::Duration, n: usize| d.as_secs_f64() / n.max(1) as f64;
+    Timing {
+        first_tenth_s: per(t1 - t0, k1),
+        last_tenth_s: per(end.saturating_sub(tl), steps - kl),
+    }
 }
 
 /// Summary numbers of a run, in the paper's units where it has them.

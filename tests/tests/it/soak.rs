@@ -29,8 +29,11 @@ fn scenario(file: &str, steps: usize) -> Scenario {
 fn heap_of(s: &Scenario) -> (sonoservo_sim::Run, usize) {
     let (r, peak) = peak_heap(|| run(s, |_| {}).unwrap());
     println!(
-        "{}: {} steps, peak heap {peak} bytes",
-        s.name, r.tally.iterations
+        "{}: {} steps, peak heap {peak} bytes, {:.2} µs a step over the first tenth, {:.2} over the last",
+        s.name,
+        r.tally.iterations,
+        r.timing.first_tenth_s * 1e6,
+        r.timing.last_tenth_s * 1e6
     );
     (r, peak)
 }
