@@ -356,8 +356,15 @@ impl Servo {
             Ok(o) => o,
             Err(e) if self.held < self.opts.watchdog.hold_frames => {
                 self.held += 1;
-                // Start again from rest: a new path, no growth history.
                 let frames = self.held;
+                if let Some(twist) = self.coast(s_m_b) {
+                    return Command {
+                        twist,
+                        output: None,
+                        stop: Some(StopReason::Coasting { error: e, frames }),
+                    };
+                }
+                // Start again from rest: a new path, no growth history.
                 self.reset();
                 self.held = frames;
                 return stop(self, StopReason::Holding { error: e, frames });
@@ -389,6 +396,35 @@ impl Servo {
             output: Some(out),
             stop: None,
         }
+    }
+
+    /// On a planned path, the twist that follows the path's pose for one
+    /// period without the image: the path's twist fed forward and the
+    /// pose error to the path's point (the robot knows `sMb`), within the
+    /// limits, the acceleration bound and the section guard. None when no
+    /// path is active.
+    fn coast(&mut self, s_m_b: &Isometry3<f64>) -> Option<Vector6<f64>> {
+        let PathState::Active(path) = &mut self.path else {
+            return None;
+        };
+        let b_m_s = s_m_b.inverse();
+        let Some(point) = path.next(&b_m_s) else {
+            self.path = PathState::Done;
+            return None;
+        };
+        let error = sonoservo_geometry::pose::se3_log(&(s_m_b * point.b_m_s));
+        let unlimited = point.feedforward + error * self.opts.gain.value(0.0);
+        let (twist, _) = self.opts.saturation.apply(&unlimited);
+        let (twist, _) = match &self.opts.acceleration {
+            Some(a) => a.apply(&self.last_twist, &twist),
+            None => (twist, 1.0),
+        };
+        let twist = match (self.opts.section_guard, &self.cache) {
+            (Some(g), Some(d)) => g.apply(&self.egg, s_m_b, &d.b_m_o, twist).0,
+            _ => twist,
+        };
+        self.last_twist = twist;
+        Some(twist)
     }
 
     /// Re-arms the servo after a stop (the estimate is kept); the next

@@ -260,23 +260,39 @@ pub fn run_until(
         let s_m_o = s_m_b * b_m_o;
         let contour = scenario.online() && scenario.residuals() == Residuals::Contour;
         // The safe step: zero twist and a reason whenever the servo stops.
+        let mut unmeasured = None;
         let measured = if contour {
             meas.contour_points(&egg, &s_m_o)
                 .map(|p| (servo.command(None, Some(p), &s_m_b), None))
         } else {
-            meas.measure(&egg, &s_m_o)
-                .map(|s| (servo.command(Some(&s), None, &s_m_b), Some(s)))
+            match meas.measure(&egg, &s_m_o) {
+                Ok(s) => Ok((servo.command(Some(&s), None, &s_m_b), Some(s))),
+                // An image without features (a30 ≈ 0 in it): the servo is
+                // told there is no measurement, and holds or follows its
+                // path, as it would with a real scanner's dropped frame.
+                Err(SimError::Measurement(why)) => {
+                    unmeasured = Some(why);
+                    Ok((servo.command(None, None, &s_m_b), None))
+                }
+                Err(e) => Err(e),
+            }
         };
         let (out, s) = match measured {
-            Ok((cmd, _)) if matches!(cmd.stop, Some(StopReason::Holding { .. })) => {
-                // Zero twist this frame: the probe stays; the log repeats
-                // the last record's values at this time.
+            Ok((cmd, _))
+                if matches!(
+                    cmd.stop,
+                    Some(StopReason::Holding { .. } | StopReason::Coasting { .. })
+                ) =>
+            {
+                // A failed step, not a stop: the probe holds (zero twist)
+                // or follows the planned path; the log repeats the last
+                // record's image values at this time.
                 if let Some(prev) = records.tally.last {
                     let (pt, pr) = pose_error(&b_m_s, &b_m_s_desired);
                     let rec = Record {
                         iteration: k,
                         time: k as f64 * dt,
-                        v: Vector6::zeros(),
+                        v: cmd.twist,
                         b_m_s,
                         pose_translation_error: pt,
                         pose_rotation_error: pr,
@@ -289,6 +305,7 @@ pub fn run_until(
                     }
                     records.push(rec);
                 }
+                b_m_s *= se3_exp(&(cmd.twist * dt));
                 continue;
             }
             Ok((cmd, s)) => match (cmd.output, cmd.stop) {
@@ -304,7 +321,10 @@ pub fn run_until(
                     (o, s)
                 }
                 (_, stop) => {
-                    let why = stop.map_or("no output".to_string(), |r| r.to_string());
+                    let why = match (stop, unmeasured) {
+                        (_, Some(m)) => format!("measurement failed: {m}"),
+                        (stop, None) => stop.map_or("no output".to_string(), |r| r.to_string()),
+                    };
                     outcome =
                         Outcome::Failed(format!("iteration {k}: servo stopped, zero twist: {why}"));
                     break;

@@ -205,10 +205,11 @@ fn limits_hold_on_every_output_whatever_the_gain() {
 fn a_failed_step_holds_still_then_stops_when_it_persists() {
     let hold = Watchdog::default().hold_frames;
     assert!(hold >= 1);
-    let (mut sv, mut b_m_s) = servo(ServoOptions::default());
+    let opts = ServoOptions::default();
+    let (mut sv, mut b_m_s) = servo(opts);
     let broken = Features::repeat(f64::NAN);
-    // Failed steps up to the hold: zero twist, not stopped; a good image
-    // then moves the probe again.
+    // Failed steps before any path is planned, up to the hold: zero twist,
+    // not stopped; a good image then moves the probe again.
     for n in 1..=hold {
         let cmd = sv.command(Some(&broken), None, &b_m_s.inverse());
         assert_eq!(cmd.twist, Vector6::zeros());
@@ -222,13 +223,26 @@ fn a_failed_step_holds_still_then_stops_when_it_persists() {
     let cmd = sv.command(Some(&seen(&b_m_s)), None, &b_m_s.inverse());
     assert!(cmd.stop.is_none(), "{:?}", cmd.stop);
     b_m_s *= se3_exp(&(cmd.twist * 0.04));
-    // The count starts again after a good step; one failure more than
-    // the hold stops the servo until it is reset.
-    for _ in 0..hold {
+    // On the planned path now: failed steps follow the path's pose without
+    // the image, within the limits, toward the goal; the count starts
+    // again after a good step, and one failure more than the hold stops
+    // the servo until it is reset.
+    let goal = sonoservo_tests::o_m_b().inverse() * desired_pose().inverse();
+    let far = |b: &Isometry3<f64>| (b.translation.vector - goal.translation.vector).norm();
+    let before = far(&b_m_s);
+    for n in 1..=hold {
         let cmd = sv.command(Some(&broken), None, &b_m_s.inverse());
-        assert!(matches!(cmd.stop, Some(StopReason::Holding { .. })));
+        assert!(
+            matches!(cmd.stop, Some(StopReason::Coasting { frames, .. }) if frames == n),
+            "{:?}",
+            cmd.stop
+        );
+        assert!(opts.saturation.admits(&cmd.twist, 1e-12));
+        b_m_s *= se3_exp(&(cmd.twist * 0.04));
     }
+    assert!(far(&b_m_s) < before, "{} -> {}", before, far(&b_m_s));
     let cmd = sv.command(Some(&broken), None, &b_m_s.inverse());
+    assert_eq!(cmd.twist, Vector6::zeros());
     assert!(
         matches!(cmd.stop, Some(StopReason::Error(_))),
         "{:?}",
@@ -237,6 +251,19 @@ fn a_failed_step_holds_still_then_stops_when_it_persists() {
     assert!(sv.is_stopped());
     let cmd = sv.command(Some(&seen(&b_m_s)), None, &b_m_s.inverse());
     assert!(matches!(cmd.stop, Some(StopReason::Stopped)));
+    // The paper's direct law has no path to follow: it holds still.
+    let (mut sv, b_m_s) = servo(ServoOptions {
+        strategy: sonoservo_control::Strategy::Direct,
+        ..ServoOptions::default()
+    });
+    assert!(
+        sv.command(Some(&seen(&b_m_s)), None, &b_m_s.inverse())
+            .stop
+            .is_none()
+    );
+    let cmd = sv.command(Some(&broken), None, &b_m_s.inverse());
+    assert_eq!(cmd.twist, Vector6::zeros());
+    assert!(matches!(cmd.stop, Some(StopReason::Holding { .. })));
     // With no hold, the first failure stops it.
     let opts = ServoOptions {
         watchdog: Watchdog {

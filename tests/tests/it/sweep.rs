@@ -144,9 +144,9 @@ fn random_views_are_reproducible_and_the_safe_defaults_hold_every_twist() {
 /// on the same 50 random views (seed 1, starts up to 2 cm and 20°, the
 /// safe limits on both), and the recommended on-line configuration with
 /// and without ±1 px noise. Measured on these 50: `bMo` known, the path
-/// arrives from all but one valid sample (sample 12, which fails in its
-/// first 30 steps) and the direct law from fewer. The full 200-sample
-/// table: `docs/robustness.md` §6.
+/// arrives from every valid sample (sample 12's path crosses `a30 ≈ 0`)
+/// and the direct law from 81 %. The full 200-sample table:
+/// `docs/robustness.md` §6.
 #[test]
 fn the_planned_path_arrives_where_the_direct_law_does_not() {
     use sonoservo_sim::random_views::{RandomViewSpec, random_views, success_rate, sweep_views};
@@ -190,9 +190,8 @@ fn the_planned_path_arrives_where_the_direct_law_does_not() {
     }
     let (o, n) = (rate(&exact), rate(&noisy));
     println!("recommended, on line: exact {o}, ±1 px {n}");
-    // Measured on these 50: all valid samples but one arrive, without
-    // noise (sample 12, whose path crosses a30 ≈ 0) and with ±1 px (sample
-    // 16, 0.84° off at the iteration limit);
+    // Measured on these 50: every valid sample arrives without noise, all
+    // but one with ±1 px (sample 16, 0.84° off at the iteration limit);
     // the goals are 99 % and 98 % on 200 (docs/robustness.md §6), here
     // with a margin of one failure more.
     assert!(o >= 0.97, "on line, exact: {o}");

@@ -77,17 +77,21 @@ pub struct Watchdog {
     /// 39° off) and task 1's classical law for 18.3×, and both then
     /// converge; runs that diverge ask for hundreds.
     pub max_overshoot: f64,
-    /// On a failed step (features undefined where the model predicts them,
-    /// a singular law, a failed estimate, …) command zero and hold, for up
-    /// to this many consecutive frames, before stopping (0: stop at once).
+    /// On a failed step (no features in the image or where the model
+    /// predicts them, a singular law, a failed estimate, …) command zero
+    /// and hold, for up to this many consecutive frames, before stopping
+    /// (0: stop at once).
     /// The estimator still takes the held frames, so a prediction that
     /// failed at a wrong estimate recovers when the estimate does; a path
     /// is planned again from where the probe holds.
     ///
+    /// On a planned path the servo does not hold still but follows the
+    /// path's pose without the image ([`StopReason::Coasting`]).
+    ///
     /// Default 25 (1 s at 25 fps). Measured on 200 random views
     /// (`docs/robustness.md` §6), the recommended on-line configuration:
     /// with 0, 186 of 190 runs arrive (one stops at step 9, at an estimate
-    /// 33° off where the predicted section has `a30 ≈ 0`); with 25, 188.
+    /// 33° off where the predicted section has `a30 ≈ 0`); with 25, 189.
     pub hold_frames: usize,
 }
 
@@ -127,6 +131,17 @@ pub enum StopReason {
         /// Consecutive frames held, this one included.
         frames: usize,
     },
+    /// The step failed on a planned path: for this frame the servo follows
+    /// the path's pose without the image (the twist is not zero), the
+    /// `frames`-th in a row ([`Watchdog::hold_frames`]); it is not stopped.
+    /// A path that crosses `a30 ≈ 0`, where the features do not exist, is
+    /// crossed so.
+    Coasting {
+        /// Why the step failed.
+        error: ControlError,
+        /// Consecutive frames held, this one included.
+        frames: usize,
+    },
 }
 
 impl std::fmt::Display for StopReason {
@@ -146,6 +161,12 @@ impl std::fmt::Display for StopReason {
             StopReason::Holding { error, frames } => {
                 write!(f, "holding still ({frames} frames in a row): {error}")
             }
+            StopReason::Coasting { error, frames } => {
+                write!(
+                    f,
+                    "following the planned path without the image ({frames} frames in a row): {error}"
+                )
+            }
         }
     }
 }
@@ -158,7 +179,8 @@ pub struct Command {
     pub twist: Vector6<f64>,
     /// The step's details, when it ran.
     pub output: Option<StepOutput>,
-    /// Why the twist is zero, when it is; [`StopReason::Holding`] for this
-    /// frame only, any other reason until [`Servo::reset`](super::Servo::reset).
+    /// Why the twist is not the law's: [`StopReason::Holding`] (zero) and
+    /// [`StopReason::Coasting`] (the planned path's) for this frame only,
+    /// any other reason (zero) until [`Servo::reset`](super::Servo::reset).
     pub stop: Option<StopReason>,
 }
