@@ -51,6 +51,11 @@ pub struct BModeOptions {
     pub inside_echogenicity: f64,
     /// Displayed dynamic range, dB. Default 50.
     pub dynamic_range_db: f64,
+    /// The display gain's change from the top row to the bottom row, dB
+    /// (−g/2 at the top, +g/2 at the bottom, linear in depth): the
+    /// attenuation a time-gain compensation leaves, as in real images.
+    /// Default 0; `docs/bmode.md` measures the extraction at ±20.
+    pub depth_gain_db: f64,
     /// Seed of the phantom.
     pub seed: u64,
     /// Speckle (default). Without it a frame shows the expected envelope
@@ -100,6 +105,7 @@ impl Default for BModeOptions {
             scatterer_spacing: 0.05e-3,
             inside_echogenicity: 0.3,
             dynamic_range_db: 50.0,
+            depth_gain_db: 0.0,
             seed: 1,
             speckle: true,
             convex: None,
@@ -202,6 +208,11 @@ impl BMode {
         if opts.rows < 2 || opts.cols < 2 || positive.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
             return Err(SimError::Invalid(
                 "B-mode options: sizes ≥ 2 and every parameter finite and positive".into(),
+            ));
+        }
+        if !(opts.depth_gain_db.is_finite() && opts.depth_gain_db.abs() <= 100.0) {
+            return Err(SimError::Invalid(
+                "B-mode options: depth_gain_db must be finite, within ±100 dB".into(),
             ));
         }
         if !(opts.inside_echogenicity.is_finite() && opts.inside_echogenicity >= 0.0) {
@@ -358,10 +369,11 @@ impl BMode {
             let expected = self.expected_intensity(egg, s_m_o)?;
             let dr = self.opts.dynamic_range_db as f32;
             let top = self.background_rms * 10f32.powf(15.0 / 20.0);
+            let gain = depth_gain(self.opts.depth_gain_db as f32, self.opts.rows);
             for (i, v) in expected.iter().enumerate() {
                 let e = v.max(0.0).sqrt();
                 self.envelope[i] = e;
-                let db = 20.0 * (e / top).max(1e-12).log10();
+                let db = 20.0 * (e / top).max(1e-12).log10() + gain(i / self.opts.cols);
                 out.data[i] = ((db + dr) / dr * 255.0).clamp(0.0, 255.0) as u8;
             }
             out.mapping = self.mapping;
@@ -423,6 +435,7 @@ impl BMode {
             &mut self.envelope,
             (rows, cols, margin),
             (self.background_rms, o.dynamic_range_db as f32),
+            depth_gain(o.depth_gain_db as f32, rows),
             |i, level| data[i] = level as u8,
         );
         out.mapping = self.mapping;
@@ -591,6 +604,7 @@ impl BMode {
             &mut self.envelope,
             (rows, cols, margin),
             (self.background_rms, o.dynamic_range_db as f32),
+            depth_gain(o.depth_gain_db as f32, rows),
             |i, level| polar[i] = level,
         );
         // Scan conversion of the displayed (log-compressed) values, as

@@ -223,11 +223,13 @@ pub fn run_until(
             seed,
             speckle,
             convex,
+            depth_gain_db,
         } => {
             // Frames are identical on one core or all; all is faster.
             let synth = BMode::new(BModeOptions {
                 seed,
                 speckle,
+                depth_gain_db,
                 convex: convex.then(crate::bmode::ConvexArray::default),
                 ..BModeOptions::default()
             })?

@@ -212,24 +212,21 @@ fn bad_options_are_errors() {
     );
 }
 
-/// Section V.B on synthesised frames: contour points tracked from the
-/// previous contour (the exact one 1 mm away) against the exact section
-/// along the same rays, for the paper's strongest gradient and for the
-/// default refinement (strips bent along the previous contour's shape).
-/// The goal (median ≤ 1 px, 95th percentile ≤ 3 px) is asserted.
-/// Measured on these 16 frames (4 poses along the task-2 path × 4 seeds,
-/// 320 rays): median 0.73 px, p95 2.41 px; on 32 frames (`extract_study`,
-/// `docs/bmode.md`): 0.73 px and 2.57 px. The refinement must also remove
-/// the paper's inward bias.
-#[test]
-fn extracted_contour_points_match_the_exact_section() {
-    use sonoservo_features::image::{ExtractOptions, GrayImage, track_contour};
+/// Contour points tracked (as section V.B) on frames of `opts` at four
+/// poses along the task-2 path (from the start to the desired view), the
+/// previous contour the exact one 1 mm away, `seeds` seeds each: per
+/// extraction method, the unsigned errors (px) against the exact section
+/// along the same rays, the signed outward errors, the rays dropped in
+/// all and in the worst frame.
+fn tracked_errors(
+    opts: BModeOptions,
+    seeds: u64,
+    methods: &[sonoservo_features::image::ExtractOptions],
+) -> Vec<(Vec<f64>, Vec<f64>, usize, usize)> {
+    use sonoservo_features::image::{GrayImage, track_contour};
     use sonoservo_tests::task2_displacement;
     let egg = Egg::paper();
-    let opts = BModeOptions::default();
-    // (unsigned errors, signed outward errors, rays dropped) per method.
-    let mut results = [(vec![], vec![], 0usize), (vec![], vec![], 0usize)];
-    // Four poses along the task-2 path, from the start to the desired view.
+    let mut results = vec![(vec![], vec![], 0usize, 0usize); methods.len()];
     let start = task2_displacement() * desired_pose();
     let poses: Vec<Isometry3<f64>> = [0.0, 1.0 / 3.0, 2.0 / 3.0, 1.0]
         .iter()
@@ -250,7 +247,7 @@ fn extracted_contour_points_match_the_exact_section() {
                 .sum::<nalgebra::Vector2<f64>>()
                 / 20.0,
         );
-        for seed in 1..=4u64 {
+        for seed in 1..=seeds {
             let mut b = BMode::new(BModeOptions {
                 seed: seed + 10 * k as u64,
                 ..opts
@@ -259,14 +256,11 @@ fn extracted_contour_points_match_the_exact_section() {
             let mut f = b.frame();
             b.render(&egg, pose, &mut f).unwrap();
             let img = GrayImage::new(f.cols, f.rows, &f.data).unwrap();
-            for (method, (errs, signed, dropped)) in
-                [ExtractOptions::paper(), ExtractOptions::default()]
-                    .iter()
-                    .zip(results.iter_mut())
-            {
+            for (method, (errs, signed, dropped, worst)) in methods.iter().zip(results.iter_mut()) {
                 let mut pts = [Point2::origin(); 20];
                 let n = track_contour(&img, &f.mapping, &previous, method, &mut pts).unwrap();
                 *dropped += 20 - n;
+                *worst = (*worst).max(20 - n);
                 for p in &pts[..n] {
                     let d = p - origin;
                     let exact = section.ray(&origin, d.y.atan2(d.x), 0).unwrap().point;
@@ -277,8 +271,28 @@ fn extracted_contour_points_match_the_exact_section() {
             }
         }
     }
+    results
+}
+
+/// Section V.B on synthesised frames: contour points tracked from the
+/// previous contour (the exact one 1 mm away) against the exact section
+/// along the same rays, for the paper's strongest gradient and for the
+/// default refinement (strips bent along the previous contour's shape).
+/// The goal (median ≤ 1 px, 95th percentile ≤ 3 px) is asserted.
+/// Measured on these 16 frames (4 poses along the task-2 path × 4 seeds,
+/// 320 rays): median 0.71 px, p95 2.50 px; on 32 frames (`extract_study`,
+/// `docs/bmode.md`): 0.73 px and 2.57 px. The refinement must also remove
+/// the paper's inward bias.
+#[test]
+fn extracted_contour_points_match_the_exact_section() {
+    use sonoservo_features::image::ExtractOptions;
+    let mut results = tracked_errors(
+        BModeOptions::default(),
+        4,
+        &[ExtractOptions::paper(), ExtractOptions::default()],
+    );
     let mut summary = vec![];
-    for (name, (errs, signed, dropped)) in ["paper", "refined"].iter().zip(results.iter_mut()) {
+    for (name, (errs, signed, dropped, _)) in ["paper", "refined"].iter().zip(results.iter_mut()) {
         errs.sort_by(f64::total_cmp);
         signed.sort_by(f64::total_cmp);
         let (median, p95, bias) = (
@@ -314,14 +328,43 @@ fn extracted_contour_points_match_the_exact_section() {
     );
     assert!(
         refined.0 <= 1.0,
-        "refined median {} px (goal 1 px, measured 0.73)",
+        "refined median {} px (goal 1 px, measured 0.71)",
         refined.0
     );
     assert!(
         refined.1 <= 3.0,
-        "refined p95 {} px (goal 3 px, measured 2.41)",
+        "refined p95 {} px (goal 3 px, measured 2.50)",
         refined.1
     );
+}
+
+/// The same frames with the display gain changing by ±20 dB from the top
+/// to the bottom row (`BModeOptions::depth_gain_db`: ±10 dB about the
+/// middle, the attenuation a time-gain compensation leaves), both ways:
+/// the goals per frame, an edge on at least 19 of the 20 rays, and over
+/// the frames a median error ≤ 1 px and a p95 ≤ 3 px.
+#[test]
+fn extraction_holds_under_a_depth_dependent_gain() {
+    use sonoservo_features::image::ExtractOptions;
+    for gain in [20.0, -20.0] {
+        let opts = BModeOptions {
+            depth_gain_db: gain,
+            ..BModeOptions::default()
+        };
+        let mut r = tracked_errors(opts, 2, &[ExtractOptions::default()]);
+        let (errs, _, dropped, worst) = &mut r[0];
+        errs.sort_by(f64::total_cmp);
+        let (median, p95) = (errs[errs.len() / 2], errs[errs.len() * 95 / 100]);
+        println!(
+            "gain {gain} dB: {} points ({dropped} rays dropped, at most {worst} in a frame), median {median:.2} px, p95 {p95:.2} px",
+            errs.len()
+        );
+        assert!(*worst <= 1, "{gain} dB: {worst} rays dropped in a frame");
+        assert!(
+            median <= 1.0 && p95 <= 3.0,
+            "{gain} dB: median {median}, p95 {p95}"
+        );
+    }
 }
 
 /// The curvilinear array (the paper's probe kind): speckle statistics in

@@ -116,6 +116,7 @@ pub(super) fn display_levels(
     envelope: &mut [f32],
     (rows, cols, margin): (usize, usize, usize),
     (background_rms, dr): (f32, f32),
+    gain: impl Fn(usize) -> f32,
     mut put: impl FnMut(usize, f32),
 ) {
     // 20·log10(e/top) as 10·log10(e²) − 20·log10(top): one logarithm, no
@@ -124,6 +125,7 @@ pub(super) fn display_levels(
     for (row, env) in envelope.chunks_exact_mut(cols).take(rows).enumerate() {
         let first = row * (cols + 2 * margin) + margin;
         let (re, im) = (&re[first..first + cols], &im[first..first + cols]);
+        let top_db = top_db - gain(row);
         for (c, ((e, r), m)) in env.iter_mut().zip(re).zip(im).enumerate() {
             let e2 = r * r + m * m;
             *e = e2.sqrt();
@@ -131,6 +133,12 @@ pub(super) fn display_levels(
             put(row * cols + c, ((db + dr) / dr * 255.0).clamp(0.0, 255.0));
         }
     }
+}
+
+/// The display gain of row `r` of `rows`, dB: `g·(r/(rows − 1) − ½)`.
+pub(super) fn depth_gain(g: f32, rows: usize) -> impl Fn(usize) -> f32 {
+    let per_row = g / (rows.max(2) - 1) as f32;
+    move |r| per_row * r as f32 - 0.5 * g
 }
 
 /// `floor(v)` as an integer without libm. For `|v| < 2⁵¹` (every lattice

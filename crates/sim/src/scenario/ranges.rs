@@ -176,6 +176,15 @@ impl Scenario {
                 true,
             ));
         }
+        if let MeasurementSpec::Bmode { depth_gain_db, .. } = &self.measurement {
+            v.push((
+                "measurement.depth_gain_db",
+                depth_gain_db.abs(),
+                0.0,
+                100.0,
+                true,
+            ));
+        }
         if let MeasurementSpec::NoisyContour {
             rays,
             noise_px,

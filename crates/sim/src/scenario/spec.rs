@@ -483,6 +483,10 @@ pub enum MeasurementSpec {
         /// probe) instead of the linear one (default false).
         #[serde(default)]
         convex: bool,
+        /// The display gain's change from the top to the bottom of the
+        /// frame, dB (`BModeOptions::depth_gain_db`; default 0).
+        #[serde(default)]
+        depth_gain_db: f64,
     },
 }
 
