@@ -1,0 +1,166 @@
+#!/usr/bin/env python3
+"""B-mode frames of egg sections from a physical ultrasound simulator.
+
+SIMUS (pymust, the Python port of D. Garcia's MUST toolbox) simulates the
+RF signals of a real probe insonifying scatterers; DAS beamforms them. The
+frames are what sonoservo's synthesiser is checked against: no code of
+ours makes them. Each frame is an 8-bit PNG with a JSON sidecar (probe,
+pixel mapping of eq. 1, true sMo, egg), so the tests need no Python.
+
+    pip install -r tools/simus/requirements.txt
+    python3 tools/simus/make_frames.py --out tests/data/simus [--quick]
+
+Conventions (as sonoservo's): the image plane is the probe frame's z = 0,
+x lateral, y = -depth (m); sMo maps object points into the probe frame,
+R = Rz(yaw)·Ry(pitch)·Rx(roll); the egg is eq. 5,
+x²/a² + (y²/b² + z²/c²)·(1 + (d² + 2dx)/a²) = 1.
+"""
+
+import argparse
+import json
+import math
+import os
+import time
+
+import numpy as np
+import pymust
+from PIL import Image
+
+
+def rotation_from_rpy(roll, pitch, yaw):
+    cr, sr = math.cos(roll), math.sin(roll)
+    cp, sp = math.cos(pitch), math.sin(pitch)
+    cy, sy = math.cos(yaw), math.sin(yaw)
+    rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def egg_value(egg, p):
+    """Eq. 5 at object points p (3×N): < 0 inside."""
+    a, b, c, d = egg
+    x, y, z = p
+    return x * x / a**2 + (y * y / b**2 + z * z / c**2) * (1 + (d * d + 2 * d * x) / a**2) - 1
+
+
+def inside(egg, s_m_o, x, y):
+    """Whether image points (x, y) (m, probe frame) lie in the egg."""
+    r, t = s_m_o
+    sp = np.vstack([x, y, np.zeros_like(x)])
+    op = r.T @ (sp - t[:, None])
+    return egg_value(egg, op) < 0
+
+
+def frame(egg, s_m_o, args, rng):
+    """One compounded plane-wave frame: (8-bit image, pixel mapping)."""
+    param = pymust.getparam(args.probe)
+    param.fs = 4 * param.fc
+    half = (param.Nelements - 1) / 2 * param.pitch
+    x0, x1 = -half, half
+    z0, z1 = args.depth
+    # Scatterers uniform over the field of view, a density per resolution
+    # cell (λ/2 axially by the pitch laterally, a lower bound of the PSF);
+    # amplitudes Gaussian, 1 outside the egg, the synthesiser's 0.3 inside.
+    lam = 1540.0 / param.fc
+    cell = (lam / 2) * param.pitch
+    n = int(args.density * (x1 - x0) * (z1 - z0) / cell)
+    xs = rng.uniform(x0, x1, n)
+    zs = rng.uniform(z0, z1, n)
+    rc = rng.standard_normal(n)
+    rc[inside(egg, s_m_o, xs, -zs)] *= args.echogenicity
+    # The image grid: the frame's pixels (eq. 1).
+    cols, rows = args.size
+    xi, zi = np.meshgrid(np.linspace(x0, x1, cols), np.linspace(z0, z1, rows))
+    iq_sum = np.zeros(xi.shape, dtype=complex)
+    for tilt in args.angles:
+        delays = pymust.txdelay(param, math.radians(tilt))
+        rf = pymust.simus(xs, zs, rc, delays, param)[0]
+        iq = pymust.rf2iq(rf, param)
+        m = pymust.dasmtx(iq, xi, zi, delays, param)
+        iq_sum += (m @ iq.flatten(order="F")).reshape(xi.shape, order="F")
+    image = pymust.bmode(iq_sum, args.dynamic_range).astype(np.uint8)
+    sx = (x1 - x0) / (cols - 1)
+    sy = -(z1 - z0) / (rows - 1)  # rows grow with depth, y = -depth
+    # Eq. 1, u = x/sx + ixc and v = y/sy + iyc: column 0 at x0, row 0 at
+    # y = -z0.
+    mapping = {"sx": sx, "sy": sy, "ixc": -x0 / sx, "iyc": z0 / sy}
+    return image, mapping, n
+
+
+def views(args):
+    """The paper's egg at the desired view and along the task-2 path, then
+    random eggs and views from the seed (cm and degrees, as the paper)."""
+    cm, deg = 0.01, math.pi / 180
+    paper = (0.02, 0.03, 0.025, 0.007)
+    out = []
+    desired = np.array([-1.0, -4.0, 0.3]) * cm, np.array([-20.0, 30.0, -40.0]) * deg
+    for k in range(args.path_views):
+        s = k / max(args.path_views - 1, 1)
+        # From 1 cm / 10° off (a straight interpolation of the parameters).
+        t = desired[0] + (1 - s) * np.array([0.6, -0.3, -0.2]) * cm
+        r = desired[1] + (1 - s) * np.array([4.0, 8.0, 6.0]) * deg
+        out.append((f"paper-{k}", paper, t, r))
+    rng = np.random.default_rng(args.seed)
+    while len(out) < args.path_views + args.random_views:
+        egg = (
+            rng.uniform(1.4, 2.6) * cm,
+            rng.uniform(2.0, 3.4) * cm,
+            rng.uniform(1.6, 2.8) * cm,
+            0.0,
+        )
+        egg = (egg[0], egg[1], egg[2], rng.uniform(0.15, 0.45) * egg[0])
+        t = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-3.5, -2.5), rng.uniform(-0.5, 0.5)]) * cm
+        r = rng.uniform(-40, 40, 3) * deg
+        rot = rotation_from_rpy(*r)
+        # Keep views whose section is in the field of view: the centre
+        # column at 2–5 cm depth inside the egg.
+        depth = np.linspace(0.02, 0.05, 50)
+        if inside(egg, (rot, t), np.zeros(50), -depth).sum() >= 10:
+            out.append((f"random-{len(out) - args.path_views}", egg, t, r))
+    return out
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True)
+    p.add_argument("--probe", default="L11-5v")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--path-views", type=int, default=8)
+    p.add_argument("--random-views", type=int, default=8)
+    p.add_argument("--density", type=float, default=10.0, help="scatterers per resolution cell")
+    p.add_argument("--echogenicity", type=float, default=0.3)
+    p.add_argument("--angles", type=float, nargs="+", default=[-5.0, 0.0, 5.0])
+    p.add_argument("--depth", type=float, nargs=2, default=[0.01, 0.06])
+    p.add_argument("--size", type=int, nargs=2, default=[384, 500], help="columns rows")
+    p.add_argument("--dynamic-range", type=float, default=50.0)
+    p.add_argument("--quick", action="store_true", help="a tiny frame to check the tool (minutes, not hours)")
+    args = p.parse_args()
+    if args.quick:
+        args.path_views, args.random_views = 1, 0
+        args.density, args.angles, args.size = 0.5, [0.0], [96, 125]
+    os.makedirs(args.out, exist_ok=True)
+    for i, (name, egg, t, rpy) in enumerate(views(args)):
+        rng = np.random.default_rng(args.seed * 1000 + i)
+        start = time.time()
+        img, mapping, n = frame(egg, (rotation_from_rpy(*rpy), t), args, rng)
+        Image.fromarray(img).save(os.path.join(args.out, f"{name}.png"))
+        meta = {
+            "simulator": f"pymust {pymust.__version__ if hasattr(pymust, '__version__') else '0.1.9'} SIMUS + DAS",
+            "probe": args.probe,
+            "plane_wave_angles_deg": args.angles,
+            "scatterers": n,
+            "echogenicity_inside": args.echogenicity,
+            "dynamic_range_db": args.dynamic_range,
+            "pixel_mapping": mapping,
+            "s_m_o": {"translation_m": list(map(float, t)), "rpy_rad": list(map(float, rpy))},
+            "egg_m": {"a": egg[0], "b": egg[1], "c": egg[2], "d": egg[3]},
+            "seed": args.seed * 1000 + i,
+        }
+        with open(os.path.join(args.out, f"{name}.json"), "w") as f:
+            json.dump(meta, f, indent=2)
+        print(f"{name}: {n} scatterers, {time.time() - start:.0f} s", flush=True)
+
+
+if __name__ == "__main__":
+    main()
