@@ -72,21 +72,6 @@ fn path_keyframes(s: Scenario) -> Scenario {
     s
 }
 
-/// The recommended configuration: every key the shipped robust scenario
-/// states about its method left to the defaults (`Scenario::resolved`).
-fn recommended(mut s: Scenario) -> Scenario {
-    s.control.strategy = None;
-    s.control.limits = None;
-    s.control.acceleration = None;
-    s.control.watchdog = None;
-    s.control.section_guard = None;
-    s.estimation.window = None;
-    s.estimation.keyframes = None;
-    s.estimation.multi_start = None;
-    s.estimation.keyframe_average = None;
-    s
-}
-
 fn without_noise(mut s: Scenario) -> Scenario {
     if let MeasurementSpec::NoisyContour { noise_px, .. } = &mut s.measurement {
         *noise_px = 0.0;
@@ -123,14 +108,14 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
         ),
         (
             "robust-online-recommended",
-            recommended(without_noise(robust.clone())),
+            without_noise(robust.clone()).recommended(),
         ),
         ("robust-noise", robust.clone()),
         ("robust-noise-safe", safe(robust.clone())),
         ("robust-noise-limits", limits_only(robust.clone())),
         ("robust-noise-path", path(robust.clone())),
         ("robust-noise-path-kf", path_keyframes(robust.clone())),
-        ("robust-noise-recommended", recommended(robust)),
+        ("robust-noise-recommended", robust.recommended()),
     ];
     Ok(list
         .into_iter()

@@ -172,16 +172,9 @@ fn the_planned_path_arrives_where_the_direct_law_does_not() {
     println!("bMo known: direct {d}, planned path {p}");
     assert!(p >= 0.97 && p > d, "planned path {p}, direct {d}");
 
-    // The recommended configuration: task3-robust.toml's method with every
-    // key it states about the window, keyframes, restarts, averaging,
-    // strategy and hold left out.
-    let mut noisy = load("task3-robust.toml");
-    noisy.control.strategy = None;
-    noisy.control.watchdog = None;
-    noisy.estimation.window = None;
-    noisy.estimation.keyframes = None;
-    noisy.estimation.multi_start = None;
-    noisy.estimation.keyframe_average = None;
+    // The recommended configuration: task3-robust.toml with every key that
+    // chooses the method left out (`Scenario::recommended`).
+    let noisy = load("task3-robust.toml").recommended();
     let mut exact = noisy.clone();
     if let sonoservo_sim::scenario::MeasurementSpec::NoisyContour { noise_px, .. } =
         &mut exact.measurement

@@ -105,37 +105,22 @@ impl Scenario {
                 false,
             ));
         }
-        if let Some(s) = c.path_speed {
-            v.push((
+        for (spec, t_key, r_key) in [
+            (
+                c.path_speed,
                 "control.path_speed.translation",
-                s.translation.0 * k,
-                0.0,
-                1.0,
-                false,
-            ));
-            v.push((
                 "control.path_speed.rotation",
-                s.rotation.0 * a,
-                0.0,
-                10.0,
-                false,
-            ));
-        }
-        if let Some(s) = c.arrival {
-            v.push((
+            ),
+            (
+                c.arrival,
                 "control.arrival.translation",
-                s.translation.0 * k,
-                0.0,
-                1.0,
-                false,
-            ));
-            v.push((
                 "control.arrival.rotation",
-                s.rotation.0 * a,
-                0.0,
-                10.0,
-                false,
-            ));
+            ),
+        ] {
+            if let Some(s) = spec {
+                v.push((t_key, s.translation.0 * k, 0.0, 1.0, false));
+                v.push((r_key, s.rotation.0 * a, 0.0, 10.0, false));
+            }
         }
         if let Some(OrNone::Some(g)) = c.section_guard {
             v.push((

@@ -61,6 +61,20 @@ impl Scenario {
         }
     }
 
+    /// The scenario with every key that chooses the method left to the
+    /// recommended defaults: the strategy, limits, acceleration bound,
+    /// watchdog, section guard, the estimator's window, keyframes,
+    /// restarts and averaging. The object, views, start, initial estimate,
+    /// measurement, law, gain and iteration counts stay as stated.
+    pub fn recommended(mut self) -> Self {
+        let (c, e) = (&mut self.control, &mut self.estimation);
+        (c.strategy, c.limits, c.acceleration) = (None, None, None);
+        (c.watchdog, c.section_guard) = (None, None);
+        (e.window, e.keyframes) = (None, None);
+        (e.multi_start, e.keyframe_average) = (None, None);
+        self
+    }
+
     /// Whether `bMo` is estimated on line: as stated, or else exactly when
     /// an initial estimate is given.
     pub fn online(&self) -> bool {
