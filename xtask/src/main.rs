@@ -105,7 +105,7 @@ fn fuzz(args: &[String]) -> ExitCode {
 }
 
 /// The loop's stages: (crate, bench, criterion full id, label).
-const STAGES: [(&str, &str, &str, &str); 14] = [
+const STAGES: [(&str, &str, &str, &str); 15] = [
     (
         "sonoservo-features",
         "fit",
@@ -183,6 +183,12 @@ const STAGES: [(&str, &str, &str, &str); 14] = [
         "step",
         "whole step from a 576x768 frame: track, contour estimation (25 keyframes), ESM",
         "whole step from a frame, 25 keyframes",
+    ),
+    (
+        "sonoservo-sim",
+        "step",
+        "whole step from a 576x768 frame: track, recommended contour estimation (20 averaging keyframes), ESM",
+        "whole step from a frame, recommended estimator",
     ),
     (
         "sonoservo-sim",

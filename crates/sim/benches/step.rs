@@ -116,26 +116,46 @@ fn bench(c: &mut Criterion) {
             .track(&image, &frame.mapping, &first[..n0], &mut previous)
             .unwrap();
         let mut points = [nalgebra::Point2::origin(); 20];
+        // (name, window, keyframes: None, 1 mm with Huber weights as
+        // task2-bmode.toml, or the recommended 0.5 mm averaging its images
+        // with the restarts)
         for (name, window, keyframes) in [
             (
                 "whole step from a 576x768 frame: track, contour estimation (window 2), ESM",
                 2,
-                false,
+                None,
             ),
             (
                 "whole step from a 576x768 frame: track, contour estimation (25 keyframes), ESM",
                 25,
-                true,
+                Some(false),
+            ),
+            (
+                "whole step from a 576x768 frame: track, recommended contour estimation (20 averaging keyframes), ESM",
+                20,
+                Some(true),
             ),
         ] {
             let mut sv = servo(&s, Residuals::Contour, window, 20);
-            if keyframes {
+            if let Some(recommended) = keyframes {
                 let mut opts = *sv.options();
-                opts.estimator.keyframes = Some(sonoservo_estimation::KeyframeSpacing {
-                    translation: 1e-3,
-                    rotation: 1f64.to_radians(),
+                opts.estimator.keyframes = Some(if recommended {
+                    sonoservo_estimation::KeyframeSpacing {
+                        translation: 5e-4,
+                        rotation: 0.5f64.to_radians(),
+                    }
+                } else {
+                    sonoservo_estimation::KeyframeSpacing {
+                        translation: 1e-3,
+                        rotation: 1f64.to_radians(),
+                    }
                 });
-                opts.estimator.huber = Some(5e-5);
+                if recommended {
+                    opts.estimator.keyframe_average = Some(Default::default());
+                    opts.estimator.multi_start = Some(Default::default());
+                } else {
+                    opts.estimator.huber = Some(5e-5);
+                }
                 sv = Servo::new(s.egg, s.desired, &s.b_m_o, opts).unwrap();
                 // Views 2 mm apart fill the window.
                 for k in 0..window {
