@@ -184,6 +184,9 @@ fn any_value() -> impl Strategy<Value = String> {
         Just("-inf".to_string()),
         Just("0".to_string()),
         (0u64..u64::MAX).prop_map(|v| v.to_string()),
+        // In range for most keys, so that most cases run.
+        (0u64..2000).prop_map(|v| v.to_string()),
+        (0.0f64..10.0).prop_map(|v| format!("{v}")),
         (-1e3f64..1e3).prop_map(|v| format!("{v:e}")),
         proptest::num::f64::NORMAL.prop_map(|v| format!("{v:e}")),
     ]
