@@ -29,6 +29,10 @@ const LAYERS: [&str; 6] = [
 /// depend on them).
 const TOP: [&str; 2] = ["sonoservo", "sonoservo-cli"];
 
+/// Crates beside the layers, at the bottom: they depend on no sonoservo
+/// crate (the OpenIGTLink codec knows nothing of the servo).
+const BESIDE: [&str; 1] = ["sonoservo-igtl"];
+
 fn main() -> ExitCode {
     let args: Vec<String> = std::env::args().skip(1).collect();
     match args.first().map(String::as_str) {
@@ -296,6 +300,7 @@ fn rank(name: &str) -> Option<usize> {
         .iter()
         .position(|l| *l == name)
         .or_else(|| TOP.contains(&name).then_some(LAYERS.len()))
+        .or_else(|| BESIDE.contains(&name).then_some(0))
 }
 
 /// The most lines of a Rust source file (tests included): a file a reader
