@@ -168,13 +168,25 @@ impl Saturation {
     /// Whether `v` is within every limit, with a relative slack of `rel`
     /// for rounding (`1e-12` is plenty for a twist this type scaled).
     pub fn admits(&self, v: &Vector6<f64>, rel: f64) -> bool {
-        let lin = v.fixed_rows::<3>(0);
-        let ang = v.fixed_rows::<3>(3);
-        let within = |value: f64, limit: f64| value <= limit * (1.0 + rel);
-        within(lin.amax(), self.max_linear_component)
-            && within(ang.amax(), self.max_angular_component)
-            && within(lin.norm(), self.max_linear_norm)
-            && within(ang.norm(), self.max_angular_norm)
+        let (lin, ang) = (v.fixed_rows::<3>(0), v.fixed_rows::<3>(3));
+        self.admits_peaks([lin.amax(), ang.amax(), lin.norm(), ang.norm()], rel)
+    }
+
+    /// Whether twists whose largest translational and rotational
+    /// components and norms are `[linear component, angular component,
+    /// linear norm, angular norm]` are all within the limits (each limit
+    /// bounds one of them, so peaks over many twists decide for all).
+    pub fn admits_peaks(&self, peaks: [f64; 4], rel: f64) -> bool {
+        let limits = [
+            self.max_linear_component,
+            self.max_angular_component,
+            self.max_linear_norm,
+            self.max_angular_norm,
+        ];
+        peaks
+            .iter()
+            .zip(limits)
+            .all(|(value, limit)| *value <= limit * (1.0 + rel))
     }
 
     /// Checks that every limit is positive (∞ allowed).

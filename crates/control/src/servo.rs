@@ -414,17 +414,39 @@ impl Servo {
         };
         let error = sonoservo_geometry::pose::se3_log(&(s_m_b * point.b_m_s));
         let unlimited = point.feedforward + error * self.opts.gain.value(0.0);
-        let (twist, _) = self.opts.saturation.apply(&unlimited);
-        let (twist, _) = match &self.opts.acceleration {
+        let b_m_o = self.cache.map(|d| d.b_m_o);
+        Some(self.limited(&unlimited, s_m_b, b_m_o.as_ref()).0)
+    }
+
+    /// `unlimited` within the velocity limits, then within the
+    /// acceleration bound from the last twist, then slowed by the section
+    /// guard (with `b_m_o`, when there is an estimate); kept as the last
+    /// twist. Returns it with the saturation, acceleration and section
+    /// factors.
+    fn limited(
+        &mut self,
+        unlimited: &Vector6<f64>,
+        s_m_b: &Isometry3<f64>,
+        b_m_o: Option<&Isometry3<f64>>,
+    ) -> (Vector6<f64>, f64, f64, f64) {
+        let (twist, saturation_factor) = self.opts.saturation.apply(unlimited);
+        // From the last twist within the bound, then the guard, which only
+        // slows the probe down (toward rest, never past the limits).
+        let (twist, acceleration_factor) = match &self.opts.acceleration {
             Some(a) => a.apply(&self.last_twist, &twist),
             None => (twist, 1.0),
         };
-        let twist = match (self.opts.section_guard, &self.cache) {
-            (Some(g), Some(d)) => g.apply(&self.egg, s_m_b, &d.b_m_o, twist).0,
-            _ => twist,
+        let (twist, section_factor) = match (self.opts.section_guard, b_m_o) {
+            (Some(g), Some(b_m_o)) => g.apply(&self.egg, s_m_b, b_m_o, twist),
+            _ => (twist, 1.0),
         };
         self.last_twist = twist;
-        Some(twist)
+        (
+            twist,
+            saturation_factor,
+            acceleration_factor,
+            section_factor,
+        )
     }
 
     /// Re-arms the servo after a stop (the estimate is kept); the next
@@ -563,18 +585,8 @@ impl Servo {
             lambda,
             &e,
         )? + feedforward;
-        let (twist, saturation_factor) = self.opts.saturation.apply(&unlimited);
-        // From the last twist within the bound, then the guard, which only
-        // slows the probe down (toward rest, never past the limits).
-        let (twist, acceleration_factor) = match &self.opts.acceleration {
-            Some(a) => a.apply(&self.last_twist, &twist),
-            None => (twist, 1.0),
-        };
-        let (twist, section_factor) = match self.opts.section_guard {
-            Some(g) => g.apply(&self.egg, s_m_b, &b_m_o, twist),
-            None => (twist, 1.0),
-        };
-        self.last_twist = twist;
+        let (twist, saturation_factor, acceleration_factor, section_factor) =
+            self.limited(&unlimited, s_m_b, Some(&b_m_o));
         Ok(StepOutput {
             twist,
             unlimited,

@@ -209,12 +209,12 @@ impl OnlineContourEstimator {
                 images: 0,
             },
         );
-        let rest = self.opts.keyframe_average.filter(|r| {
+        let average = self.opts.keyframe_average.filter(|r| {
             again && v.images >= 1 && v.count == points.len() && r.within(&v.anchor, s_m_b)
         });
         v.s_m_b = *s_m_b;
         v.count = points.len();
-        if let Some(r) = rest {
+        if let Some(r) = average {
             // The running mean of n images, then (n capped) an
             // exponential one.
             v.images = (v.images + 1).min(r.max_images);

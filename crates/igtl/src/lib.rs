@@ -356,35 +356,35 @@ pub fn encode(
             max: 20,
         });
     }
-    let Content::Other(_) = content else {
-        out.clear();
-        out.resize(HEADER_SIZE, 0);
-        if version == 2 {
-            // Extended header: its size, no metadata (a count of 0 in a
-            // 2-byte metadata header), message id 0.
-            out.extend_from_slice(&12u16.to_be_bytes());
-            out.extend_from_slice(&2u16.to_be_bytes());
-            out.extend_from_slice(&0u32.to_be_bytes());
-            out.extend_from_slice(&0u32.to_be_bytes());
-        }
-        body::write(content, out)?;
-        if version == 2 {
-            out.extend_from_slice(&0u16.to_be_bytes());
-        }
-        let body_size = (out.len() - HEADER_SIZE) as u64;
-        let crc = crc64(&out[HEADER_SIZE..]);
-        out[0..2].copy_from_slice(&version.to_be_bytes());
-        out[2..2 + content.type_name().len()].copy_from_slice(content.type_name().as_bytes());
-        out[14..14 + device.len()].copy_from_slice(device.as_bytes());
-        out[34..42].copy_from_slice(&timestamp.to_be_bytes());
-        out[42..50].copy_from_slice(&body_size.to_be_bytes());
-        out[50..58].copy_from_slice(&crc.to_be_bytes());
-        return Ok(());
-    };
-    Err(IgtlError::Malformed {
-        kind: "other",
-        reason: "a message of unknown type cannot be encoded",
-    })
+    if let Content::Other(_) = content {
+        return Err(IgtlError::Malformed {
+            kind: "other",
+            reason: "a message of unknown type cannot be encoded",
+        });
+    }
+    out.clear();
+    out.resize(HEADER_SIZE, 0);
+    if version == 2 {
+        // Extended header: its size, no metadata (a count of 0 in a
+        // 2-byte metadata header), message id 0.
+        out.extend_from_slice(&12u16.to_be_bytes());
+        out.extend_from_slice(&2u16.to_be_bytes());
+        out.extend_from_slice(&0u32.to_be_bytes());
+        out.extend_from_slice(&0u32.to_be_bytes());
+    }
+    body::write(content, out)?;
+    if version == 2 {
+        out.extend_from_slice(&0u16.to_be_bytes());
+    }
+    let body_size = (out.len() - HEADER_SIZE) as u64;
+    let crc = crc64(&out[HEADER_SIZE..]);
+    out[0..2].copy_from_slice(&version.to_be_bytes());
+    out[2..2 + content.type_name().len()].copy_from_slice(content.type_name().as_bytes());
+    out[14..14 + device.len()].copy_from_slice(device.as_bytes());
+    out[34..42].copy_from_slice(&timestamp.to_be_bytes());
+    out[42..50].copy_from_slice(&body_size.to_be_bytes());
+    out[50..58].copy_from_slice(&crc.to_be_bytes());
+    Ok(())
 }
 
 #[cfg(test)]

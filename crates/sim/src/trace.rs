@@ -53,11 +53,15 @@ impl Tally {
     /// tolerance `rel`): each limit bounds one quantity, so the peaks
     /// decide.
     pub fn admitted_by(&self, limits: &Saturation, rel: f64) -> bool {
-        let within = |value: f64, limit: f64| value <= limit * (1.0 + rel);
-        within(self.peak_linear_component, limits.max_linear_component)
-            && within(self.peak_angular_component, limits.max_angular_component)
-            && within(self.peak_linear_norm, limits.max_linear_norm)
-            && within(self.peak_angular_norm, limits.max_angular_norm)
+        limits.admits_peaks(
+            [
+                self.peak_linear_component,
+                self.peak_angular_component,
+                self.peak_linear_norm,
+                self.peak_angular_norm,
+            ],
+            rel,
+        )
     }
 }
 

@@ -129,21 +129,20 @@ impl Scenario {
     /// The contour estimator's restarts: as stated, or else on with contour
     /// residuals.
     pub fn multi_start(&self) -> Option<MultiStart> {
-        let on = self
-            .estimation
-            .multi_start
-            .unwrap_or(self.residuals() == Residuals::Contour);
-        on.then(MultiStart::default)
+        self.on_with_contour(self.estimation.multi_start)
+            .then(MultiStart::default)
     }
 
     /// The contour estimator's averaging of the images of each keyframe:
     /// as stated, or else on with contour residuals.
     pub fn keyframe_average(&self) -> Option<KeyframeAverage> {
-        let on = self
-            .estimation
-            .keyframe_average
-            .unwrap_or(self.residuals() == Residuals::Contour);
-        on.then(KeyframeAverage::default)
+        self.on_with_contour(self.estimation.keyframe_average)
+            .then(KeyframeAverage::default)
+    }
+
+    /// A switch as stated, or else on exactly with contour residuals.
+    fn on_with_contour(&self, stated: Option<bool>) -> bool {
+        stated.unwrap_or(self.residuals() == Residuals::Contour)
     }
 
     /// The task function's features: as stated, or else predicted with
