@@ -3,6 +3,7 @@
 //! for probe poses whose image plane cuts an egg, and a small seeded PRNG.
 
 pub mod ad;
+pub mod igtl;
 pub mod nist;
 pub mod problems;
 

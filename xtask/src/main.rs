@@ -29,6 +29,11 @@ const LAYERS: [&str; 6] = [
 /// depend on them).
 const TOP: [&str; 2] = ["sonoservo", "sonoservo-cli"];
 
+/// Crates above every layer and below the top: the servo node and the
+/// simulated scanner over OpenIGTLink (they use the simulator's scenarios
+/// and logs; the command line uses them).
+const NETWORK: [&str; 1] = ["sonoservo-node"];
+
 /// Crates beside the layers, at the bottom: they depend on no sonoservo
 /// crate (the OpenIGTLink codec knows nothing of the servo).
 const BESIDE: [&str; 1] = ["sonoservo-igtl"];
@@ -293,13 +298,15 @@ fn workspace_root() -> PathBuf {
         .unwrap_or_else(|| PathBuf::from("."))
 }
 
-/// Rank of a crate: its layer index, `LAYERS.len()` for the top crates,
+/// Rank of a crate: its layer index, `LAYERS.len()` for the network
+/// crates, one more for the top crates,
 /// `None` for crates outside the map.
 fn rank(name: &str) -> Option<usize> {
     LAYERS
         .iter()
         .position(|l| *l == name)
-        .or_else(|| TOP.contains(&name).then_some(LAYERS.len()))
+        .or_else(|| NETWORK.contains(&name).then_some(LAYERS.len()))
+        .or_else(|| TOP.contains(&name).then_some(LAYERS.len() + 1))
         .or_else(|| BESIDE.contains(&name).then_some(0))
 }
 

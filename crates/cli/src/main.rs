@@ -11,6 +11,9 @@
 //!   the contour, features and an overlay from a PNG or PGM frame.
 //! - `sonoservo inspect`: one egg and probe pose in full: coefficients,
 //!   features, `L_s` and its conditioning, as a table or JSON.
+//! - `sonoservo servo --igtl HOST:PORT SCENARIO`: the servo node over
+//!   OpenIGTLink; `sonoservo igtl-sim SCENARIO`: the simulated scanner and
+//!   robot as its server (docs/igtl.md).
 //! - `sonoservo completions SHELL`: a shell completion script.
 //!
 //! Lengths on the command line and in the tables are in the paper's
@@ -23,6 +26,7 @@ use clap::{CommandFactory, Parser, Subcommand};
 
 mod args;
 mod extract;
+mod igtl;
 mod inspect;
 mod progress;
 mod render;
@@ -66,6 +70,12 @@ enum Command {
     Views,
     /// One view in full: coefficients, features, L_s, singular values.
     Inspect(inspect::InspectArgs),
+    /// The servo on a scanner and robot over OpenIGTLink (a PLUS server or
+    /// `sonoservo igtl-sim`): frames and poses in, commands out.
+    Servo(igtl::ServoArgs),
+    /// The simulated scanner and robot as an OpenIGTLink server: B-mode
+    /// frames and the probe pose out, commanded poses in.
+    IgtlSim(igtl::SimArgs),
     /// A completion script for a shell, on stdout
     /// (`sonoservo completions bash > /etc/bash_completion.d/sonoservo`).
     Completions {
@@ -122,6 +132,8 @@ fn main() -> ExitCode {
         Some(Command::Extract(a)) => extract::run(a),
         Some(Command::Views) => views::run(),
         Some(Command::Inspect(a)) => inspect::run(a),
+        Some(Command::Servo(a)) => igtl::servo(a),
+        Some(Command::IgtlSim(a)) => igtl::sim(a),
         Some(Command::Completions { shell }) => {
             clap_complete::generate(
                 shell,

@@ -71,4 +71,14 @@ pub enum FeatureError {
         /// Valid range.
         reason: &'static str,
     },
+    /// Too few rays of an image found an edge for a cubic fit.
+    #[error("{found} of {rays} rays found an edge in the image (at least {min} needed)")]
+    EdgesLost {
+        /// Rays that found an edge.
+        found: usize,
+        /// Rays searched.
+        rays: usize,
+        /// The fit's minimum.
+        min: usize,
+    },
 }

@@ -37,7 +37,7 @@ mod body;
 mod crc;
 
 pub use body::{Image, NdArray, ScalarType, Status, Text, Transform};
-pub use crc::crc64;
+pub use crc::{Crc64, crc64};
 
 /// The header's size, bytes.
 pub const HEADER_SIZE: usize = 58;
@@ -281,6 +281,17 @@ impl<'a> Message<'a> {
 /// The message of `header` from its `body` (the `body_size` bytes after
 /// the header): the CRC checked, the content parsed by type.
 pub fn decode<'a>(header: &Header, body: &'a [u8]) -> Result<Message<'a>, IgtlError> {
+    decode_with_crc(header, body, crc64(body))
+}
+
+/// As [`decode`], with the body's CRC-64 already computed (by [`Crc64`],
+/// piece by piece as the body arrived): a reader checks a large image
+/// without a second pass over it.
+pub fn decode_with_crc<'a>(
+    header: &Header,
+    body: &'a [u8],
+    crc: u64,
+) -> Result<Message<'a>, IgtlError> {
     if (body.len() as u64) != header.body_size {
         return Err(IgtlError::Short {
             what: "body",
@@ -288,7 +299,6 @@ pub fn decode<'a>(header: &Header, body: &'a [u8]) -> Result<Message<'a>, IgtlEr
             need: header.body_size.min(usize::MAX as u64) as usize,
         });
     }
-    let crc = crc64(body);
     if crc != header.crc {
         return Err(IgtlError::Crc {
             header: header.crc,

@@ -33,7 +33,7 @@ pub mod sweep;
 pub mod trace;
 
 pub use rng::Rng;
-pub use runner::{Outcome, Record, Run, Summary, run, run_until};
+pub use runner::{Outcome, Record, Run, Setup, Summary, run, run_until, setup};
 pub use scenario::Scenario;
 
 /// Every way a simulation can fail to start or to finish.

@@ -1,9 +1,9 @@
 //! Measurement models: what the servo "sees" at the true probe pose.
 
 use nalgebra::{Isometry3, Point2};
-use sonoservo_features::image::{ContourExtractor, ExtractOptions, GrayImage};
+use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
 use sonoservo_features::{
-    Features, GradientOneOptions, MIN_FIT_POINTS, features, gradient_one_fit_ordered,
+    FeatureError, Features, GradientOneOptions, features, gradient_one_fit_ordered,
 };
 use sonoservo_geometry::{ContourPoint, Egg, Section};
 
@@ -30,18 +30,18 @@ pub struct ImageTracker {
     pub synth: BMode,
     /// The last frame.
     pub frame: Frame,
-    /// The contour extractor (its options: [`ContourExtractor::options`]),
-    /// made once so that a frame's extraction allocates and zeroes nothing.
-    pub extractor: ContourExtractor,
+    /// The contour followed from frame to frame (its options:
+    /// [`ContourTracker::options`]), made once so that a frame's extraction
+    /// allocates and zeroes nothing.
+    pub tracker: ContourTracker,
     /// Fit options.
     pub fit: GradientOneOptions,
-    /// The contour points found in the last frame (the first `count`).
-    pub points: Vec<Point2<f64>>,
-    /// How many of `points` the last frame gave.
-    pub count: usize,
-    /// How many frames were searched along whole rays (the first, and
-    /// re-detections after a lost track).
-    pub detections: usize,
+}
+
+impl From<FeatureError> for SimError {
+    fn from(e: FeatureError) -> Self {
+        SimError::Measurement(e.to_string())
+    }
 }
 
 impl ImageTracker {
@@ -49,23 +49,18 @@ impl ImageTracker {
     /// extraction options.
     pub fn new(synth: BMode, extract: ExtractOptions) -> Result<Self, SimError> {
         let frame = synth.frame();
-        let extractor =
-            ContourExtractor::new(extract).map_err(|e| SimError::Invalid(e.to_string()))?;
+        let tracker = ContourTracker::new(extract).map_err(|e| SimError::Invalid(e.to_string()))?;
         Ok(Self {
             synth,
             frame,
-            points: vec![Point2::origin(); extract.rays],
-            extractor,
+            tracker,
             fit: GradientOneOptions::default(),
-            count: 0,
-            detections: 0,
         })
     }
 
-    /// Renders the frame at `sMo` and finds the contour in it: tracked
-    /// from the last contour, or searched along whole rays from `seed`
-    /// (the operator's click inside the section) for the first frame and
-    /// whenever tracking found fewer than [`MIN_FIT_POINTS`] edges.
+    /// Renders the frame at `sMo` and finds the contour in it
+    /// ([`ContourTracker::find`]: tracked, or searched from `seed`, the
+    /// operator's click inside the section).
     pub fn observe(
         &mut self,
         egg: &Egg,
@@ -74,38 +69,8 @@ impl ImageTracker {
     ) -> Result<&[Point2<f64>], SimError> {
         self.synth.render(egg, s_m_o, &mut self.frame)?;
         let f = &self.frame;
-        let image = GrayImage::new(f.cols, f.rows, &f.data)
-            .map_err(|e| SimError::Measurement(e.to_string()))?;
-        let mut found = 0;
-        if self.count >= 3 {
-            let previous: &[Point2<f64>] = &self.points[..self.count];
-            // The extractor writes into a copy: previous and new contours
-            // share one buffer otherwise.
-            let mut next = [Point2::origin(); MAX_RAYS];
-            let n = self
-                .extractor
-                .track(&image, &f.mapping, previous, &mut next)
-                .map_err(|e| SimError::Measurement(e.to_string()))?;
-            self.points[..n].copy_from_slice(&next[..n]);
-            found = n;
-        }
-        if found < MIN_FIT_POINTS {
-            let centre = seed()?;
-            found = self
-                .extractor
-                .extract(&image, &f.mapping, &centre, &mut self.points)
-                .map_err(|e| SimError::Measurement(e.to_string()))?;
-            self.detections += 1;
-        }
-        self.count = found;
-        if found < MIN_FIT_POINTS {
-            self.count = 0;
-            return Err(SimError::Measurement(format!(
-                "{found} of {} rays found an edge in the image (at least {MIN_FIT_POINTS} needed)",
-                self.extractor.options().rays
-            )));
-        }
-        Ok(&self.points[..found])
+        let image = GrayImage::new(f.cols, f.rows, &f.data)?;
+        self.tracker.find(&image, &f.mapping, seed)
     }
 }
 
@@ -128,7 +93,7 @@ pub struct FrameSnapshot {
 impl ImageTracker {
     /// The last frame and what was found in it.
     pub fn snapshot(&self, iteration: usize) -> FrameSnapshot {
-        let points = self.points[..self.count].to_vec();
+        let points = self.tracker.points().to_vec();
         FrameSnapshot {
             iteration,
             frame: crate::image_io::GrayFrame {
@@ -146,7 +111,7 @@ impl ImageTracker {
 }
 
 /// The most rays of a B-mode measurement.
-pub const MAX_RAYS: usize = 360;
+pub use sonoservo_features::image::MAX_RAYS;
 
 /// A source of feature measurements.
 #[derive(Debug, Clone)]
@@ -216,7 +181,7 @@ impl Measurement {
         self.contour_points(egg, s_m_o)?;
         let (fit, points) = match self {
             Measurement::NoisyContour { fit, points, .. } => (*fit, &points[..]),
-            Measurement::Image(t) => (t.fit, &t.points[..t.count]),
+            Measurement::Image(t) => (t.fit, t.tracker.points()),
             Measurement::Exact => return Err(SimError::Measurement("no contour model".into())),
         };
         let f = gradient_one_fit_ordered(points, &fit)

@@ -125,20 +125,29 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
     )
 }
 
-/// Runs a scenario to its end, calling `on_record` after every step.
-pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Run, SimError> {
-    run_until(scenario, |r| {
-        on_record(r);
-        true
-    })
+/// What a run starts from, made from a scenario: the servo as the
+/// scenario configures it, the desired view and the truth.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    /// The egg.
+    pub egg: Egg,
+    /// The servo, configured as the scenario says.
+    pub servo: Servo,
+    /// The desired features.
+    pub s_star: Features,
+    /// The desired probe pose `bMs*`.
+    pub b_m_s_desired: Isometry3<f64>,
+    /// The object pose `bMo` the scenario states (the truth in the
+    /// simulator).
+    pub b_m_o: Isometry3<f64>,
+    /// The servo's initial estimate of `bMo`.
+    pub estimate0: Isometry3<f64>,
+    /// The probe's initial pose `bMs`.
+    pub b_m_s_start: Isometry3<f64>,
 }
 
-/// As [`run`], but `on_record` returns whether to go on: `false` ends the
-/// run as [`Outcome::Interrupted`] after that record.
-pub fn run_until(
-    scenario: &Scenario,
-    mut on_record: impl FnMut(&Record) -> bool,
-) -> Result<Run, SimError> {
+/// The servo, desired view and truth of `scenario`.
+pub fn setup(scenario: &Scenario) -> Result<Setup, SimError> {
     let u = scenario.units;
     let egg: Egg = scenario
         .egg()
@@ -148,7 +157,7 @@ pub fn run_until(
     let b_m_o = o_m_b.inverse();
     let d = scenario.displacement.to_isometry(&u);
     let b_m_s_desired = b_m_o * s_m_o_star.inverse();
-    let mut b_m_s = b_m_s_desired * d.inverse();
+    let b_m_s_start = b_m_s_desired * d.inverse();
     let s_star = features(
         &section_coefficients(&egg, &s_m_o_star).map_err(|e| SimError::Invalid(e.to_string()))?,
     )
@@ -194,7 +203,7 @@ pub fn run_until(
             Residuals::Contour => Damping::Marquardt,
         });
     opts.estimator.lm.update = scenario.estimation.damping_update;
-    let mut servo = Servo::new(
+    let servo = Servo::new(
         egg,
         Desired {
             features: s_star,
@@ -204,7 +213,20 @@ pub fn run_until(
         opts,
     )
     .map_err(|e| SimError::Invalid(e.to_string()))?;
-    let mut meas = match scenario.measurement {
+    Ok(Setup {
+        egg,
+        servo,
+        s_star,
+        b_m_s_desired,
+        b_m_o,
+        estimate0,
+        b_m_s_start,
+    })
+}
+
+/// The measurement model of `scenario`.
+pub fn measurement(scenario: &Scenario) -> Result<Measurement, SimError> {
+    Ok(match scenario.measurement {
         MeasurementSpec::Exact => Measurement::Exact,
         MeasurementSpec::NoisyContour {
             rays,
@@ -242,7 +264,67 @@ pub fn run_until(
                 },
             )?
         }
-    };
+    })
+}
+
+impl Record {
+    /// The record of a step that ran: its output `out`, the features the
+    /// law used and the desired ones, the probe pose when the image was
+    /// taken, and the errors against the desired pose and `bMo` (`truth`).
+    pub fn of_step(
+        iteration: usize,
+        time: f64,
+        out: &sonoservo_control::StepOutput,
+        (s, s_star): (Features, Features),
+        b_m_s: Isometry3<f64>,
+        (b_m_s_desired, b_m_o): (&Isometry3<f64>, &Isometry3<f64>),
+    ) -> Self {
+        let (et, er) = pose_error(&out.b_m_o, b_m_o);
+        let (pt, pr) = pose_error(&b_m_s, b_m_s_desired);
+        Record {
+            iteration,
+            time,
+            s,
+            s_star,
+            e: out.e,
+            v: out.twist,
+            b_m_s,
+            b_m_o_estimate: out.b_m_o,
+            estimate_translation_error: et,
+            estimate_rotation_error: er,
+            pose_translation_error: pt,
+            pose_rotation_error: pr,
+            l_condition: Conditioning::of(&out.l_current).condition_number,
+            estimate_residual: out.estimate.map_or(0.0, |e| e.residual_norm),
+        }
+    }
+}
+
+/// Runs a scenario to its end, calling `on_record` after every step.
+pub fn run(scenario: &Scenario, mut on_record: impl FnMut(&Record)) -> Result<Run, SimError> {
+    run_until(scenario, |r| {
+        on_record(r);
+        true
+    })
+}
+
+/// As [`run`], but `on_record` returns whether to go on: `false` ends the
+/// run as [`Outcome::Interrupted`] after that record.
+pub fn run_until(
+    scenario: &Scenario,
+    mut on_record: impl FnMut(&Record) -> bool,
+) -> Result<Run, SimError> {
+    let Setup {
+        egg,
+        mut servo,
+        s_star,
+        b_m_s_desired,
+        b_m_o,
+        estimate0,
+        b_m_s_start,
+    } = setup(scenario)?;
+    let mut b_m_s = b_m_s_start;
+    let mut meas = measurement(scenario)?;
     let dt = scenario.control.dt.0;
     let arrival = scenario.arrival();
     let mut records = crate::trace::Trace::new(scenario.control.max_iterations.get());
@@ -337,24 +419,15 @@ pub fn run_until(
                 break;
             }
         };
-        let (et, er) = pose_error(&out.b_m_o, &b_m_o);
-        let (pt, pr) = pose_error(&b_m_s, &b_m_s_desired);
-        let rec = Record {
-            iteration: k,
-            time: k as f64 * dt,
-            s,
-            s_star,
-            e: out.e,
-            v: out.twist,
+        let rec = Record::of_step(
+            k,
+            k as f64 * dt,
+            &out,
+            (s, s_star),
             b_m_s,
-            b_m_o_estimate: out.b_m_o,
-            estimate_translation_error: et,
-            estimate_rotation_error: er,
-            pose_translation_error: pt,
-            pose_rotation_error: pr,
-            l_condition: Conditioning::of(&out.l_current).condition_number,
-            estimate_residual: out.estimate.map_or(0.0, |e| e.residual_norm),
-        };
+            (&b_m_s_desired, &b_m_o),
+        );
+        let (pt, pr) = (rec.pose_translation_error, rec.pose_rotation_error);
         if let (0, Measurement::Image(t)) = (k, &meas) {
             frames.push(t.snapshot(k));
         }

@@ -65,18 +65,20 @@ impl Tally {
     }
 }
 
-/// The kept records and the totals, filled one record at a time.
+/// The kept records and the totals, filled one record at a time: a run's
+/// memory stays bounded however long it is.
 #[derive(Debug, Clone)]
-pub(crate) struct Trace {
+pub struct Trace {
     kept: Vec<Record>,
     stride: usize,
-    pub(crate) tally: Tally,
+    /// The totals so far.
+    pub tally: Tally,
 }
 
 impl Trace {
     /// A trace for a run of at most `steps` steps (reserves no more than
     /// the capacity).
-    pub(crate) fn new(steps: usize) -> Self {
+    pub fn new(steps: usize) -> Self {
         Self {
             kept: Vec::with_capacity(steps.min(TRACE_CAPACITY)),
             stride: 1,
@@ -84,7 +86,8 @@ impl Trace {
         }
     }
 
-    pub(crate) fn push(&mut self, r: Record) {
+    /// Adds a record (no allocation once the capacity is reached).
+    pub fn push(&mut self, r: Record) {
         self.tally.add(&r);
         if !(self.tally.iterations - 1).is_multiple_of(self.stride) {
             return;
@@ -105,7 +108,7 @@ impl Trace {
     }
 
     /// The kept records, the last one included.
-    pub(crate) fn finish(mut self) -> (Vec<Record>, Tally) {
+    pub fn finish(mut self) -> (Vec<Record>, Tally) {
         if let Some(last) = self.tally.last
             && self.kept.last().map(|r| r.iteration) != Some(last.iteration)
         {

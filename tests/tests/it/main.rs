@@ -9,6 +9,7 @@ static GLOBAL: sonoservo_tests::Counting = sonoservo_tests::Counting;
 
 mod alloc_frame;
 mod alloc_interaction;
+mod alloc_node;
 mod alloc_servo;
 mod bmode;
 mod bmode_loop;
@@ -16,6 +17,8 @@ mod estimation;
 mod features;
 mod geometry;
 mod hostile;
+mod igtl_faults;
+mod igtl_loop;
 mod interaction;
 mod lm_mgh;
 mod lm_nist;

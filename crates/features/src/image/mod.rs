@@ -37,9 +37,11 @@ mod rays;
 mod shape;
 #[cfg(test)]
 mod tests;
+mod tracker;
 
 use self::extractor::*;
 pub use self::extractor::{ContourExtractor, extract_contour, track_contour};
 pub use self::gray::GrayImage;
 pub use self::options::ExtractOptions;
+pub use self::tracker::{ContourTracker, MAX_RAYS};
 use self::{edge::*, rays::*, shape::*};
