@@ -54,7 +54,19 @@ fn over_tcp(sc: &Scenario) -> (sonoservo_sim::Run, nalgebra::Isometry3<f64>) {
 
 #[test]
 fn task2_on_images_over_tcp_ends_as_in_process() {
-    let sc = scenario("task2-bmode.toml");
+    ends_as_in_process("task2-bmode.toml");
+}
+
+/// The convex probe's frames (`scenarios/task2-bmode-convex.toml`), for
+/// time in the long studies.
+#[test]
+#[ignore]
+fn task2_on_convex_images_over_tcp_ends_as_in_process() {
+    ends_as_in_process("task2-bmode-convex.toml");
+}
+
+fn ends_as_in_process(file: &str) {
+    let sc = scenario(file);
     let local = run(&sc, |_| {}).expect("in-process run");
     let (remote, b_m_s) = over_tcp(&sc);
     let (a, b) = (local.summary(), remote.summary());

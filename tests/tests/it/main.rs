@@ -18,6 +18,7 @@ mod features;
 mod geometry;
 mod hostile;
 mod igtl_faults;
+mod igtl_hostile;
 mod igtl_loop;
 mod interaction;
 mod lm_mgh;
