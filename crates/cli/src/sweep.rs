@@ -7,9 +7,8 @@ use std::path::PathBuf;
 use sonoservo_sim::Scenario;
 use sonoservo_sim::report::{Series, line_plot_svg, write_atomic};
 use sonoservo_sim::scenario::{Law, builtin};
-use sonoservo_sim::sweep::{
-    Class, SweepSpec, counts, csv, rate_by_size, starts, sweep_with_progress,
-};
+use sonoservo_sim::sweep::shard::{Manifest, Shard, Table};
+use sonoservo_sim::sweep::{Class, SweepSpec, csv, starts, sweep_with_progress};
 
 use crate::args::{at_least_one, positive};
 use crate::progress::Progress;
@@ -45,6 +44,26 @@ pub(crate) struct SweepArgs {
     /// --iterations.
     #[arg(long, value_name = "FILE.toml", requires = "random_views")]
     study: Option<PathBuf>,
+    /// Run only shard K of N (samples K-1, K-1+N, ...): a batch array job's
+    /// part; `sonoservo sweep merge` makes the study's outputs from all N.
+    #[arg(long, value_name = "K/N")]
+    shard: Option<Shard>,
+    #[command(subcommand)]
+    command: Option<SweepCommand>,
+}
+
+#[derive(Debug, clap::Subcommand)]
+pub(crate) enum SweepCommand {
+    /// The outputs of one sweep from its shards' output directories (each
+    /// the --out of a `sweep --shard K/N`), checked to be the whole study.
+    Merge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where the merged outputs go (DIR/sweep or DIR/sweep-views).
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
 }
 
 pub(crate) fn scenario(file: &str) -> Result<Scenario, String> {
@@ -111,9 +130,12 @@ fn configs(iterations: usize) -> Result<Vec<(String, Scenario)>, String> {
     ])
 }
 
-/// Runs every configuration from the same starts; writes the CSVs, the
-/// plot and the table.
+/// Runs every configuration from the same starts (this shard's); writes
+/// the CSVs, and for the whole study the plot and the table.
 pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
+    if let Some(SweepCommand::Merge { dirs, out }) = args.command {
+        return merge(&dirs, &out);
+    }
     if args.random_views {
         return crate::sweep_views::run(args.into());
     }
@@ -124,9 +146,65 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         seed: args.seed,
     };
     let (iterations, out) = (args.iterations, args.out);
+    let shard = args.shard.unwrap_or(Shard::ALL);
     let dir = out.join("sweep");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let starts = starts(&spec);
+    let starts: Vec<_> = starts(&spec)
+        .into_iter()
+        .filter(|s| shard.contains(s.index))
+        .collect();
+    let mut tables = Vec::new();
+    for (name, sc) in configs(iterations)? {
+        let t = std::time::Instant::now();
+        let progress = Progress::new(&name, starts.len() as u64, u64::MAX);
+        let results =
+            sweep_with_progress(&sc, &starts, &|_| progress.inc()).map_err(|e| e.to_string())?;
+        progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
+        let text = csv(&results);
+        write_atomic(&dir.join(format!("{name}.csv")), text.as_bytes())
+            .map_err(|e| e.to_string())?;
+        tables.push((
+            name,
+            Table::parse("sweep", &text).map_err(|e| e.to_string())?,
+        ));
+    }
+    let manifest = Manifest {
+        kind: "starts".into(),
+        study: serde_json::json!({ "spec": spec, "iterations": iterations }),
+        samples: spec.starts,
+        shard,
+        configs: tables.iter().map(|(n, _)| n.clone()).collect(),
+    };
+    finish(&dir, &manifest, &tables)
+}
+
+/// A shard's manifest, or the whole study's table and plot.
+pub(crate) fn finish(
+    dir: &std::path::Path,
+    manifest: &Manifest,
+    tables: &[(String, Table)],
+) -> Result<(), String> {
+    if manifest.shard != Shard::ALL {
+        let json = serde_json::to_string_pretty(manifest).map_err(|e| e.to_string())?;
+        write_atomic(&dir.join("shard.json"), json.as_bytes()).map_err(|e| e.to_string())?;
+        println!(
+            "shard {}: {} of {} samples in {}; `sonoservo sweep merge` makes the study's outputs from all {} shards",
+            manifest.shard,
+            tables.first().map_or(0, |(_, t)| t.rows.len()),
+            manifest.samples,
+            dir.display(),
+            manifest.shard.count
+        );
+        return Ok(());
+    }
+    let field = |k: &str| manifest.study.get(k).cloned().unwrap_or_default();
+    let iterations = field("iterations").as_u64().unwrap_or(0);
+    if manifest.kind == "random-views" {
+        let spec = serde_json::from_value(field("spec")).map_err(|e| e.to_string())?;
+        let redraws = field("redraws").as_u64().unwrap_or(0) as usize;
+        return crate::sweep_views::report(dir, &spec, iterations as usize, redraws, tables);
+    }
+    let spec: SweepSpec = serde_json::from_value(field("spec")).map_err(|e| e.to_string())?;
     let mut table = format!(
         "{} starts, translation up to {} cm, rotation up to {:.1} deg, seed {}, {} steps\n\n{:<20} {:>9}",
         spec.starts,
@@ -142,26 +220,18 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
     }
     table.push('\n');
     let mut series = Vec::new();
-    for (name, sc) in configs(iterations)? {
-        let t = std::time::Instant::now();
-        let progress = Progress::new(&name, starts.len() as u64, u64::MAX);
-        let results =
-            sweep_with_progress(&sc, &starts, &|_| progress.inc()).map_err(|e| e.to_string())?;
-        progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
-        write_atomic(&dir.join(format!("{name}.csv")), csv(&results).as_bytes())
-            .map_err(|e| e.to_string())?;
-        let rate = sonoservo_sim::sweep::success_rate(&results);
-        let _ = write!(table, "{name:<20} {:>8.1}%", rate * 100.0);
-        for (_, n) in counts(&results) {
+    for (name, t) in tables {
+        let _ = write!(table, "{name:<20} {:>8.1}%", t.success_rate() * 100.0);
+        for (_, n) in t.counts() {
             let _ = write!(table, " {n:>17}");
         }
         table.push('\n');
-        let bins = rate_by_size(&results, &spec, 5);
-        series.push(percent_series(name, &bins));
+        let bins = t.rate_by_size(spec.max_translation, spec.max_rotation, 5);
+        series.push(percent_series(name.clone(), &bins));
     }
     table.push_str("\nsuccess = arrived / starts whose initial plane meets the egg (within 0.05 cm and 0.5 deg)\n");
     write_outputs(
-        &dir,
+        dir,
         [
             "Success rate against the displacement size",
             "relative displacement size max(|t|/T, angle/R)",
@@ -170,6 +240,35 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         series,
         &table,
     )
+}
+
+/// `sonoservo sweep merge`: the shards' rows as one study's outputs.
+fn merge(dirs: &[PathBuf], out: &std::path::Path) -> Result<(), String> {
+    // A shard's --out, or the sweep folder inside it.
+    let inner: Vec<PathBuf> = dirs
+        .iter()
+        .map(|d| {
+            ["", "sweep-views", "sweep"]
+                .iter()
+                .map(|s| d.join(s))
+                .find(|p| p.join("shard.json").is_file())
+                .unwrap_or_else(|| d.clone())
+        })
+        .collect();
+    let refs: Vec<&std::path::Path> = inner.iter().map(PathBuf::as_path).collect();
+    let (manifest, tables) =
+        sonoservo_sim::sweep::shard::merge(&refs).map_err(|e| e.to_string())?;
+    let dir = out.join(if manifest.kind == "random-views" {
+        "sweep-views"
+    } else {
+        "sweep"
+    });
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    for (name, t) in &tables {
+        write_atomic(&dir.join(format!("{name}.csv")), t.text().as_bytes())
+            .map_err(|e| e.to_string())?;
+    }
+    finish(&dir, &manifest, &tables)
 }
 
 /// A success-rate series for the plot: `(bin centre, rate)` in percent.
@@ -207,6 +306,7 @@ impl From<SweepArgs> for crate::sweep_views::ViewArgs {
             iterations: a.iterations,
             out: a.out,
             study: a.study,
+            shard: a.shard.unwrap_or(Shard::ALL),
         }
     }
 }

@@ -6,12 +6,11 @@ use std::num::NonZeroUsize;
 use std::path::PathBuf;
 
 use sonoservo_sim::Scenario;
-use sonoservo_sim::random_views::{
-    RandomViewSpec, StudyFile, counts, csv, random_views, rate_by_size, success_rate, sweep_views,
-};
+use sonoservo_sim::random_views::{RandomViewSpec, StudyFile, csv, random_views, sweep_views};
 use sonoservo_sim::report::write_atomic;
 use sonoservo_sim::scenario::MeasurementSpec;
 use sonoservo_sim::sweep::Class;
+use sonoservo_sim::sweep::shard::{Manifest, Shard, Table};
 
 use crate::progress::Progress;
 use crate::sweep::{percent_series, scenario, write_outputs};
@@ -25,6 +24,7 @@ pub(crate) struct ViewArgs {
     pub(crate) iterations: usize,
     pub(crate) out: PathBuf,
     pub(crate) study: Option<PathBuf>,
+    pub(crate) shard: Shard,
 }
 
 /// The safe defaults in place of a shipped scenario's `"none"`.
@@ -149,9 +149,45 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
     };
     spec.validate()?;
     let views = random_views(&spec).map_err(|e| e.to_string())?;
+    let redraws: usize = views.iter().map(|v| v.redraws).sum();
+    let views: Vec<_> = views
+        .into_iter()
+        .filter(|v| args.shard.contains(v.index))
+        .collect();
     let dir = args.out.join("sweep-views");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let redraws: usize = views.iter().map(|v| v.redraws).sum();
+    let mut tables = Vec::new();
+    for (name, sc) in configs(iterations)? {
+        let t = std::time::Instant::now();
+        let progress = Progress::new(&name, views.len() as u64, u64::MAX);
+        let results = sweep_views(&sc, &views, &|_| progress.inc()).map_err(|e| e.to_string())?;
+        progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
+        let text = csv(&results);
+        write_atomic(&dir.join(format!("{name}.csv")), text.as_bytes())
+            .map_err(|e| e.to_string())?;
+        tables.push((
+            name,
+            Table::parse("sweep", &text).map_err(|e| e.to_string())?,
+        ));
+    }
+    let manifest = Manifest {
+        kind: "random-views".into(),
+        study: serde_json::json!({ "spec": spec, "iterations": iterations, "redraws": redraws }),
+        samples: spec.samples,
+        shard: args.shard,
+        configs: tables.iter().map(|(n, _)| n.clone()).collect(),
+    };
+    crate::sweep::finish(&dir, &manifest, &tables)
+}
+
+/// The whole study's table and plot from its configurations' rows.
+pub(crate) fn report(
+    dir: &std::path::Path,
+    spec: &RandomViewSpec,
+    iterations: usize,
+    redraws: usize,
+    tables: &[(String, Table)],
+) -> Result<(), String> {
     let mut table = format!(
         "{} random eggs and views (seed {}, {} views refused and drawn again), starts up to {} cm and {:.1} deg, initial estimates up to {:.2} cm and {:.1} deg off, {} steps\n\n{:<26} {:>8}",
         spec.samples,
@@ -170,28 +206,15 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
     }
     let _ = writeln!(table, " {:>9} {:>9}", "peak cm/s", "peak °/s");
     let mut series = Vec::new();
-    for (name, sc) in configs(iterations)? {
-        let t = std::time::Instant::now();
-        let progress = Progress::new(&name, views.len() as u64, u64::MAX);
-        let results = sweep_views(&sc, &views, &|_| progress.inc()).map_err(|e| e.to_string())?;
-        progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
-        write_atomic(&dir.join(format!("{name}.csv")), csv(&results).as_bytes())
-            .map_err(|e| e.to_string())?;
-        let _ = write!(table, "{name:<26} {:>7.1}%", success_rate(&results) * 100.0);
-        for (_, n) in counts(&results) {
+    for (name, t) in tables {
+        let _ = write!(table, "{name:<26} {:>7.1}%", t.success_rate() * 100.0);
+        for (_, n) in t.counts() {
             let _ = write!(table, " {n:>9}");
         }
-        let bins = rate_by_size(&results, &spec, 5);
+        let bins = t.rate_by_size(spec.max_translation, spec.max_rotation, 5);
         series.push(percent_series(name.clone(), &bins));
-        let peak = |f: fn(&sonoservo_sim::random_views::ViewResult) -> f64| {
-            results.iter().map(f).fold(0.0, f64::max)
-        };
-        let _ = writeln!(
-            table,
-            " {:>9.2} {:>9.1}",
-            peak(|r| r.peak_linear) * 100.0,
-            peak(|r| r.peak_angular).to_degrees()
-        );
+        let (lin, ang) = t.peaks();
+        let _ = writeln!(table, " {:>9.2} {:>9.1}", lin * 100.0, ang.to_degrees());
     }
     table.push_str(
         "\nsuccess = converged or settled within 0.05 cm and 0.5 deg, over the samples whose initial plane meets the egg\n\
@@ -199,7 +222,7 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
          false convergence, iteration limit, limit violation, safe stop (watchdog), other failure\n",
     );
     write_outputs(
-        &dir,
+        dir,
         [
             "Success rate on random views against the start's size",
             "relative start size max(|t|/T, angle/R)",

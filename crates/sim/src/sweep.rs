@@ -12,6 +12,8 @@ use sonoservo_geometry::{
 };
 
 use crate::SimError;
+
+pub mod shard;
 use crate::rng::Rng;
 use crate::runner::{Outcome, Run, run};
 use crate::scenario::{PoseSpec, Scenario};
