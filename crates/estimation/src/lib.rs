@@ -25,6 +25,7 @@
 mod contour;
 mod lm;
 mod pose;
+pub mod registration;
 
 pub use contour::{ContourView, OnlineContourEstimator};
 pub use lm::{
@@ -32,6 +33,7 @@ pub use lm::{
     LmReport, Termination, Undefined, Workspace, check_jacobian_fd, minimize, minimize_in,
     solve_linear_in,
 };
+pub use registration::{Registration, RegistrationOptions, RegistrationView, Robust, register};
 pub use pose::{
     EstimatorOptions, KeyframeAverage, KeyframeSpacing, MultiStart, OnlineEstimator, PoseEstimate,
     Posedness, View, estimate_pose, estimate_pose_in, views_from,

@@ -23,6 +23,7 @@ mod igtl_loop;
 mod interaction;
 mod lm_mgh;
 mod lm_nist;
+mod registration;
 mod safety;
 mod scenario_values;
 mod soak;

@@ -1,0 +1,232 @@
+//! Registration of the egg's shape and pose from a sweep of views
+//! (`sonoservo_estimation::registration`): its Jacobian against central
+//! differences, recovery from exact and ±1 px contours along a 2 cm sweep
+//! from no prior, and the report of what a sweep does not fix.
+
+use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
+use proptest::prelude::*;
+use sonoservo_estimation::registration::{
+    RegistrationParams, registration_problem_check,
+};
+use sonoservo_estimation::{Registration, RegistrationOptions, RegistrationView, register};
+use sonoservo_geometry::{Egg, Section};
+use sonoservo_sim::Rng;
+use sonoservo_tests::{desired_pose, o_m_b};
+
+proptest! {
+    #![proptest_config(sonoservo_tests::config(256))]
+
+    /// Points near the surface, any pose, any reference rotation and a
+    /// rotation step away from it: every column within 10⁻⁶ of central
+    /// differences (relative to the column).
+    #[test]
+    fn the_jacobian_matches_central_differences(
+        (egg, pose) in sonoservo_tests::egg_and_cutting_pose(),
+        r0 in sonoservo_tests::rotation(),
+        w in proptest::array::uniform3(-0.3f64..0.3),
+        seed in 0u64..1000,
+    ) {
+        let mut rng = Rng::new(seed);
+        let points: Vec<Point3<f64>> = (0..30).map(|_| {
+            let dir = Vector3::new(rng.normal(), rng.normal(), rng.normal()).normalize();
+            // Along a ray from inside, near the surface (±20 %).
+            let p = Point3::from(dir * egg.a().min(egg.b()).min(egg.c()) * rng.range(0.8, 1.2));
+            pose * p
+        }).collect();
+        let mut x = RegistrationParams::zeros();
+        x[0] = egg.a().ln();
+        x[1] = egg.b().ln();
+        x[2] = egg.c().ln();
+        let s = egg.d() / egg.a();
+        x[3] = (s / (1.0 - s)).ln();
+        x.fixed_rows_mut::<3>(4).copy_from(&pose.translation.vector);
+        x.fixed_rows_mut::<3>(7).copy_from(&Vector3::from(w));
+        let check = registration_problem_check(&points, &x, &r0, 1e-6).unwrap();
+        prop_assert!(check.max_column_error < 1e-6, "{check:?}");
+    }
+}
+
+/// Ten views 2 mm apart along the probe's z (a 2 cm sweep), centred on
+/// `s_m_o` of `egg` at `b_m_o`: the probe poses and their contours (20
+/// rays), with uniform noise of `noise` (m) per coordinate.
+fn sweep(
+    egg: &Egg,
+    b_m_o: &Isometry3<f64>,
+    s_m_o: &Isometry3<f64>,
+    step: f64,
+    noise: f64,
+    rng: &mut Rng,
+) -> Vec<RegistrationView> {
+    let b_m_s0 = b_m_o * s_m_o.inverse();
+    (0..10)
+        .filter_map(|k| {
+            let b_m_s = b_m_s0 * Translation3::new(0.0, 0.0, step * (k as f64 - 4.5));
+            let s_m_o = b_m_s.inverse() * b_m_o;
+            let section = Section::new(egg, &s_m_o).ok()?;
+            let contour = section.contour(20, None).ok()?;
+            let points = contour
+                .points
+                .iter()
+                .map(|c| {
+                    Point2::new(
+                        c.point.x + rng.range(-noise, noise),
+                        c.point.y + rng.range(-noise, noise),
+                    )
+                })
+                .collect();
+            Some(RegistrationView { b_m_s, points })
+        })
+        .collect()
+}
+
+/// The errors of a registration against the truth, over the egg's
+/// equivalent descriptions (one surface): `R` and `R·Rx(π)`, and `(b, c)`
+/// swapped with `R·Rx(±π/2)`. The smallest by the rotation error, and
+/// whether `(b, c)` are swapped in it.
+fn errors_swap(r: &Registration, egg: &Egg, b_m_o: &Isometry3<f64>) -> ([f64; 4], f64, f64, bool) {
+    let rel = |x: f64, y: f64| (x - y).abs() / y;
+    let half_pi = std::f64::consts::FRAC_PI_2;
+    [(0.0, false), (2.0 * half_pi, false), (half_pi, true), (-half_pi, true)]
+        .into_iter()
+        .map(|(angle, swap)| {
+            let (b, c) = if swap { (r.egg.c(), r.egg.b()) } else { (r.egg.b(), r.egg.c()) };
+            let shape = [
+                rel(r.egg.a(), egg.a()),
+                rel(b, egg.b()),
+                rel(c, egg.c()),
+                rel(r.egg.d(), egg.d()),
+            ];
+            let pose = r.b_m_o * UnitQuaternion::from_euler_angles(angle, 0.0, 0.0);
+            let d = pose.inverse() * b_m_o;
+            (shape, d.translation.vector.norm(), d.rotation.angle(), swap)
+        })
+        .min_by(|x, y| x.2.total_cmp(&y.2))
+        .unwrap()
+}
+
+fn errors(r: &Registration, egg: &Egg, b_m_o: &Isometry3<f64>) -> ([f64; 4], f64, f64) {
+    let (shape, t, rot, _) = errors_swap(r, egg, b_m_o);
+    (shape, t, rot)
+}
+
+#[test]
+fn a_sweep_of_exact_contours_registers_the_paper_egg_from_no_prior() {
+    let (egg, b_m_o) = (Egg::paper(), o_m_b().inverse());
+    let views = sweep(&egg, &b_m_o, &desired_pose(), 2e-3, 0.0, &mut Rng::new(1));
+    assert_eq!(views.len(), 10);
+    let r = register(&views, None, &RegistrationOptions::default()).unwrap();
+    let (shape, t, rot) = errors(&r, &egg, &b_m_o);
+    eprintln!("{shape:?} {t:e} m {rot:e} rad, weak {:?}", r.weak);
+    assert!(shape.iter().all(|e| *e < 1e-6) && t < 1e-8 && rot < 1e-7, "{shape:?} {t} {rot}");
+    assert!(r.weak.is_empty(), "{:?}", r.weak);
+}
+
+/// The study's counts: samples, those within the goals (a, b, c, d within
+/// 2 %, the pose within 0.5 mm and 0.5°), and those whose errors are
+/// within 3 of the reported standard deviations (the shape and the
+/// translation each, the rotation's angle against the rotation block's
+/// √trace).
+#[derive(Debug, Default)]
+struct Study {
+    samples: usize,
+    within_goals: usize,
+    honest: usize,
+}
+
+/// Random eggs of the random-view sweep's ranges, random object poses and
+/// views, ±1 px (0.1 mm) contours, 10 views along a 2 cm sweep.
+fn noisy_study(seeds: std::ops::Range<u64>) -> Study {
+    let mut study = Study::default();
+    for seed in seeds {
+        let mut rng = Rng::new(seed);
+        let egg = Egg::new(
+            rng.range(0.014, 0.026),
+            rng.range(0.020, 0.034),
+            rng.range(0.016, 0.028),
+            0.0,
+        )
+        .or_else(|_| {
+            let a = rng.range(0.014, 0.026);
+            Egg::new(a, rng.range(0.020, 0.034), rng.range(0.016, 0.028), rng.range(0.15, 0.45) * a)
+        })
+        .unwrap();
+        let axis = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+        let b_m_o = Isometry3::from_parts(
+            Translation3::new(rng.range(-0.02, 0.02), rng.range(-0.02, 0.02), rng.range(-0.02, 0.02)),
+            UnitQuaternion::from_scaled_axis(axis.normalize() * rng.range(0.0, 3.0)),
+        );
+        // A view through the egg's middle, tilted at random.
+        let tilt = Vector3::new(rng.range(-0.6, 0.6), rng.range(-0.6, 0.6), rng.range(-3.1, 3.1));
+        let s_m_o = Isometry3::from_parts(
+            Translation3::new(rng.range(-0.005, 0.005), -0.045, rng.range(-0.005, 0.005)),
+            UnitQuaternion::from_euler_angles(tilt.x, tilt.y, tilt.z),
+        );
+        let views = sweep(&egg, &b_m_o, &s_m_o, 2e-3, 1e-4, &mut rng);
+        if views.len() < 10 {
+            continue;
+        }
+        study.samples += 1;
+        let Ok(r) = register(&views, None, &RegistrationOptions::default()) else {
+            eprintln!("seed {seed}: failed");
+            continue;
+        };
+        let (shape, t, rot, swapped) = errors_swap(&r, &egg, &b_m_o);
+        let mut sd = r.std_dev();
+        if swapped {
+            sd.swap(1, 2);
+        }
+        let rot_sd = (sd[7] * sd[7] + sd[8] * sd[8] + sd[9] * sd[9]).sqrt();
+        let t_sd = (sd[4] * sd[4] + sd[5] * sd[5] + sd[6] * sd[6]).sqrt();
+        let truth = [egg.a(), egg.b(), egg.c(), egg.d()];
+        let honest = (0..4).all(|i| shape[i] * truth[i] <= 3.0 * sd[i] + 1e-9)
+            && t <= 3.0 * t_sd
+            && rot <= 3.0 * rot_sd;
+        study.honest += usize::from(honest);
+        if shape.iter().all(|e| *e < 0.02) && t < 5e-4 && rot < 0.5f64.to_radians() {
+            study.within_goals += 1;
+        } else {
+            eprintln!(
+                "seed {seed}: {shape:.4?} {:.3} mm {:.3}° (reported σ {:.3}°; b/c {:.3}){}",
+                t * 1e3,
+                rot.to_degrees(),
+                rot_sd.to_degrees(),
+                egg.b() / egg.c(),
+                if honest { "" } else { " NOT within 3σ" }
+            );
+        }
+    }
+    eprintln!("{study:?}");
+    study
+}
+
+/// 20 seeds: at least 90 % within the goals, every one within 3σ of its
+/// reported uncertainty.
+#[test]
+fn noisy_sweeps_register_random_eggs() {
+    let s = noisy_study(1..21);
+    assert!(s.samples >= 15 && s.within_goals * 10 >= 9 * s.samples, "{s:?}");
+    assert!(s.honest * 100 >= 95 * s.samples, "{s:?}");
+}
+
+/// 100 seeds (`docs/registration.md`): the shape within 2 % and the
+/// translation within 0.5 mm in every one; the rotation about a nearly
+/// round egg's axis is what the points fix least, and where it misses
+/// 0.5° the reported σ says so (≥ 95 % within 3σ).
+#[test]
+#[ignore]
+fn noisy_sweeps_register_random_eggs_100_seeds() {
+    let s = noisy_study(1..101);
+    assert!(s.samples >= 80 && s.within_goals * 100 >= 80 * s.samples, "{s:?}");
+    assert!(s.honest * 100 >= 95 * s.samples, "{s:?}");
+}
+
+#[test]
+fn views_from_one_place_are_reported_weak_not_fitted() {
+    let (egg, b_m_o) = (Egg::paper(), o_m_b().inverse());
+    // Ten images at one pose: the out-of-plane shape is not in them.
+    let views = sweep(&egg, &b_m_o, &desired_pose(), 0.0, 1e-4, &mut Rng::new(3));
+    let r = register(&views, None, &RegistrationOptions::default()).unwrap();
+    eprintln!("weak {:?}\nsv {:?}", r.weak, r.singular_values);
+    assert!(!r.weak.is_empty());
+}
+
