@@ -16,7 +16,7 @@ use crate::args::list;
 /// The centre of the darkest 2 × 2 mm square (a hypoechoic target), by
 /// integral images over a grid of 4-pixel steps. Squares holding black
 /// (0) pixels are skipped: outside a convex probe's sector, not tissue.
-fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
+pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
     let (w, h) = (frame.width, frame.height);
     let mut integral = vec![0u64; (w + 1) * (h + 1)];
     let mut zeros = vec![0u64; (w + 1) * (h + 1)];

@@ -11,6 +11,8 @@
 //!   the contour, features and an overlay from a PNG or PGM frame.
 //! - `sonoservo inspect`: one egg and probe pose in full: coefficients,
 //!   features, `L_s` and its conditioning, as a table or JSON.
+//! - `sonoservo register POSES.csv`: the egg and its pose from a sweep of
+//!   frames (`sonoservo render --sweep N` writes one).
 //! - `sonoservo servo --igtl HOST:PORT SCENARIO`: the servo node over
 //!   OpenIGTLink; `sonoservo igtl-sim SCENARIO`: the simulated scanner and
 //!   robot as its server (docs/igtl.md).
@@ -29,6 +31,7 @@ mod extract;
 mod igtl;
 mod inspect;
 mod progress;
+mod register;
 mod render;
 mod run;
 mod sweep;
@@ -70,6 +73,10 @@ enum Command {
     Views,
     /// One view in full: coefficients, features, L_s, singular values.
     Inspect(inspect::InspectArgs),
+    /// The egg's shape and pose bMo from a sweep of frames at known probe
+    /// poses (a pose CSV): table or JSON, with uncertainties and what the
+    /// sweep does not fix.
+    Register(register::RegisterArgs),
     /// The servo on a scanner and robot over OpenIGTLink (a PLUS server or
     /// `sonoservo igtl-sim`): frames and poses in, commands out.
     Servo(igtl::ServoArgs),
@@ -132,6 +139,7 @@ fn main() -> ExitCode {
         Some(Command::Extract(a)) => extract::run(a),
         Some(Command::Views) => views::run(),
         Some(Command::Inspect(a)) => inspect::run(a),
+        Some(Command::Register(a)) => register::run(a),
         Some(Command::Servo(a)) => igtl::servo(a),
         Some(Command::IgtlSim(a)) => igtl::sim(a),
         Some(Command::Completions { shell }) => {

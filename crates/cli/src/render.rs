@@ -23,9 +23,17 @@ pub(crate) struct RenderArgs {
     /// linear one.
     #[arg(long)]
     convex: bool,
-    /// The output file, .png or .pgm.
+    /// The output file, .png or .pgm (with --sweep: a directory).
     #[arg(long, default_value = "frame.png", value_name = "FILE")]
     out: PathBuf,
+    /// A freehand-like sweep instead of one frame: N frames along the
+    /// probe's z, centred on the pose, written with `poses.csv` (bMs per
+    /// frame, the object at the paper's bMo) and `truth.json` into --out.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(2..=1000))]
+    sweep: Option<u16>,
+    /// The sweep's step between frames, mm.
+    #[arg(long, default_value_t = 2.0, value_parser = crate::args::positive, value_name = "MM")]
+    step: f64,
 }
 
 /// Renders the frame and writes it.
@@ -35,6 +43,8 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
         seed,
         convex,
         out,
+        sweep,
+        step,
     } = args;
     let pose = pose.map(|v| pose_from_rpy(&cm([v[0], v[1], v[2]]), &deg([v[3], v[4], v[5]])));
     let convex = convex.then(sonoservo_sim::bmode::ConvexArray::default);
@@ -46,6 +56,9 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
     })
     .map_err(|e| e.to_string())?;
     let mut frame = b.frame();
+    if let Some(n) = sweep {
+        return render_sweep(&mut b, &s_m_o, usize::from(n), step * 1e-3, &out);
+    }
     b.render(&Egg::paper(), &s_m_o, &mut frame)
         .map_err(|e| e.to_string())?;
     let bytes = match out.extension().and_then(|e| e.to_str()) {
@@ -64,6 +77,79 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
         frame.cols,
         frame.rows,
         out.display()
+    );
+    Ok(())
+}
+
+/// The paper's object pose `bMo` (SPEC.md: `oMb` translation −1, −1, −1
+/// cm, roll-pitch-yaw −10, −10, −10°), inverted.
+fn paper_b_m_o() -> nalgebra::Isometry3<f64> {
+    pose_from_rpy(&cm([-1.0, -1.0, -1.0]), &deg([-10.0, -10.0, -10.0])).inverse()
+}
+
+/// `n` frames `step` (m) apart along the probe's z, centred on `s_m_o`,
+/// the object at the paper's `bMo`: the frames, `poses.csv` and
+/// `truth.json` in `dir`.
+fn render_sweep(
+    b: &mut BMode,
+    s_m_o: &nalgebra::Isometry3<f64>,
+    n: usize,
+    step: f64,
+    dir: &std::path::Path,
+) -> Result<(), String> {
+    use std::fmt::Write as _;
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let egg = Egg::paper();
+    let b_m_o = paper_b_m_o();
+    let centre = b_m_o * s_m_o.inverse();
+    let mut csv = format!("{}\n", crate::register::POSES_HEADER);
+    let mut frame = b.frame();
+    for k in 0..n {
+        let z = step * (k as f64 - (n as f64 - 1.0) / 2.0);
+        let b_m_s = centre * nalgebra::Translation3::new(0.0, 0.0, z);
+        b.render(&egg, &(b_m_s.inverse() * b_m_o), &mut frame)
+            .map_err(|e| format!("frame {k}: {e}"))?;
+        let name = crate::register::frame_name(k);
+        write_atomic(
+            &dir.join(&name),
+            &png_bytes(&frame).map_err(|e| e.to_string())?,
+        )
+        .map_err(|e| e.to_string())?;
+        let t = b_m_s.translation.vector;
+        let r = sonoservo_geometry::pose::rpy_from_rotation(&b_m_s.rotation);
+        let _ = writeln!(
+            csv,
+            "{},{:e},{:e},{:e},{:e},{:e},{:e}",
+            name.display(),
+            t.x,
+            t.y,
+            t.z,
+            r.x,
+            r.y,
+            r.z
+        );
+    }
+    write_atomic(&dir.join("poses.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
+    let t = b_m_o.translation.vector;
+    let r = sonoservo_geometry::pose::rpy_from_rotation(&b_m_o.rotation);
+    let truth = format!(
+        "{{\"units\": {{\"length\": \"m\", \"angle\": \"rad\"}}, \"egg\": {{\"a\": {:e}, \"b\": {:e}, \"c\": {:e}, \"d\": {:e}}}, \"b_m_o\": {{\"translation\": [{:e}, {:e}, {:e}], \"rpy\": [{:e}, {:e}, {:e}]}}}}\n",
+        egg.a(),
+        egg.b(),
+        egg.c(),
+        egg.d(),
+        t.x,
+        t.y,
+        t.z,
+        r.x,
+        r.y,
+        r.z
+    );
+    write_atomic(&dir.join("truth.json"), truth.as_bytes()).map_err(|e| e.to_string())?;
+    println!(
+        "{n} frames {:.1} mm apart, poses.csv and truth.json written to {}",
+        step * 1e3,
+        dir.display()
     );
     Ok(())
 }

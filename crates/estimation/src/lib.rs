@@ -33,11 +33,11 @@ pub use lm::{
     LmReport, Termination, Undefined, Workspace, check_jacobian_fd, minimize, minimize_in,
     solve_linear_in,
 };
-pub use registration::{Registration, RegistrationOptions, RegistrationView, Robust, register};
 pub use pose::{
     EstimatorOptions, KeyframeAverage, KeyframeSpacing, MultiStart, OnlineEstimator, PoseEstimate,
     Posedness, View, estimate_pose, estimate_pose_in, views_from,
 };
+pub use registration::{Registration, RegistrationOptions, RegistrationView, Robust, register};
 
 use sonoservo_interaction::InteractionError;
 

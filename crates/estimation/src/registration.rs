@@ -35,6 +35,9 @@ use crate::lm::{LeastSquaresProblem, LmOptions, Undefined, Workspace, minimize_i
 /// Parameters: `α, β, γ, δ`, then `t` (3), then `ω` (3).
 pub type RegistrationParams = SVector<f64, 10>;
 
+/// An egg and its pose `bMo`.
+type Model = (Egg, Isometry3<f64>);
+
 /// The names of the physical parameters, in the covariance's order.
 pub const PARAMETER_NAMES: [&str; 10] = ["a", "b", "c", "d", "tx", "ty", "tz", "rx", "ry", "rz"];
 
@@ -319,7 +322,14 @@ pub fn initial_guesses(views: &[RegistrationView]) -> Vec<(Egg, Isometry3<f64>)>
         }
     };
     if let Some((centre, axes, radii)) = fit_ellipsoid(&pts, &centroid, cov.trace().sqrt()) {
-        for (i, j, k) in [(0, 1, 2), (0, 2, 1), (1, 0, 2), (1, 2, 0), (2, 0, 1), (2, 1, 0)] {
+        for (i, j, k) in [
+            (0, 1, 2),
+            (0, 2, 1),
+            (1, 0, 2),
+            (1, 2, 0),
+            (2, 0, 1),
+            (2, 1, 0),
+        ] {
             for sign in [1.0, -1.0] {
                 let x = axes.column(i) * sign;
                 let y = axes.column(j).into_owned();
@@ -330,18 +340,31 @@ pub fn initial_guesses(views: &[RegistrationView]) -> Vec<(Egg, Isometry3<f64>)>
     }
     let e = cov.symmetric_eigen().eigenvectors;
     let half = |axis: Vector3<f64>| {
-        let (lo, hi) = pts.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-            let v = (p.coords - centroid).dot(&axis);
-            (lo.min(v), hi.max(v))
-        });
+        let (lo, hi) = pts
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+                let v = (p.coords - centroid).dot(&axis);
+                (lo.min(v), hi.max(v))
+            });
         ((hi - lo) / 2.0).max(2e-3)
     };
-    for perm in [[0, 1, 2], [0, 2, 1], [1, 0, 2], [1, 2, 0], [2, 0, 1], [2, 1, 0]] {
+    for perm in [
+        [0, 1, 2],
+        [0, 2, 1],
+        [1, 0, 2],
+        [1, 2, 0],
+        [2, 0, 1],
+        [2, 1, 0],
+    ] {
         for signs in [[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]] {
             let x = e.column(perm[0]) * signs[0];
             let y = e.column(perm[1]) * signs[1];
             let z = x.cross(&y);
-            push(Matrix3::from_columns(&[x, y, z]), [half(x), half(y), half(z)], centroid);
+            push(
+                Matrix3::from_columns(&[x, y, z]),
+                [half(x), half(y), half(z)],
+                centroid,
+            );
         }
     }
     out
@@ -475,7 +498,10 @@ fn median_distance(pts: &[Point3<f64>], (egg, b_m_o): &(Egg, Isometry3<f64>)) ->
 fn max_size(pts: &[Point3<f64>]) -> f64 {
     let n = pts.len().max(1) as f64;
     let c = pts.iter().fold(Vector3::zeros(), |s, p| s + p.coords) / n;
-    10.0 * pts.iter().map(|p| (p.coords - c).norm()).fold(0.0, f64::max)
+    10.0 * pts
+        .iter()
+        .map(|p| (p.coords - c).norm())
+        .fold(0.0, f64::max)
 }
 
 /// The frozen scales at a model: `√w/‖∇f(oP)‖` per point.
@@ -484,7 +510,10 @@ fn scales(pts: &[Point3<f64>], (egg, b_m_o): &(Egg, Isometry3<f64>), robust: Rob
     pts.iter()
         .map(|bp| {
             let op = o_m_b * bp;
-            let g = egg.gradient(&op).norm().max(1.0 / egg.a().max(egg.b()).max(egg.c()));
+            let g = egg
+                .gradient(&op)
+                .norm()
+                .max(1.0 / egg.a().max(egg.b()).max(egg.c()));
             let dist = egg.value(&op) / g;
             robust.weight(dist).sqrt() / g
         })
@@ -497,7 +526,7 @@ fn rounds(
     mut model: (Egg, Isometry3<f64>),
     opts: &RegistrationOptions,
     ws: &mut Workspace<Const<10>, Dyn>,
-) -> Result<((Egg, Isometry3<f64>), f64, usize), EstimationError> {
+) -> Result<(Model, f64, usize), EstimationError> {
     let mut cost = f64::INFINITY;
     let mut iterations = 0;
     for _ in 0..opts.rounds.max(1) {
@@ -509,7 +538,12 @@ fn rounds(
             r0,
             max_size: max_size(pts),
         };
-        let report = minimize_in(&mut p, params_of(&model.0, &model.1.translation.vector), &opts.lm, ws)?;
+        let report = minimize_in(
+            &mut p,
+            params_of(&model.0, &model.1.translation.vector),
+            &opts.lm,
+            ws,
+        )?;
         iterations += report.iterations;
         cost = report.cost;
         model = model_of(&report.x, &r0).ok_or(EstimationError::UndefinedAtStart)?;
@@ -537,8 +571,10 @@ fn summarise(
     let x = params_of(&model.0, &model.1.translation.vector);
     let mut r = OVector::<f64, Dyn>::zeros(pts.len());
     let mut j = OMatrix::<f64, Dyn, Const<10>>::zeros(pts.len());
-    p.residuals(&x, &mut r).map_err(|_| EstimationError::UndefinedAtStart)?;
-    p.jacobian(&x, &mut j).map_err(|_| EstimationError::UndefinedAtStart)?;
+    p.residuals(&x, &mut r)
+        .map_err(|_| EstimationError::UndefinedAtStart)?;
+    p.jacobian(&x, &mut j)
+        .map_err(|_| EstimationError::UndefinedAtStart)?;
     // The residuals' variance and JᵀJ in the parameters x.
     let dof = (pts.len() as f64 - 10.0).max(1.0);
     let sigma2 = r.norm_squared() / dof;

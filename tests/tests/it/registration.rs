@@ -5,9 +5,7 @@
 
 use nalgebra::{Isometry3, Point2, Point3, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;
-use sonoservo_estimation::registration::{
-    RegistrationParams, registration_problem_check,
-};
+use sonoservo_estimation::registration::{RegistrationParams, registration_problem_check};
 use sonoservo_estimation::{Registration, RegistrationOptions, RegistrationView, register};
 use sonoservo_geometry::{Egg, Section};
 use sonoservo_sim::Rng;
@@ -86,22 +84,31 @@ fn sweep(
 fn errors_swap(r: &Registration, egg: &Egg, b_m_o: &Isometry3<f64>) -> ([f64; 4], f64, f64, bool) {
     let rel = |x: f64, y: f64| (x - y).abs() / y;
     let half_pi = std::f64::consts::FRAC_PI_2;
-    [(0.0, false), (2.0 * half_pi, false), (half_pi, true), (-half_pi, true)]
-        .into_iter()
-        .map(|(angle, swap)| {
-            let (b, c) = if swap { (r.egg.c(), r.egg.b()) } else { (r.egg.b(), r.egg.c()) };
-            let shape = [
-                rel(r.egg.a(), egg.a()),
-                rel(b, egg.b()),
-                rel(c, egg.c()),
-                rel(r.egg.d(), egg.d()),
-            ];
-            let pose = r.b_m_o * UnitQuaternion::from_euler_angles(angle, 0.0, 0.0);
-            let d = pose.inverse() * b_m_o;
-            (shape, d.translation.vector.norm(), d.rotation.angle(), swap)
-        })
-        .min_by(|x, y| x.2.total_cmp(&y.2))
-        .unwrap()
+    [
+        (0.0, false),
+        (2.0 * half_pi, false),
+        (half_pi, true),
+        (-half_pi, true),
+    ]
+    .into_iter()
+    .map(|(angle, swap)| {
+        let (b, c) = if swap {
+            (r.egg.c(), r.egg.b())
+        } else {
+            (r.egg.b(), r.egg.c())
+        };
+        let shape = [
+            rel(r.egg.a(), egg.a()),
+            rel(b, egg.b()),
+            rel(c, egg.c()),
+            rel(r.egg.d(), egg.d()),
+        ];
+        let pose = r.b_m_o * UnitQuaternion::from_euler_angles(angle, 0.0, 0.0);
+        let d = pose.inverse() * b_m_o;
+        (shape, d.translation.vector.norm(), d.rotation.angle(), swap)
+    })
+    .min_by(|x, y| x.2.total_cmp(&y.2))
+    .unwrap()
 }
 
 fn errors(r: &Registration, egg: &Egg, b_m_o: &Isometry3<f64>) -> ([f64; 4], f64, f64) {
@@ -117,8 +124,52 @@ fn a_sweep_of_exact_contours_registers_the_paper_egg_from_no_prior() {
     let r = register(&views, None, &RegistrationOptions::default()).unwrap();
     let (shape, t, rot) = errors(&r, &egg, &b_m_o);
     eprintln!("{shape:?} {t:e} m {rot:e} rad, weak {:?}", r.weak);
-    assert!(shape.iter().all(|e| *e < 1e-6) && t < 1e-8 && rot < 1e-7, "{shape:?} {t} {rot}");
+    assert!(
+        shape.iter().all(|e| *e < 1e-6) && t < 1e-8 && rot < 1e-7,
+        "{shape:?} {t} {rot}"
+    );
     assert!(r.weak.is_empty(), "{:?}", r.weak);
+}
+
+/// A random egg of the random-view sweep's ranges, object pose, and view
+/// through the egg's middle, tilted at random.
+fn random_case(rng: &mut Rng) -> (Egg, Isometry3<f64>, Isometry3<f64>) {
+    let egg = Egg::new(
+        rng.range(0.014, 0.026),
+        rng.range(0.020, 0.034),
+        rng.range(0.016, 0.028),
+        0.0,
+    )
+    .or_else(|_| {
+        let a = rng.range(0.014, 0.026);
+        Egg::new(
+            a,
+            rng.range(0.020, 0.034),
+            rng.range(0.016, 0.028),
+            rng.range(0.15, 0.45) * a,
+        )
+    })
+    .unwrap();
+    let axis = Vector3::new(rng.normal(), rng.normal(), rng.normal());
+    let b_m_o = Isometry3::from_parts(
+        Translation3::new(
+            rng.range(-0.02, 0.02),
+            rng.range(-0.02, 0.02),
+            rng.range(-0.02, 0.02),
+        ),
+        UnitQuaternion::from_scaled_axis(axis.normalize() * rng.range(0.0, 3.0)),
+    );
+    // A view through the egg's middle, tilted at random.
+    let tilt = Vector3::new(
+        rng.range(-0.6, 0.6),
+        rng.range(-0.6, 0.6),
+        rng.range(-3.1, 3.1),
+    );
+    let s_m_o = Isometry3::from_parts(
+        Translation3::new(rng.range(-0.005, 0.005), -0.045, rng.range(-0.005, 0.005)),
+        UnitQuaternion::from_euler_angles(tilt.x, tilt.y, tilt.z),
+    );
+    (egg, b_m_o, s_m_o)
 }
 
 /// The study's counts: samples, those within the goals (a, b, c, d within
@@ -131,6 +182,24 @@ struct Study {
     samples: usize,
     within_goals: usize,
     honest: usize,
+    shape_within: usize,
+    translation_within: usize,
+    rotation_within: usize,
+}
+
+impl Study {
+    fn count(&mut self, shape: &[f64; 4], t: f64, rot: f64) -> bool {
+        let (s, t, r) = (
+            shape.iter().all(|e| *e < 0.02),
+            t < 5e-4,
+            rot < 0.5f64.to_radians(),
+        );
+        self.shape_within += usize::from(s);
+        self.translation_within += usize::from(t);
+        self.rotation_within += usize::from(r);
+        self.within_goals += usize::from(s && t && r);
+        s && t && r
+    }
 }
 
 /// Random eggs of the random-view sweep's ranges, random object poses and
@@ -139,28 +208,7 @@ fn noisy_study(seeds: std::ops::Range<u64>) -> Study {
     let mut study = Study::default();
     for seed in seeds {
         let mut rng = Rng::new(seed);
-        let egg = Egg::new(
-            rng.range(0.014, 0.026),
-            rng.range(0.020, 0.034),
-            rng.range(0.016, 0.028),
-            0.0,
-        )
-        .or_else(|_| {
-            let a = rng.range(0.014, 0.026);
-            Egg::new(a, rng.range(0.020, 0.034), rng.range(0.016, 0.028), rng.range(0.15, 0.45) * a)
-        })
-        .unwrap();
-        let axis = Vector3::new(rng.normal(), rng.normal(), rng.normal());
-        let b_m_o = Isometry3::from_parts(
-            Translation3::new(rng.range(-0.02, 0.02), rng.range(-0.02, 0.02), rng.range(-0.02, 0.02)),
-            UnitQuaternion::from_scaled_axis(axis.normalize() * rng.range(0.0, 3.0)),
-        );
-        // A view through the egg's middle, tilted at random.
-        let tilt = Vector3::new(rng.range(-0.6, 0.6), rng.range(-0.6, 0.6), rng.range(-3.1, 3.1));
-        let s_m_o = Isometry3::from_parts(
-            Translation3::new(rng.range(-0.005, 0.005), -0.045, rng.range(-0.005, 0.005)),
-            UnitQuaternion::from_euler_angles(tilt.x, tilt.y, tilt.z),
-        );
+        let (egg, b_m_o, s_m_o) = random_case(&mut rng);
         let views = sweep(&egg, &b_m_o, &s_m_o, 2e-3, 1e-4, &mut rng);
         if views.len() < 10 {
             continue;
@@ -182,9 +230,7 @@ fn noisy_study(seeds: std::ops::Range<u64>) -> Study {
             && t <= 3.0 * t_sd
             && rot <= 3.0 * rot_sd;
         study.honest += usize::from(honest);
-        if shape.iter().all(|e| *e < 0.02) && t < 5e-4 && rot < 0.5f64.to_radians() {
-            study.within_goals += 1;
-        } else {
+        if !study.count(&shape, t, rot) {
             eprintln!(
                 "seed {seed}: {shape:.4?} {:.3} mm {:.3}° (reported σ {:.3}°; b/c {:.3}){}",
                 t * 1e3,
@@ -204,7 +250,10 @@ fn noisy_study(seeds: std::ops::Range<u64>) -> Study {
 #[test]
 fn noisy_sweeps_register_random_eggs() {
     let s = noisy_study(1..21);
-    assert!(s.samples >= 15 && s.within_goals * 10 >= 9 * s.samples, "{s:?}");
+    assert!(
+        s.samples >= 15 && s.within_goals * 10 >= 9 * s.samples,
+        "{s:?}"
+    );
     assert!(s.honest * 100 >= 95 * s.samples, "{s:?}");
 }
 
@@ -216,7 +265,10 @@ fn noisy_sweeps_register_random_eggs() {
 #[ignore]
 fn noisy_sweeps_register_random_eggs_100_seeds() {
     let s = noisy_study(1..101);
-    assert!(s.samples >= 80 && s.within_goals * 100 >= 80 * s.samples, "{s:?}");
+    assert!(
+        s.samples >= 80 && s.within_goals * 100 >= 80 * s.samples,
+        "{s:?}"
+    );
     assert!(s.honest * 100 >= 95 * s.samples, "{s:?}");
 }
 
@@ -230,3 +282,84 @@ fn views_from_one_place_are_reported_weak_not_fitted() {
     assert!(!r.weak.is_empty());
 }
 
+/// From B-mode frames: ten frames of the synthesiser (speckle seed from the
+/// sample) along the 2 cm sweep, the contour tracked from the operator's
+/// click in the first (the section's interior) and re-found from it when
+/// the track is lost, then registered with no prior.
+fn bmode_study(seeds: std::ops::Range<u64>) -> Study {
+    use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
+    use sonoservo_sim::bmode::{BMode, BModeOptions};
+    let mut study = Study::default();
+    for seed in seeds {
+        let mut rng = Rng::new(seed);
+        let (egg, b_m_o, s_m_o) = if seed == 0 {
+            (Egg::paper(), o_m_b().inverse(), desired_pose())
+        } else {
+            random_case(&mut rng)
+        };
+        let mut synth = BMode::new(BModeOptions {
+            seed,
+            ..BModeOptions::default()
+        })
+        .unwrap();
+        let mut frame = synth.frame();
+        let mut tracker = ContourTracker::new(ExtractOptions::default()).unwrap();
+        let b_m_s0 = b_m_o * s_m_o.inverse();
+        let mut views = Vec::new();
+        for k in 0..10 {
+            let b_m_s = b_m_s0 * Translation3::new(0.0, 0.0, 2e-3 * (k as f64 - 4.5));
+            let s_m_o = b_m_s.inverse() * b_m_o;
+            let Ok(section) = Section::new(&egg, &s_m_o) else {
+                break;
+            };
+            synth.render(&egg, &s_m_o, &mut frame).unwrap();
+            let image = GrayImage::new(frame.cols, frame.rows, &frame.data).unwrap();
+            let click = section.interior_point();
+            if let Ok(points) = tracker.find(&image, &frame.mapping, || {
+                Ok::<_, sonoservo_features::FeatureError>(click)
+            }) {
+                views.push(RegistrationView {
+                    b_m_s,
+                    points: points.to_vec(),
+                });
+            }
+        }
+        if views.len() < 8 {
+            continue;
+        }
+        study.samples += 1;
+        let Ok(r) = register(&views, None, &RegistrationOptions::default()) else {
+            eprintln!("seed {seed}: failed");
+            continue;
+        };
+        let (shape, t, rot, _) = errors_swap(&r, &egg, &b_m_o);
+        if !study.count(&shape, t, rot) {
+            eprintln!(
+                "seed {seed}: {shape:.4?} {:.3} mm {:.3}°, b/c {:.3}",
+                t * 1e3,
+                rot.to_degrees(),
+                egg.b() / egg.c()
+            );
+        }
+    }
+    eprintln!("{study:?}");
+    study
+}
+
+#[test]
+fn a_bmode_sweep_registers_the_paper_egg() {
+    let s = bmode_study(0..1);
+    assert_eq!((s.samples, s.within_goals), (1, 1), "{s:?}");
+}
+
+/// 40 B-mode sweeps of random eggs (`docs/registration.md`): the
+/// translation within 0.5 mm in every one, the shape within 2 % in most;
+/// the rotation is off by up to a few degrees.
+#[test]
+#[ignore]
+fn bmode_sweeps_register_random_eggs() {
+    let s = bmode_study(1..41);
+    assert!(s.samples >= 30, "{s:?}");
+    assert!(s.translation_within == s.samples, "{s:?}");
+    assert!(s.shape_within * 100 >= 70 * s.samples, "{s:?}");
+}
