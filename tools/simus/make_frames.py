@@ -57,7 +57,7 @@ def frame(egg, s_m_o, args, rng):
     param = pymust.getparam(args.probe)
     param.fs = 4 * param.fc
     half = (param.Nelements - 1) / 2 * param.pitch
-    x0, x1 = -half, half
+    x0, x1 = (-half, half) if args.width is None else (-args.width / 2, args.width / 2)
     z0, z1 = args.depth
     # Scatterers uniform over the field of view, a density per resolution
     # cell (λ/2 axially by the pitch laterally, a lower bound of the PSF);
@@ -73,9 +73,14 @@ def frame(egg, s_m_o, args, rng):
     cols, rows = args.size
     xi, zi = np.meshgrid(np.linspace(x0, x1, cols), np.linspace(z0, z1, rows))
     iq_sum = np.zeros(xi.shape, dtype=complex)
+    opts = pymust.utils.Options()
+    if args.db_thresh is not None:
+        opts.dBThresh = args.db_thresh
+    if args.element_splitting is not None:
+        opts.ElementSplitting = args.element_splitting
     for tilt in args.angles:
         delays = pymust.txdelay(param, math.radians(tilt))
-        rf = pymust.simus(xs, zs, rc, delays, param)[0]
+        rf = pymust.simus(xs, zs, rc, delays, param, opts)[0]
         iq = pymust.rf2iq(rf, param)
         m = pymust.dasmtx(iq, xi, zi, delays, param)
         iq_sum += (m @ iq.flatten(order="F")).reshape(xi.shape, order="F")
@@ -121,6 +126,43 @@ def views(args):
     return out
 
 
+def small_views(args):
+    """Small lesions for the linear probe (its 3.8 cm aperture): a sweep of
+    frames 1 mm apart through one egg (for tracking), then other eggs, all
+    sections inside the field with 3 mm to spare (cm and degrees)."""
+    cm, deg = 0.01, math.pi / 180
+    rng = np.random.default_rng(args.seed)
+    x0, x1 = -args.width / 2, args.width / 2
+    z0, z1 = args.depth
+    xs, zs = np.meshgrid(np.linspace(x0, x1, 121), np.linspace(z0, z1, 121))
+    out = []
+
+    def fits(egg, t, r):
+        ins = inside(egg, (rotation_from_rpy(*r), t), xs.ravel(), -zs.ravel())
+        if ins.sum() < 50:
+            return False
+        x, z = xs.ravel()[ins], zs.ravel()[ins]
+        m = 0.003
+        return x.min() > x0 + m and x.max() < x1 - m and z.min() > z0 + m and z.max() < z1 - m
+
+    eggs = 0
+    while len(out) < args.sweep_views + args.random_views:
+        a = rng.uniform(0.6, 1.0) * cm
+        egg = (a, rng.uniform(0.8, 1.3) * cm, rng.uniform(0.7, 1.1) * cm, rng.uniform(0.15, 0.45) * a)
+        t = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-2.8, -2.2), rng.uniform(-0.2, 0.2)]) * cm
+        r = rng.uniform(-40, 40, 3) * deg
+        if eggs == 0:
+            # The sweep: the plane moved along its normal, 1 mm a frame.
+            sweep = [(t + np.array([0, 0, k * 0.1 * cm]), r) for k in range(args.sweep_views)]
+            if all(fits(egg, tk, rk) for tk, rk in sweep):
+                out += [(f"sweep-{k}", egg, tk, rk) for k, (tk, rk) in enumerate(sweep)]
+                eggs += 1
+        elif fits(egg, t, r):
+            out.append((f"lesion-{eggs}", egg, t, r))
+            eggs += 1
+    return out
+
+
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", required=True)
@@ -135,12 +177,22 @@ def main():
     p.add_argument("--size", type=int, nargs=2, default=[384, 500], help="columns rows")
     p.add_argument("--dynamic-range", type=float, default=50.0)
     p.add_argument("--quick", action="store_true", help="a tiny frame to check the tool (minutes, not hours)")
+    p.add_argument("--set", choices=["paper", "small"], default="paper",
+                   help="paper: the paper's egg and random eggs (wider than the L11-5v's aperture); "
+                        "small: 1-2 cm lesions that fit it, a sweep and other eggs")
+    p.add_argument("--sweep-views", type=int, default=4)
+    p.add_argument("--width", type=float, default=None, help="lateral field, m (default: the aperture)")
+    p.add_argument("--db-thresh", type=float, default=None, help="SIMUS's spectral threshold, dB (default -100)")
+    p.add_argument("--element-splitting", type=int, default=None, help="SIMUS's sub-elements per element")
     args = p.parse_args()
     if args.quick:
         args.path_views, args.random_views = 1, 0
         args.density, args.angles, args.size = 0.5, [0.0], [96, 125]
     os.makedirs(args.out, exist_ok=True)
-    for i, (name, egg, t, rpy) in enumerate(views(args)):
+    if args.set == "small" and args.width is None:
+        args.width = 0.03
+    chosen = small_views(args) if args.set == "small" else views(args)
+    for i, (name, egg, t, rpy) in enumerate(chosen):
         rng = np.random.default_rng(args.seed * 1000 + i)
         start = time.time()
         img, mapping, n = frame(egg, (rotation_from_rpy(*rpy), t), args, rng)
@@ -150,6 +202,8 @@ def main():
             "probe": args.probe,
             "plane_wave_angles_deg": args.angles,
             "scatterers": n,
+            "field_m": {"width": args.width, "depth": args.depth},
+            "simus_options": {"dBThresh": args.db_thresh, "ElementSplitting": args.element_splitting},
             "echogenicity_inside": args.echogenicity,
             "dynamic_range_db": args.dynamic_range,
             "pixel_mapping": mapping,
