@@ -140,7 +140,7 @@ impl Node {
     /// estimate, law, limits and watchdog) with `opts`.
     pub fn new(scenario: &Scenario, opts: NodeOptions) -> Result<Self, NodeError> {
         let Setup {
-            egg,
+            model: egg,
             servo,
             s_star,
             b_m_s_desired,

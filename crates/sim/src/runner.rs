@@ -129,8 +129,10 @@ fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
 /// scenario configures it, the desired view and the truth.
 #[derive(Debug, Clone)]
 pub struct Setup {
-    /// The egg.
+    /// The egg (the truth: what the images show).
     pub egg: Egg,
+    /// The egg the servo knows (`Scenario::model`, else the truth).
+    pub model: Egg,
     /// The servo, configured as the scenario says.
     pub servo: Servo,
     /// The desired features.
@@ -158,13 +160,23 @@ pub fn setup(scenario: &Scenario) -> Result<Setup, SimError> {
     let d = scenario.displacement.to_isometry(&u);
     let b_m_s_desired = b_m_o * s_m_o_star.inverse();
     let b_m_s_start = b_m_s_desired * d.inverse();
+    // What the servo knows: the model's egg and object pose, and the
+    // desired features the model gives at the desired probe pose.
+    let model = scenario
+        .model_egg()
+        .map_err(|e| SimError::Invalid(format!("model: {e}")))?;
+    let b_m_o_model = scenario
+        .model
+        .and_then(|m| m.object)
+        .map_or(b_m_o, |p| p.to_isometry(&u).inverse());
+    let s_m_o_star = b_m_s_desired.inverse() * b_m_o_model;
     let s_star = features(
-        &section_coefficients(&egg, &s_m_o_star).map_err(|e| SimError::Invalid(e.to_string()))?,
+        &section_coefficients(&model, &s_m_o_star).map_err(|e| SimError::Invalid(e.to_string()))?,
     )
     .map_err(|e| SimError::Invalid(format!("desired view: {e}")))?;
     let estimate0 = match (scenario.online(), scenario.estimation.initial) {
         (true, Some(p)) => p.to_isometry(&u).inverse(),
-        _ => b_m_o,
+        _ => b_m_o_model,
     };
     let mut opts = ServoOptions {
         interaction: scenario.control.law.choice(),
@@ -204,7 +216,7 @@ pub fn setup(scenario: &Scenario) -> Result<Setup, SimError> {
         });
     opts.estimator.lm.update = scenario.estimation.damping_update;
     let servo = Servo::new(
-        egg,
+        model,
         Desired {
             features: s_star,
             b_m_s: b_m_s_desired,
@@ -215,6 +227,7 @@ pub fn setup(scenario: &Scenario) -> Result<Setup, SimError> {
     .map_err(|e| SimError::Invalid(e.to_string()))?;
     Ok(Setup {
         egg,
+        model,
         servo,
         s_star,
         b_m_s_desired,
@@ -316,6 +329,7 @@ pub fn run_until(
 ) -> Result<Run, SimError> {
     let Setup {
         egg,
+        model,
         mut servo,
         s_star,
         b_m_s_desired,
@@ -397,7 +411,7 @@ pub fn run_until(
                     let s = match s {
                         Some(s) => s,
                         // The features the law used: the model's prediction.
-                        None => section_coefficients(&egg, &(s_m_b * o.b_m_o))
+                        None => section_coefficients(&model, &(s_m_b * o.b_m_o))
                             .ok()
                             .and_then(|c| features(&c).ok())
                             .unwrap_or(Features::repeat(f64::NAN)),

@@ -286,9 +286,50 @@ fn views_from_one_place_are_reported_weak_not_fitted() {
 /// sample) along the 2 cm sweep, the contour tracked from the operator's
 /// click in the first (the section's interior) and re-found from it when
 /// the track is lost, then registered with no prior.
-fn bmode_study(seeds: std::ops::Range<u64>) -> Study {
+/// Ten B-mode frames (speckle seed `seed`) along the 2 cm sweep centred
+/// on `s_m_o`, and the contour of each: tracked from the operator's click
+/// (the section's interior) in the first frame, re-found from it when
+/// lost.
+fn bmode_views(
+    egg: &Egg,
+    b_m_o: &Isometry3<f64>,
+    s_m_o: &Isometry3<f64>,
+    seed: u64,
+) -> Vec<RegistrationView> {
     use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
     use sonoservo_sim::bmode::{BMode, BModeOptions};
+    let mut synth = BMode::new(BModeOptions {
+        seed,
+        ..BModeOptions::default()
+    })
+    .unwrap();
+    let mut frame = synth.frame();
+    let mut tracker = ContourTracker::new(ExtractOptions::default()).unwrap();
+    let b_m_s0 = b_m_o * s_m_o.inverse();
+    let mut views = Vec::new();
+    for k in 0..10 {
+        let b_m_s = b_m_s0 * Translation3::new(0.0, 0.0, 2e-3 * (k as f64 - 4.5));
+        let s_m_o = b_m_s.inverse() * b_m_o;
+        let Ok(section) = Section::new(egg, &s_m_o) else {
+            break;
+        };
+        synth.render(egg, &s_m_o, &mut frame).unwrap();
+        let image = GrayImage::new(frame.cols, frame.rows, &frame.data).unwrap();
+        let click = section.interior_point();
+        if let Ok(points) = tracker.find(&image, &frame.mapping, || {
+            Ok::<_, sonoservo_features::FeatureError>(click)
+        }) {
+            views.push(RegistrationView {
+                b_m_s,
+                points: points.to_vec(),
+            });
+        }
+    }
+    views
+}
+
+/// From B-mode frames ([`bmode_views`]), registered with no prior.
+fn bmode_study(seeds: std::ops::Range<u64>) -> Study {
     let mut study = Study::default();
     for seed in seeds {
         let mut rng = Rng::new(seed);
@@ -297,33 +338,7 @@ fn bmode_study(seeds: std::ops::Range<u64>) -> Study {
         } else {
             random_case(&mut rng)
         };
-        let mut synth = BMode::new(BModeOptions {
-            seed,
-            ..BModeOptions::default()
-        })
-        .unwrap();
-        let mut frame = synth.frame();
-        let mut tracker = ContourTracker::new(ExtractOptions::default()).unwrap();
-        let b_m_s0 = b_m_o * s_m_o.inverse();
-        let mut views = Vec::new();
-        for k in 0..10 {
-            let b_m_s = b_m_s0 * Translation3::new(0.0, 0.0, 2e-3 * (k as f64 - 4.5));
-            let s_m_o = b_m_s.inverse() * b_m_o;
-            let Ok(section) = Section::new(&egg, &s_m_o) else {
-                break;
-            };
-            synth.render(&egg, &s_m_o, &mut frame).unwrap();
-            let image = GrayImage::new(frame.cols, frame.rows, &frame.data).unwrap();
-            let click = section.interior_point();
-            if let Ok(points) = tracker.find(&image, &frame.mapping, || {
-                Ok::<_, sonoservo_features::FeatureError>(click)
-            }) {
-                views.push(RegistrationView {
-                    b_m_s,
-                    points: points.to_vec(),
-                });
-            }
-        }
+        let views = bmode_views(&egg, &b_m_o, &s_m_o, seed);
         if views.len() < 8 {
             continue;
         }
@@ -362,4 +377,54 @@ fn bmode_sweeps_register_random_eggs() {
     assert!(s.samples >= 30, "{s:?}");
     assert!(s.translation_within == s.samples, "{s:?}");
     assert!(s.shape_within * 100 >= 70 * s.samples, "{s:?}");
+}
+
+/// From registration to servo: the paper's egg registered from a B-mode
+/// sweep through its desired view, then task 2 on B-mode frames with that
+/// model (its egg, the desired features it gives at the desired probe
+/// pose, its `bMo` as the on-line estimator's start). The goal is the
+/// paper's 0.05 cm and 0.5° from the true desired view; it ends at 0.020
+/// cm and 0.71° (with the true model, 0.027 cm and 0.50°), so this guards
+/// 0.05 cm and 1° and `docs/registration.md` says the goal is not met.
+/// (About 20 s: in the long studies.)
+#[test]
+#[ignore]
+fn the_servo_on_a_registered_model_ends_near_the_true_desired_view() {
+    use sonoservo_geometry::pose::rpy_from_rotation;
+    use sonoservo_sim::scenario::{EggSpec, ModelSpec, PoseSpec, builtin};
+    use sonoservo_sim::{Outcome, Scenario, run};
+    let (egg, b_m_o) = (Egg::paper(), o_m_b().inverse());
+    let views = bmode_views(&egg, &b_m_o, &desired_pose(), 0);
+    let r = register(&views, None, &RegistrationOptions::default()).unwrap();
+    let (file, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task2-bmode.toml")
+        .unwrap();
+    let mut sc = Scenario::from_toml(file, text).unwrap();
+    // The file's units: cm and degrees.
+    let o_m_b_reg = r.b_m_o.inverse();
+    let t = o_m_b_reg.translation.vector * 100.0;
+    let rpy = rpy_from_rotation(&o_m_b_reg.rotation).map(f64::to_degrees);
+    sc.model = Some(ModelSpec {
+        egg: Some(EggSpec {
+            a: r.egg.a() * 100.0,
+            b: r.egg.b() * 100.0,
+            c: r.egg.c() * 100.0,
+            d: r.egg.d() * 100.0,
+        }),
+        object: Some(PoseSpec {
+            translation: [t.x, t.y, t.z],
+            rpy: [rpy.x, rpy.y, rpy.z],
+        }),
+    });
+    // The scenario's on-line contour estimator, started from the
+    // registered pose: the frames, through it, say where the egg is.
+    sc.estimation.initial = sc.model.and_then(|m| m.object);
+    let end = run(&sc, |_| {}).unwrap().summary();
+    eprintln!("{end:?}");
+    assert!(!matches!(end.outcome, Outcome::Failed(_)), "{end:?}");
+    assert!(
+        end.final_translation_error_cm < 0.05 && end.final_rotation_error_deg < 1.0,
+        "{end:?}"
+    );
 }

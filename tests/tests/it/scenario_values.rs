@@ -33,6 +33,16 @@ const KEYS: &[(&str, &str, &str)] = &[
         "displacement",
         "{ translation = [1.6, -0.5, -0.4], rpy = [10.0, {}, 15.0] }",
     ),
+    (
+        "",
+        "model",
+        "{ egg = { a = {}, b = 3.0, c = 2.5, d = 0.7 } }",
+    ),
+    (
+        "",
+        "model",
+        "{ object = { translation = [-1.0, {}, -1.0], rpy = [-10.0, -10.0, -10.0] } }",
+    ),
     ("control", "gain", "{}"),
     ("control", "dt", "{}"),
     ("control", "max_iterations", "{}"),

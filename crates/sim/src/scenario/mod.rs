@@ -48,6 +48,10 @@ pub struct Scenario {
     pub control: ControlSpec,
     /// How features are measured.
     pub measurement: MeasurementSpec,
+    /// What the servo knows of the object, when not the truth (default:
+    /// the truth).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<ModelSpec>,
 }
 
 impl Scenario {

@@ -57,6 +57,28 @@ impl Scenario {
                 v.push((name, r.abs() * a, 0.0, 4.0 * std::f64::consts::PI, true));
             }
         }
+        if let Some(m) = &self.model {
+            if let Some(egg) = &m.egg {
+                v.push(("model.egg", egg.a * k, 1e-4, 1.0, true));
+                v.push(("model.egg", egg.b * k, 1e-4, 1.0, true));
+                v.push(("model.egg", egg.c * k, 1e-4, 1.0, true));
+                v.push(("model.egg", egg.d.abs() * k, 0.0, 1.0, true));
+            }
+            if let Some(p) = &m.object {
+                for t in p.translation {
+                    v.push(("model.object", t.abs() * k, 0.0, 1.0, true));
+                }
+                for r in p.rpy {
+                    v.push((
+                        "model.object",
+                        r.abs() * a,
+                        0.0,
+                        4.0 * std::f64::consts::PI,
+                        true,
+                    ));
+                }
+            }
+        }
         if let Some(g) = c.gain {
             v.push(("control.gain", g.0, 0.0, 1000.0, false));
         }

@@ -186,6 +186,14 @@ impl Scenario {
             _ => 1e-4,
         }
     }
+    /// The egg the servo knows: the model's, else the true one.
+    pub fn model_egg(&self) -> Result<Egg, sonoservo_geometry::GeometryError> {
+        let k = self.units.length.metres();
+        match self.model.and_then(|m| m.egg) {
+            Some(e) => Egg::new(e.a * k, e.b * k, e.c * k, e.d * k),
+            None => self.egg(),
+        }
+    }
 
     /// The egg in SI units.
     pub fn egg(&self) -> Result<Egg, sonoservo_geometry::GeometryError> {

@@ -159,6 +159,22 @@ pub struct EggSpec {
     pub d: f64,
 }
 
+/// What the servo knows of the object when it is not the truth (a
+/// registered model, a prior from another modality): the egg it servos
+/// with and the object pose `oMb` it takes as known (or as the initial
+/// estimate, when `bMo` is estimated and no other is given). The desired
+/// features are then the model's at the desired probe pose.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSpec {
+    /// The servo's egg (default: the true one).
+    #[serde(default)]
+    pub egg: Option<EggSpec>,
+    /// The servo's `oMb` (default: the true one).
+    #[serde(default)]
+    pub object: Option<PoseSpec>,
+}
+
 /// How `bMo` is obtained. Every key is optional; what a key left out means
 /// is the recommended configuration (`Scenario`'s accessors say which).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
