@@ -165,11 +165,14 @@ pub fn setup(scenario: &Scenario) -> Result<Setup, SimError> {
     let model = scenario
         .model_egg()
         .map_err(|e| SimError::Invalid(format!("model: {e}")))?;
-    let b_m_o_model = scenario
-        .model
-        .and_then(|m| m.object)
-        .map_or(b_m_o, |p| p.to_isometry(&u).inverse());
-    let s_m_o_star = b_m_s_desired.inverse() * b_m_o_model;
+    let model_object = scenario.model.and_then(|m| m.object);
+    let b_m_o_model = model_object.map_or(b_m_o, |p| p.to_isometry(&u).inverse());
+    // The model's view at the desired probe pose (the file's sMo* itself
+    // when the model's object is the truth: not a round trip through bMs*).
+    let s_m_o_star = match model_object {
+        Some(_) => b_m_s_desired.inverse() * b_m_o_model,
+        None => s_m_o_star,
+    };
     let s_star = features(
         &section_coefficients(&model, &s_m_o_star).map_err(|e| SimError::Invalid(e.to_string()))?,
     )
