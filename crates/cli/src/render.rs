@@ -132,19 +132,12 @@ fn render_sweep(
     write_atomic(&dir.join("poses.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
     let t = b_m_o.translation.vector;
     let r = sonoservo_geometry::pose::rpy_from_rotation(&b_m_o.rotation);
-    let truth = format!(
-        "{{\"units\": {{\"length\": \"m\", \"angle\": \"rad\"}}, \"egg\": {{\"a\": {:e}, \"b\": {:e}, \"c\": {:e}, \"d\": {:e}}}, \"b_m_o\": {{\"translation\": [{:e}, {:e}, {:e}], \"rpy\": [{:e}, {:e}, {:e}]}}}}\n",
-        egg.a(),
-        egg.b(),
-        egg.c(),
-        egg.d(),
-        t.x,
-        t.y,
-        t.z,
-        r.x,
-        r.y,
-        r.z
-    );
+    let truth = serde_json::json!({
+        "units": { "length": "m", "angle": "rad" },
+        "egg": { "a": egg.a(), "b": egg.b(), "c": egg.c(), "d": egg.d() },
+        "b_m_o": { "translation": [t.x, t.y, t.z], "rpy": [r.x, r.y, r.z] },
+    })
+    .to_string();
     write_atomic(&dir.join("truth.json"), truth.as_bytes()).map_err(|e| e.to_string())?;
     println!(
         "{n} frames {:.1} mm apart, poses.csv and truth.json written to {}",

@@ -160,13 +160,7 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         let results =
             sweep_with_progress(&sc, &starts, &|_| progress.inc()).map_err(|e| e.to_string())?;
         progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
-        let text = csv(&results);
-        write_atomic(&dir.join(format!("{name}.csv")), text.as_bytes())
-            .map_err(|e| e.to_string())?;
-        tables.push((
-            name,
-            Table::parse("sweep", &text).map_err(|e| e.to_string())?,
-        ));
+        tables.push(written(&dir, name, &csv(&results))?);
     }
     let manifest = Manifest {
         kind: "starts".into(),
@@ -176,6 +170,20 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         configs: tables.iter().map(|(n, _)| n.clone()).collect(),
     };
     finish(&dir, &manifest, &tables)
+}
+
+/// A configuration's CSV written into `dir`, and its rows read back (the
+/// tables and plots are made from the rows, merged or not).
+pub(crate) fn written(
+    dir: &std::path::Path,
+    name: String,
+    text: &str,
+) -> Result<(String, Table), String> {
+    write_atomic(&dir.join(format!("{name}.csv")), text.as_bytes()).map_err(|e| e.to_string())?;
+    Ok((
+        name,
+        Table::parse("sweep", text).map_err(|e| e.to_string())?,
+    ))
 }
 
 /// A shard's manifest, or the whole study's table and plot.

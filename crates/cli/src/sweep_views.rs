@@ -7,7 +7,6 @@ use std::path::PathBuf;
 
 use sonoservo_sim::Scenario;
 use sonoservo_sim::random_views::{RandomViewSpec, StudyFile, csv, random_views, sweep_views};
-use sonoservo_sim::report::write_atomic;
 use sonoservo_sim::scenario::MeasurementSpec;
 use sonoservo_sim::sweep::Class;
 use sonoservo_sim::sweep::shard::{Manifest, Shard, Table};
@@ -162,13 +161,7 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
         let progress = Progress::new(&name, views.len() as u64, u64::MAX);
         let results = sweep_views(&sc, &views, &|_| progress.inc()).map_err(|e| e.to_string())?;
         progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
-        let text = csv(&results);
-        write_atomic(&dir.join(format!("{name}.csv")), text.as_bytes())
-            .map_err(|e| e.to_string())?;
-        tables.push((
-            name,
-            Table::parse("sweep", &text).map_err(|e| e.to_string())?,
-        ));
+        tables.push(crate::sweep::written(&dir, name, &csv(&results))?);
     }
     let manifest = Manifest {
         kind: "random-views".into(),
