@@ -296,11 +296,11 @@ fn base_points(views: &[RegistrationView]) -> (Vec<Point3<f64>>, Vec<usize>) {
     (pts, owner)
 }
 
-/// Starting models from the points alone. First from a quadric fitted
-/// to them (algebraic least squares, the points centred and scaled): when
-/// it is an ellipsoid, its centre, and each of its axes as the egg's `x`
-/// (either way) with the other two as `y`, `z` (either order), its radii
-/// as `a, b, c`. Then from their principal axes, in each of the 24
+/// Starting models from the points alone: from a quadric fitted to them
+/// (algebraic least squares, the points centred and scaled), when it is
+/// an ellipsoid, its centre, and each of its axes as the egg's `x` (either
+/// way) with the other two as `y`, `z` (either order), its radii as `a,
+/// b, c` (12 guesses); else from their principal axes, in each of the 24
 /// right-handed assignments to the egg's axes, the half ranges along them
 /// as `a, b, c`. `d = 0.3·a` in each.
 pub fn initial_guesses(views: &[RegistrationView]) -> Vec<(Egg, Isometry3<f64>)> {
@@ -314,13 +314,13 @@ pub fn initial_guesses(views: &[RegistrationView]) -> Vec<(Egg, Isometry3<f64>)>
         let d = p.coords - centroid;
         s + d * d.transpose()
     }) / n;
-    let mut out = Vec::new();
-    let mut push = |axes: Matrix3<f64>, radii: [f64; 3], centre: Vector3<f64>| {
+    let guess = |axes: Matrix3<f64>, radii: [f64; 3], centre: Vector3<f64>| {
         let rot = UnitQuaternion::from_matrix(&axes);
-        if let Ok(egg) = Egg::new(radii[0], radii[1], radii[2], 0.3 * radii[0]) {
-            out.push((egg, Isometry3::from_parts(Translation3::from(centre), rot)));
-        }
+        Egg::new(radii[0], radii[1], radii[2], 0.3 * radii[0])
+            .ok()
+            .map(|egg| (egg, Isometry3::from_parts(Translation3::from(centre), rot)))
     };
+    let mut out = Vec::new();
     if let Some((centre, axes, radii)) = fit_ellipsoid(&pts, &centroid, cov.trace().sqrt()) {
         for (i, j, k) in [
             (0, 1, 2),
@@ -334,9 +334,12 @@ pub fn initial_guesses(views: &[RegistrationView]) -> Vec<(Egg, Isometry3<f64>)>
                 let x = axes.column(i) * sign;
                 let y = axes.column(j).into_owned();
                 let m = Matrix3::from_columns(&[x, y, x.cross(&y)]);
-                push(m, [radii[i], radii[j], radii[k]], centre);
+                out.extend(guess(m, [radii[i], radii[j], radii[k]], centre));
             }
         }
+    }
+    if !out.is_empty() {
+        return out;
     }
     let e = cov.symmetric_eigen().eigenvectors;
     let half = |axis: Vector3<f64>| {
@@ -360,11 +363,11 @@ pub fn initial_guesses(views: &[RegistrationView]) -> Vec<(Egg, Isometry3<f64>)>
             let x = e.column(perm[0]) * signs[0];
             let y = e.column(perm[1]) * signs[1];
             let z = x.cross(&y);
-            push(
+            out.extend(guess(
                 Matrix3::from_columns(&[x, y, z]),
                 [half(x), half(y), half(z)],
                 centroid,
-            );
+            ));
         }
     }
     out
@@ -453,7 +456,15 @@ pub fn register(
         None => {
             // Two rounds from each guess; the three closest to the points
             // (median distance, unweighted) to the end; the closest wins.
-            let quick = RegistrationOptions { rounds: 2, ..*opts };
+            // Short solves rank the guesses; the best three go on to the end.
+            let quick = RegistrationOptions {
+                rounds: 2,
+                lm: LmOptions {
+                    max_iterations: opts.lm.max_iterations.min(20),
+                    ..opts.lm
+                },
+                ..*opts
+            };
             let mut scored: Vec<(f64, (Egg, Isometry3<f64>))> = Vec::new();
             for guess in initial_guesses(views) {
                 if let Ok((m, _, it)) = rounds(&pts, guess, &quick, &mut ws) {
