@@ -322,3 +322,50 @@ fn an_interrupted_run_leaves_a_complete_log_and_a_report() {
     assert!(meta.contains("\"seed\": 1") && meta.contains("sonoservo-sim"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `render --sweep` then `register`: the paper's egg and its pose from ten
+/// synthesised B-mode frames and their poses, against the truth the sweep
+/// wrote.
+#[test]
+fn a_rendered_sweep_registers_to_its_truth() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-register-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let d = dir.to_str().unwrap();
+    let (ok, _, err) = run(&["render", "--sweep", "10", "--out", d]);
+    assert!(ok, "{err}");
+    let poses = dir.join("poses.csv");
+    let (ok, out, err) = run(&["register", poses.to_str().unwrap(), "--json"]);
+    assert!(ok, "{err}");
+    let got: serde_json::Value = serde_json::from_str(&out).unwrap();
+    let truth: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    for k in ["a", "b", "c", "d"] {
+        let (g, t) = (
+            got["egg"][k].as_f64().unwrap(),
+            truth["egg"][k].as_f64().unwrap(),
+        );
+        assert!((g - t).abs() / t < 0.02, "{k}: {g} against {t}");
+    }
+    for i in 0..3 {
+        let g = got["b_m_o"]["translation"][i].as_f64().unwrap();
+        let t = truth["b_m_o"]["translation"][i].as_f64().unwrap();
+        assert!((g - t).abs() < 5e-4, "t{i}: {g} against {t}");
+        let g = got["b_m_o"]["rpy"][i].as_f64().unwrap();
+        let t = truth["b_m_o"]["rpy"][i].as_f64().unwrap();
+        assert!(
+            (g - t).abs() < 0.5f64.to_radians(),
+            "rpy{i}: {g} against {t}"
+        );
+    }
+    assert_eq!(got["frames"].as_array().unwrap().len(), 10);
+    assert!(got["weak"].as_array().unwrap().is_empty());
+    // The table says the same, and a broken pose file is one line.
+    let (ok, table, _) = run(&["register", poses.to_str().unwrap()]);
+    assert!(ok && table.contains("fixes every parameter"), "{table}");
+    std::fs::write(&poses, "file,x\nframe_000.png,1\n").unwrap();
+    let (ok, _, err) = run(&["register", poses.to_str().unwrap()]);
+    assert!(
+        !ok && err.trim().lines().count() == 1 && err.contains("header"),
+        "{err}"
+    );
+}
