@@ -79,7 +79,8 @@ pub struct RegistrationOptions {
     pub robust: Robust,
     /// Rounds of (normalisers and weights, then a solve). Default 6.
     pub rounds: usize,
-    /// The solver's options per round.
+    /// The solver's options per round. Default: 100 iterations, step and
+    /// cost tolerances 10⁻¹⁰.
     pub lm: LmOptions,
     /// A singular value of the unit-column Jacobian below this fraction
     /// of the largest marks a direction the views do not fix. Default
@@ -96,8 +97,12 @@ impl Default for RegistrationOptions {
         Self {
             robust: Robust::Huber(3e-4),
             rounds: 6,
+            // Each round's weights are frozen: its solve need not resolve
+            // the parameters beyond 10⁻¹⁰ of themselves.
             lm: LmOptions {
                 max_iterations: 100,
+                step_tolerance: 1e-10,
+                cost_tolerance: 1e-10,
                 ..LmOptions::default()
             },
             weak_threshold: 2e-3,
@@ -460,7 +465,7 @@ pub fn register(
             let quick = RegistrationOptions {
                 rounds: 2,
                 lm: LmOptions {
-                    max_iterations: opts.lm.max_iterations.min(20),
+                    max_iterations: opts.lm.max_iterations.min(8),
                     ..opts.lm
                 },
                 ..*opts

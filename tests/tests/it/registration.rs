@@ -383,8 +383,8 @@ fn bmode_sweeps_register_random_eggs() {
 /// sweep through its desired view, then task 2 on B-mode frames with that
 /// model (its egg, the desired features it gives at the desired probe
 /// pose, its `bMo` as the on-line estimator's start). The goal is the
-/// paper's 0.05 cm and 0.5° from the true desired view; it ends at 0.020
-/// cm and 0.71° (with the true model, 0.027 cm and 0.50°), so this guards
+/// paper's 0.05 cm and 0.5° from the true desired view; it ends at 0.037
+/// cm and 0.78° (with the true model, 0.027 cm and 0.50°), so this guards
 /// 0.05 cm and 1° and `docs/registration.md` says the goal is not met.
 /// (About 20 s: in the long studies.)
 #[test]
