@@ -26,6 +26,7 @@ mod lm_nist;
 mod registration;
 mod safety;
 mod scenario_values;
+mod simus;
 mod soak;
 mod sweep;
 mod tasks;
