@@ -284,6 +284,29 @@ pub fn measurement(scenario: &Scenario) -> Result<Measurement, SimError> {
 }
 
 impl Record {
+    /// The record of a step without the law (a held frame, a fault): this
+    /// one's image values at `time`, with the probe pose `b_m_s`, its error
+    /// against `b_m_s_desired`, and the twist sent.
+    pub fn held(
+        &self,
+        iteration: usize,
+        time: f64,
+        v: Vector6<f64>,
+        b_m_s: Isometry3<f64>,
+        b_m_s_desired: &Isometry3<f64>,
+    ) -> Self {
+        let (pt, pr) = pose_error(&b_m_s, b_m_s_desired);
+        Record {
+            iteration,
+            time,
+            v,
+            b_m_s,
+            pose_translation_error: pt,
+            pose_rotation_error: pr,
+            ..*self
+        }
+    }
+
     /// The record of a step that ran: its output `out`, the features the
     /// law used and the desired ones, the probe pose when the image was
     /// taken, and the errors against the desired pose and `bMo` (`truth`).
@@ -389,16 +412,7 @@ pub fn run_until(
                 // or follows the planned path; the log repeats the last
                 // record's image values at this time.
                 if let Some(prev) = records.tally.last {
-                    let (pt, pr) = pose_error(&b_m_s, &b_m_s_desired);
-                    let rec = Record {
-                        iteration: k,
-                        time: k as f64 * dt,
-                        v: cmd.twist,
-                        b_m_s,
-                        pose_translation_error: pt,
-                        pose_rotation_error: pr,
-                        ..prev
-                    };
+                    let rec = prev.held(k, k as f64 * dt, cmd.twist, b_m_s, &b_m_s_desired);
                     if !on_record(&rec) {
                         records.push(rec);
                         outcome = Outcome::Interrupted;

@@ -288,18 +288,7 @@ impl Node {
         let Some(prev) = self.trace.tally.last else {
             return;
         };
-        let d = self.b_m_s_desired.inverse() * pose.b_m_s;
-        let rec = Record {
-            iteration: k,
-            time,
-            v: self.twist,
-            b_m_s: pose.b_m_s,
-            pose_translation_error: (pose.b_m_s.translation.vector
-                - self.b_m_s_desired.translation.vector)
-                .norm(),
-            pose_rotation_error: d.rotation.angle(),
-            ..prev
-        };
+        let rec = prev.held(k, time, self.twist, pose.b_m_s, &self.b_m_s_desired);
         self.trace.push(rec);
         if !on_record(&rec) {
             self.outcome = Some(Outcome::Interrupted);
