@@ -56,6 +56,31 @@ pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64
     map.to_metric(&Point2::new(at.0 as f64, at.1 as f64))
 }
 
+/// The pixel mapping of `frame` (read from `path`): `--mapping` (mm per
+/// pixel along columns and rows, the probe origin's pixel), else the
+/// synthesiser's when the frame has its size, else an error that asks for
+/// `--mapping`.
+pub(crate) fn frame_mapping(
+    mapping: Option<[f64; 4]>,
+    frame: &GrayFrame,
+    path: &Path,
+) -> Result<PixelMapping, String> {
+    if let Some(v) = mapping {
+        return PixelMapping::new(v[0] * 1e-3, v[1] * 1e-3, v[2], v[3])
+            .map_err(|e| format!("--mapping: {e}"));
+    }
+    let synth = BModeOptions::default();
+    if (frame.height, frame.width) == (synth.rows, synth.cols) {
+        return Ok(BMode::new(synth).map_err(|e| e.to_string())?.mapping());
+    }
+    Err(format!(
+        "{}: {} × {} pixels is not the synthesiser's 768 × 576; give --mapping SX,SY,IXC,IYC (mm per pixel, centre in pixels)",
+        path.display(),
+        frame.width,
+        frame.height
+    ))
+}
+
 /// `sonoservo extract`'s arguments.
 #[derive(Debug, clap::Args)]
 pub(crate) struct ExtractArgs {
@@ -90,34 +115,13 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
         overlay,
         json,
     } = args;
-    let mapping = match mapping {
-        Some(v) => Some(
-            PixelMapping::new(v[0] * 1e-3, v[1] * 1e-3, v[2], v[3])
-                .map_err(|e| format!("--mapping: {e}"))?,
-        ),
-        None => None,
-    };
     let at_px = at.map(|v| Point2::new(v[0], v[1]));
     let mut opts = ExtractOptions::default();
     if let Some(n) = rays {
         opts.rays = usize::from(n);
     }
     let frame = read_image(&image).map_err(|e| e.to_string())?;
-    let synth = BModeOptions::default();
-    let mapping = match mapping {
-        Some(m) => m,
-        None if (frame.height, frame.width) == (synth.rows, synth.cols) => {
-            BMode::new(synth).map_err(|e| e.to_string())?.mapping()
-        }
-        None => {
-            return Err(format!(
-                "{}: {} × {} pixels is not the synthesiser's 768 × 576; give --mapping SX,SY,IXC,IYC (mm per pixel, centre in pixels)",
-                image.display(),
-                frame.width,
-                frame.height
-            ));
-        }
-    };
+    let mapping = frame_mapping(mapping, &frame, &image)?;
     let centre = match at_px {
         Some(p) => mapping.to_metric(&p),
         None => darkest_point(&frame, &mapping),

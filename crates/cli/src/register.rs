@@ -8,9 +8,7 @@ use nalgebra::{Point2, Vector3};
 use sonoservo_estimation::registration::PARAMETER_NAMES;
 use sonoservo_estimation::{Registration, RegistrationOptions, RegistrationView, register};
 use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
-use sonoservo_geometry::PixelMapping;
 use sonoservo_geometry::pose::{pose_from_rpy, rpy_from_rotation};
-use sonoservo_sim::bmode::{BMode, BModeOptions};
 use sonoservo_sim::image_io::read_image;
 
 use crate::args::list;
@@ -27,7 +25,8 @@ pub(crate) struct RegisterArgs {
     /// or PGM relative to the CSV, and the probe pose bMs, R = Rz·Ry·Rx).
     poses: PathBuf,
     /// The pixel mapping (eq. 1): mm per pixel along columns and rows, and
-    /// the pixel of the probe origin (default: the synthesiser's frame).
+    /// the pixel of the probe origin (default: the synthesiser's, for
+    /// frames of its size).
     #[arg(long, value_parser = list::<4>, value_name = "SX,SY,IXC,IYC", allow_hyphen_values = true)]
     mapping: Option<[f64; 4]>,
     /// The first frame's seed pixel inside the section (default: the
@@ -54,13 +53,6 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
             a.poses.display()
         ));
     }
-    let mapping = match a.mapping {
-        Some(v) => PixelMapping::new(v[0] * 1e-3, v[1] * 1e-3, v[2], v[3])
-            .map_err(|e| format!("--mapping: {e}"))?,
-        None => BMode::new(BModeOptions::default())
-            .map_err(|e| e.to_string())?
-            .mapping(),
-    };
     let mut tracker = ContourTracker::new(ExtractOptions {
         rays: usize::from(a.rays),
         ..ExtractOptions::default()
@@ -86,6 +78,7 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
         );
         let path = dir.join(f[0]);
         let frame = read_image(&path).map_err(|e| e.to_string())?;
+        let mapping = crate::extract::frame_mapping(a.mapping, &frame, &path)?;
         let image = GrayImage::new(frame.width, frame.height, &frame.data)
             .map_err(|e| at(e.to_string()))?;
         let seed = || -> Result<Point2<f64>, sonoservo_features::FeatureError> {
