@@ -351,10 +351,43 @@ fn long_files(root: &Path) -> Vec<String> {
         .collect()
 }
 
-/// Checks every manifest under `root/crates` and the length of every source
-/// file; returns the number of crates checked or the list of problems.
+/// The one file allowed to hold `unsafe` (the workspace denies it): the
+/// synthesiser's run-time dispatch to its AVX2 build.
+const UNSAFE_ALLOWED: &str = "crates/sim/src/bmode/pipeline.rs";
+
+/// Every source file that lifts the workspace's `deny(unsafe_code)`, other
+/// than [`UNSAFE_ALLOWED`].
+fn unsafe_outside_allowed(root: &Path) -> Vec<String> {
+    let mut files = Vec::new();
+    for d in ["crates", "tests", "xtask"] {
+        rust_files(&root.join(d), &mut files);
+    }
+    files.sort();
+    files
+        .iter()
+        .filter(|f| !f.ends_with(UNSAFE_ALLOWED))
+        .filter_map(|f| {
+            let text = std::fs::read_to_string(f).ok()?;
+            // Spelt apart, so that this file does not match itself.
+            let lifted = ["allow", "expect", "warn"]
+                .iter()
+                .any(|l| text.contains(&format!("{l}(unsafe_code)")));
+            lifted.then(|| {
+                format!(
+                    "{}: lifts deny(unsafe_code); only {UNSAFE_ALLOWED} may",
+                    f.display()
+                )
+            })
+        })
+        .collect()
+}
+
+/// Checks every manifest under `root/crates`, the length of every source
+/// file and where `unsafe` is allowed; returns the number of crates checked
+/// or the list of problems.
 fn tidy(root: &Path) -> Result<usize, Vec<String>> {
     let mut problems = long_files(root);
+    problems.append(&mut unsafe_outside_allowed(root));
     let mut count = 0;
     let dir = root.join("crates");
     let entries = match std::fs::read_dir(&dir) {

@@ -13,9 +13,14 @@ use sonoservo_sim::report::write_atomic;
 
 use crate::args::list;
 
-/// The centre of the darkest 2 × 2 mm square (a hypoechoic target), by
-/// integral images over a grid of 4-pixel steps. Squares holding black
-/// (0) pixels are skipped: outside a convex probe's sector, not tissue.
+/// A point deep inside the frame's hypoechoic target: the frame's 2 mm
+/// squares' means on a grid of 4-pixel steps (integral images), the dark
+/// ones (below half-way between the 10th and 90th percentiles), their
+/// largest 4-connected region, and its cell farthest from the region's
+/// border. The darkest square alone is a random point of a uniformly dark
+/// target, often next to its edge, where the rays miss the far side.
+/// Squares holding black (0) pixels are skipped: outside a convex probe's
+/// sector, not tissue.
 pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
     let (w, h) = (frame.width, frame.height);
     let mut integral = vec![0u64; (w + 1) * (h + 1)];
@@ -38,22 +43,96 @@ pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64
         (one_mm.x.abs().round() as usize).clamp(1, w / 2),
         (one_mm.y.abs().round() as usize).clamp(1, h / 2),
     );
-    let (mut best, mut at) = (f64::INFINITY, (w / 2, h / 2));
-    for r in (hy..h - hy).step_by(4) {
-        for c in (hx..w - hx).step_by(4) {
+    // The grid of squares: their means (NaN where a square holds black).
+    let (rows, cols): (Vec<usize>, Vec<usize>) = (
+        (hy..h - hy).step_by(4).collect(),
+        (hx..w - hx).step_by(4).collect(),
+    );
+    let (gh, gw) = (rows.len(), cols.len());
+    let centre = map.to_metric(&Point2::new((w / 2) as f64, (h / 2) as f64));
+    if gh == 0 || gw == 0 {
+        return centre;
+    }
+    let mut mean = vec![f64::NAN; gh * gw];
+    for (i, &r) in rows.iter().enumerate() {
+        for (j, &c) in cols.iter().enumerate() {
             let (r0, r1, c0, c1) = (r - hy, r + hy, c - hx, c + hx);
-            if boxed(&zeros, r0, r1, c0, c1) > 0 {
-                continue;
-            }
-            let s = boxed(&integral, r0, r1, c0, c1);
-            let mean = s as f64 / ((r1 - r0) * (c1 - c0)) as f64;
-            if mean < best {
-                best = mean;
-                at = (c, r);
+            if boxed(&zeros, r0, r1, c0, c1) == 0 {
+                let s = boxed(&integral, r0, r1, c0, c1);
+                mean[i * gw + j] = s as f64 / ((r1 - r0) * (c1 - c0)) as f64;
             }
         }
     }
-    map.to_metric(&Point2::new(at.0 as f64, at.1 as f64))
+    let mut sorted: Vec<f64> = mean.iter().copied().filter(|v| !v.is_nan()).collect();
+    if sorted.is_empty() {
+        return centre;
+    }
+    sorted.sort_by(f64::total_cmp);
+    let pct = |p: f64| sorted[((sorted.len() - 1) as f64 * p) as usize];
+    let threshold = 0.5 * (pct(0.1) + pct(0.9));
+    let dark: Vec<bool> = mean.iter().map(|v| *v < threshold).collect();
+    // The largest 4-connected dark region.
+    let mut label = vec![0u32; gh * gw];
+    let (mut best_label, mut best_size, mut next) = (0u32, 0usize, 0u32);
+    let mut stack = Vec::new();
+    for start in 0..gh * gw {
+        if !dark[start] || label[start] != 0 {
+            continue;
+        }
+        next += 1;
+        label[start] = next;
+        stack.push(start);
+        let mut size = 0;
+        while let Some(k) = stack.pop() {
+            size += 1;
+            let (i, j) = (k / gw, k % gw);
+            let neighbours = [
+                (i > 0).then(|| k - gw),
+                (i + 1 < gh).then(|| k + gw),
+                (j > 0).then(|| k - 1),
+                (j + 1 < gw).then(|| k + 1),
+            ];
+            for n in neighbours.into_iter().flatten() {
+                if dark[n] && label[n] == 0 {
+                    label[n] = next;
+                    stack.push(n);
+                }
+            }
+        }
+        if size > best_size {
+            (best_label, best_size) = (next, size);
+        }
+    }
+    if best_size == 0 {
+        return centre;
+    }
+    // City-block distance to the region's border (two chamfer passes; the
+    // grid's edge counts as border), and its farthest cell.
+    let inside = |k: usize| label[k] == best_label;
+    let mut dist: Vec<u32> = (0..gh * gw)
+        .map(|k| if inside(k) { u32::MAX / 2 } else { 0 })
+        .collect();
+    for i in 0..gh {
+        for j in 0..gw {
+            let k = i * gw + j;
+            if dist[k] == 0 {
+                continue;
+            }
+            let up = if i > 0 { dist[k - gw] } else { 0 };
+            let left = if j > 0 { dist[k - 1] } else { 0 };
+            dist[k] = dist[k].min(up.min(left) + 1);
+        }
+    }
+    for i in (0..gh).rev() {
+        for j in (0..gw).rev() {
+            let k = i * gw + j;
+            let down = if i + 1 < gh { dist[k + gw] } else { 0 };
+            let right = if j + 1 < gw { dist[k + 1] } else { 0 };
+            dist[k] = dist[k].min(down.min(right) + 1);
+        }
+    }
+    let k = (0..gh * gw).max_by_key(|k| dist[*k]).unwrap_or(0);
+    map.to_metric(&Point2::new(cols[k % gw] as f64, rows[k / gw] as f64))
 }
 
 /// The pixel mapping of `frame` (read from `path`): `--mapping` (mm per

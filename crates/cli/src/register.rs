@@ -88,10 +88,22 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
                 (None, None) => crate::extract::darkest_point(&frame, &mapping),
             })
         };
-        let points = tracker
-            .find(&image, &mapping, seed)
-            .map_err(|e| at(format!("{}: {e}", path.display())))?
-            .to_vec();
+        // A sweep's frames are millimetres apart, beyond a tracking band:
+        // each is detected afresh, from the last frame's centre, or from
+        // the darkest region where that fails.
+        tracker.forget();
+        let points = match tracker.find(&image, &mapping, seed) {
+            Ok(p) => p.to_vec(),
+            Err(_) if last_centre.is_some() => tracker
+                .find(&image, &mapping, || {
+                    Ok::<_, sonoservo_features::FeatureError>(crate::extract::darkest_point(
+                        &frame, &mapping,
+                    ))
+                })
+                .map_err(|e| at(format!("{}: {e}", path.display())))?
+                .to_vec(),
+            Err(e) => return Err(at(format!("{}: {e}", path.display()))),
+        };
         let n = points.len() as f64;
         last_centre = Some(Point2::from(
             points

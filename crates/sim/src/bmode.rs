@@ -13,8 +13,13 @@
 //! the envelope, and log compression over a stated dynamic range gives the
 //! 8-bit frame. Linear-array geometry: image columns are beams along x, rows
 //! are depths along −y, through eq. 1's pixel mapping.
+//!
+//! The frame is made row by row in the cache (`pipeline`), in `f32` lanes
+//! the compiler vectorises (`lattice`), by the widest build of the kernels
+//! the CPU runs; every build gives the same bytes. A 576 × 768 frame takes
+//! 3.3 ms on one core (`docs/bmode.md`).
 
-use nalgebra::{Isometry3, Point2, Point3, Vector3};
+use nalgebra::{Isometry3, Point2, Vector3};
 use serde::{Deserialize, Serialize};
 use sonoservo_geometry::{Egg, PixelMapping, PlaneMap};
 
@@ -113,11 +118,6 @@ impl Default for BModeOptions {
     }
 }
 
-/// Elevation samples across the slice (±1.5σ): enough to decorrelate the
-/// speckle with out-of-plane motion and to blur boundaries crossed
-/// obliquely.
-const ELEVATION_SAMPLES: usize = 3;
-
 /// An 8-bit grayscale frame and the pixel mapping (eq. 1) it was made with.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Frame {
@@ -137,38 +137,41 @@ pub struct BMode {
     opts: BModeOptions,
     mapping: PixelMapping,
     axial: Vec<f32>,
-    lateral: Vec<f32>,
-    re: Vec<f32>,
-    im: Vec<f32>,
-    tmp_re: Vec<f32>,
-    tmp_im: Vec<f32>,
+    /// The lateral kernel, or one per depth sample for convex arrays (the
+    /// beams spread, so a fixed beam width spans fewer beams with depth).
+    lateral: Vec<Vec<f32>>,
     /// Columns (or beams) rendered beyond each side of the frame, the
     /// lateral kernel's half-length: the edge columns' PSF sees tissue on
     /// both sides, so they are not darkened by a truncated convolution.
-    /// `re`, `im` and the `tmp_` buffers are `cols + 2·margin` wide.
     margin: usize,
+    /// Row stride of the scratch rows (`cols + 2·margin`, and a chunk).
+    stride: usize,
     envelope: Vec<f32>,
     /// RMS envelope of a homogeneous background region (for display).
     background_rms: f32,
-    /// Spread the scattering over the cores (rayon); off by default.
+    /// Spread the bands of rows over the cores (rayon); off by default.
     parallel: bool,
-    /// Convex arrays: the lateral kernel per depth sample (the beams
-    /// spread, so a fixed beam width spans fewer beams with depth), and the
-    /// scan conversion per pixel: the polar sample's index and weights
-    /// (`u32::MAX` outside the sector).
+    /// The build of the kernels: the widest the CPU has (the same frame).
+    isa: Isa,
+    /// Each column's (or beam's) sample direction, lattice units.
+    dirs: Dirs,
+    /// Each row's elevation paths, for the frame being rendered.
+    plan: Vec<RowPlan>,
+    /// One per band of rows.
+    scratch: Vec<Scratch>,
+    /// Convex arrays: the beams and the scan conversion.
     convex: Option<ConvexTables>,
 }
 
 #[derive(Debug, Clone)]
 struct ConvexTables {
-    lateral: Vec<Vec<f32>>,
     /// (sin, cos) of each beam's angle.
     beams: Vec<(f64, f64)>,
-    /// Each beam's direction in the object frame, in lattice units, for
-    /// the frame being rendered.
-    beam_dirs: Vec<Vector3<f64>>,
-    scan: Vec<(u32, f32, f32)>,
-    /// The display in the polar grid, before scan conversion.
+    /// The scan conversion, per pixel.
+    scan: ScanTable,
+    /// The display in the polar grid, before scan conversion, and one
+    /// black row and two samples more (where the pixels outside the sector
+    /// look).
     polar: Vec<f32>,
 }
 
@@ -177,20 +180,6 @@ fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
     (-half..=half)
         .map(|k| (-(k as f64).powi(2) / (2.0 * sigma_px * sigma_px)).exp() as f32)
         .collect()
-}
-
-/// The phantom's scatterer at a lattice node: its index mixed into 64
-/// random bits (one multiply per coordinate and one avalanche round, enough
-/// for speckle and cheaper than a full SplitMix64).
-#[inline]
-fn hash(ix: i64, iy: i64, iz: i64, seed: u64) -> u64 {
-    let mut z = seed
-        ^ (ix as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-        ^ (iy as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-        ^ (iz as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
-    z ^= z >> 32;
-    z = z.wrapping_mul(0xD6E8_FEB8_6659_FD93);
-    z ^ (z >> 29)
 }
 
 impl BMode {
@@ -235,8 +224,14 @@ impl BMode {
         let kl: f64 = lateral.iter().map(|v| (*v as f64).powi(2)).sum();
         let background_rms = ((2.0 / 3.0) * ew * ka * kl).sqrt() as f32;
         let n = opts.rows * opts.cols;
-        let (axial, convex, background_rms, margin) = match opts.convex {
-            None => (axial, None, background_rms, lateral.len() / 2),
+        let (axial, lateral, convex, background_rms, margin) = match opts.convex {
+            None => (
+                axial,
+                vec![lateral.clone()],
+                None,
+                background_rms,
+                lateral.len() / 2,
+            ),
             Some(c) => {
                 if !(c.radius.is_finite() && c.radius > 0.0 && c.sector > 0.0 && c.sector < 3.0) {
                     return Err(SimError::Invalid(
@@ -264,72 +259,74 @@ impl BMode {
                     })
                     .collect();
                 let margin = lateral.iter().map(|k| k.len() / 2).max().unwrap_or(0);
-                let scan = (0..n)
-                    .map(|i| {
-                        let p =
-                            mapping.to_metric(&Point2::new((i % cols) as f64, (i / cols) as f64));
-                        // Polar about the centre of curvature at (0, R).
-                        let (dx, dy) = (p.x, c.radius - p.y);
-                        let (rho, theta) = (dx.hypot(dy), dx.atan2(dy));
-                        let fr = (rho - c.radius) / d_rho;
-                        let fc = (theta + 0.5 * c.sector) / d_theta;
-                        if !(fr >= 0.0
-                            && fc >= 0.0
-                            && fr < (rows - 1) as f64
-                            && fc < (cols - 1) as f64)
-                        {
-                            return (u32::MAX, 0.0, 0.0);
-                        }
+                let mut scan = ScanTable::with_capacity(n);
+                for i in 0..n {
+                    let p = mapping.to_metric(&Point2::new((i % cols) as f64, (i / cols) as f64));
+                    // Polar about the centre of curvature at (0, R).
+                    let (dx, dy) = (p.x, c.radius - p.y);
+                    let (rho, theta) = (dx.hypot(dy), dx.atan2(dy));
+                    let fr = (rho - c.radius) / d_rho;
+                    let fc = (theta + 0.5 * c.sector) / d_theta;
+                    if fr >= 0.0 && fc >= 0.0 && fr < (rows - 1) as f64 && fc < (cols - 1) as f64 {
                         let (r0, c0) = (fr as usize, fc as usize);
-                        (
+                        scan.push(
                             (r0 * cols + c0) as u32,
                             (fr - r0 as f64) as f32,
                             (fc - c0 as f64) as f32,
-                        )
-                    })
-                    .collect();
+                        );
+                    } else {
+                        scan.push(n as u32, 0.0, 0.0);
+                    }
+                }
                 let ka: f64 = axial.iter().map(|v| (*v as f64).powi(2)).sum();
                 let rms = ((2.0 / 3.0) * ew * ka).sqrt() as f32;
-                (
-                    axial,
-                    Some(ConvexTables {
-                        beams: (0..cols + 2 * margin)
-                            .map(|b| {
-                                (-0.5 * c.sector + d_theta * (b as f64 - margin as f64)).sin_cos()
-                            })
-                            .collect(),
-                        beam_dirs: vec![Vector3::zeros(); cols + 2 * margin],
-                        lateral,
-                        scan,
-                        polar: vec![0.0; n],
-                    }),
-                    rms,
-                    margin,
-                )
+                let beams = (0..cols + 2 * margin)
+                    .map(|b| (-0.5 * c.sector + d_theta * (b as f64 - margin as f64)).sin_cos())
+                    .collect();
+                let tables = ConvexTables {
+                    beams,
+                    scan,
+                    polar: vec![0.0; n + cols + 2],
+                };
+                (axial, lateral, Some(tables), rms, margin)
             }
         };
-        let wide = opts.rows * (opts.cols + 2 * margin);
+        // The lattice coordinates along a row stay where f32 holds them.
+        let reach = opts.x_range.0.abs().max(opts.x_range.1.abs())
+            + margin as f64 * sx.abs()
+            + opts.y_range.0.abs().max(opts.y_range.1.abs())
+            + opts.convex.map_or(0.0, |c| c.radius)
+            + 2.0 * opts.elevation_sigma;
+        if reach / opts.scatterer_spacing >= MAX_ROW_EXTENT {
+            return Err(SimError::Invalid(format!(
+                "B-mode options: the field of view spans over {MAX_ROW_EXTENT} scatterer spacings"
+            )));
+        }
+        let stride = pipeline::stride(opts.cols + 2 * margin);
         Ok(Self {
+            scratch: vec![Scratch::new(axial.len(), stride, opts.cols)],
+            plan: vec![RowPlan::default(); opts.rows],
+            dirs: Dirs::zeros(stride),
             convex,
             opts,
             mapping,
             axial,
             lateral,
-            re: vec![0.0; wide],
-            im: vec![0.0; wide],
-            tmp_re: vec![0.0; wide],
-            tmp_im: vec![0.0; wide],
             margin,
+            stride,
             envelope: vec![0.0; n],
             background_rms,
             parallel: false,
+            isa: Isa::detect(),
         })
     }
 
-    /// Renders on all cores (rayon) from now on: the scattering pass, 80 % of
-    /// a frame, is split by rows. The frame is identical either way.
+    /// Renders on all cores (rayon) from now on, in bands of rows. The
+    /// frame is identical either way.
     pub fn with_all_cores(mut self) -> Self {
         self.parallel = true;
+        let bands = rayon::current_num_threads().clamp(1, self.opts.rows);
+        self.scratch = vec![Scratch::new(self.axial.len(), self.stride, self.opts.cols); bands];
         self
     }
 
@@ -379,65 +376,111 @@ impl BMode {
             out.mapping = self.mapping;
             return Ok(());
         }
-        let o = &self.opts;
+        let o = self.opts;
         let (rows, cols) = (o.rows, o.cols);
         let n = map.normal();
-        let inv_h = 1.0 / o.scatterer_spacing;
+        let (h, inv_h) = (o.scatterer_spacing, 1.0 / o.scatterer_spacing);
         let two_k = 4.0 * std::f64::consts::PI * o.centre_frequency / o.sound_speed;
-        let offsets: [f64; ELEVATION_SAMPLES] =
-            std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
-        let weights: [f64; ELEVATION_SAMPLES] = std::array::from_fn(elevation_weight);
-        // 1. Scattering: per pixel, the lattice scatterers across the slice.
-        let box_ = egg.half_extents();
-        // In lattice units (q = p/h + ½, floored to the scatterer's index),
-        // stepped along the row: one add per coordinate per sample.
-        let scatter = Scatter {
+        let offsets: [Vector3<f64>; ELEVATION_SAMPLES] =
+            std::array::from_fn(|k| n * (elevation_offset(k) * o.elevation_sigma));
+        let half = egg.half_extents();
+        let phantom = Phantom::new(
             egg,
-            box_q: box_ * inv_h,
-            h: o.scatterer_spacing,
-            seed: o.seed,
-            inside: o.inside_echogenicity,
-            weights,
-        };
-        if let (Some(c), Some(_)) = (o.convex, &self.convex) {
-            return self.render_convex(&map, &scatter, c, out);
-        }
+            o.seed,
+            o.inside_echogenicity,
+            h,
+            std::array::from_fn(elevation_weight),
+        );
         let (margin, wide) = (self.margin, cols + 2 * self.margin);
-        let scatter_row = |r: usize, re: &mut [f32], im: &mut [f32]| {
-            let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
-            let (ph_s, ph_c) = (two_k * y).sin_cos();
+        // Each row's paths through the lattice: the sample at column (or
+        // beam) c is `start + dir[c]·t` (the plane map is affine).
+        let lattice = |p: Vector3<f64>| p * inv_h + Vector3::repeat(0.5);
+        if let (Some(c), Some(tables)) = (o.convex, &self.convex) {
+            // Beam b's sample at radius ρ is `o + ρ·d_b`.
+            for (b, &(st, ct)) in tables.beams.iter().enumerate() {
+                self.dirs.set(b, (map.u * st - map.w * ct) * inv_h);
+            }
+            let origin = map.to_object(&Point2::new(0.0, c.radius)).coords;
+            let d_rho = (o.y_range.1 - o.y_range.0).abs() / (rows - 1) as f64;
+            let axial_half = self.axial.len() / 2;
+            for (r, rp) in self.plan.iter_mut().enumerate() {
+                let rho = c.radius + d_rho * r as f64;
+                for (p, off) in rp.paths.iter_mut().zip(&offsets) {
+                    *p = Path::new(lattice(origin + off), rho, half, h)?;
+                }
+                // Only the beams that this depth's lateral kernel, or a
+                // neighbour's within the axial kernel, reaches from the
+                // sector (the kernels narrow with depth).
+                let reach = self.lateral[r.saturating_sub(axial_half)].len() / 2;
+                (rp.from, rp.to) = (margin - reach, margin + cols + reach);
+                let (s, cs) = (two_k * (rho - c.radius)).sin_cos();
+                rp.phase = (cs as f32, s as f32);
+            }
+        } else {
             let dx = (o.x_range.1 - o.x_range.0) / (cols - 1) as f64;
             let x0 = o.x_range.0 - margin as f64 * dx;
-            let base = map.to_object(&Point2::new(x0, y)).coords;
-            let step = (map.to_object(&Point2::new(x0 + dx, y)).coords - base) * inv_h;
-            let mut q: [Vector3<f64>; ELEVATION_SAMPLES] =
-                std::array::from_fn(|k| (base + n * offsets[k]) * inv_h + Vector3::repeat(0.5));
+            let step = map.u * (dx * inv_h);
             for c in 0..wide {
-                let (ar, ai) = scatter.at(&q);
-                for qk in q.iter_mut() {
-                    *qk += step;
-                }
-                // Two-way phase of the depth.
-                re[c] = (ar * ph_c - ai * ph_s) as f32;
-                im[c] = (ar * ph_s + ai * ph_c) as f32;
+                self.dirs.set(c, step * c as f64);
             }
+            for (r, rp) in self.plan.iter_mut().enumerate() {
+                let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
+                let base = map.to_object(&Point2::new(x0, y)).coords;
+                for (p, off) in rp.paths.iter_mut().zip(&offsets) {
+                    *p = Path::new(lattice(base + off), 1.0, half, h)?;
+                }
+                (rp.from, rp.to) = (0, wide);
+                let (s, cs) = (two_k * y).sin_cos();
+                rp.phase = (cs as f32, s as f32);
+            }
+        }
+        let gain = o.depth_gain_db as f32;
+        let plan = Plan {
+            phantom: &phantom,
+            rows: &self.plan,
+            dirs: &self.dirs,
+            axial: &self.axial,
+            lateral: &self.lateral,
+            cols,
+            margin,
+            stride: self.stride,
+            // White is 15 dB above the background's RMS envelope (the
+            // bright tail of its speckle), black `dynamic_range_db` below
+            // white, so the background sits at mid-grey.
+            top_db: 20.0 * (self.background_rms * 10f32.powf(15.0 / 20.0)).log10(),
+            dr: o.dynamic_range_db as f32,
+            gain: (gain / (rows - 1) as f32, 0.5 * gain),
         };
-        each_row(&mut self.re, &mut self.im, wide, self.parallel, scatter_row);
-        // 2. Axial (along rows) then lateral (along columns) PSF envelopes.
-        convolve_columns(&self.re, &mut self.tmp_re, rows, wide, &self.axial);
-        convolve_columns(&self.im, &mut self.tmp_im, rows, wide, &self.axial);
-        convolve_rows(&self.tmp_re, &mut self.re, rows, wide, &self.lateral);
-        convolve_rows(&self.tmp_im, &mut self.im, rows, wide, &self.lateral);
-        // 3. Envelope and log compression.
-        let data = &mut out.data;
-        display_levels(
-            (&self.re, &self.im),
-            &mut self.envelope,
-            (rows, cols, margin),
-            (self.background_rms, o.dynamic_range_db as f32),
-            depth_gain(o.depth_gain_db as f32, rows),
-            |i, level| data[i] = level as u8,
-        );
+        let (parallel, isa) = (self.parallel, self.isa);
+        let env = &mut self.envelope;
+        match self.convex.as_mut() {
+            None => bands(
+                &plan,
+                &mut self.scratch,
+                env,
+                &mut out.data,
+                (parallel, isa),
+                |o, l| {
+                    for (o, l) in o.iter_mut().zip(l) {
+                        *o = *l as u8;
+                    }
+                },
+            ),
+            Some(t) => {
+                let polar = &mut t.polar[..rows * cols];
+                bands(
+                    &plan,
+                    &mut self.scratch,
+                    env,
+                    polar,
+                    (parallel, isa),
+                    |o, l| o.copy_from_slice(l),
+                );
+                // Scan conversion of the displayed (log-compressed) values,
+                // as scanners do.
+                scan_convert(&t.polar, cols, &t.scan, &mut out.data, isa);
+            }
+        }
         out.mapping = self.mapping;
         Ok(())
     }
@@ -446,7 +489,7 @@ impl BMode {
     /// speckle: the slice's echogenicity², weighted across the elevation
     /// profile, blurred by the squared PSF. Row-major, in the same units as
     /// [`BMode::envelope`]². It shows where the image formation puts the
-    /// egg's boundary, free of speckle noise.
+    /// egg's boundary, free of speckle noise. Linear arrays; it allocates.
     pub fn expected_intensity(
         &mut self,
         egg: &Egg,
@@ -457,6 +500,7 @@ impl BMode {
         let (rows, cols) = (o.rows, o.cols);
         let n = map.normal();
         let (margin, wide) = (self.margin, cols + 2 * self.margin);
+        let mut e2 = vec![0.0f32; rows * wide];
         for r in 0..rows {
             let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
             for c in 0..wide {
@@ -474,15 +518,15 @@ impl BMode {
                     acc += elevation_weight(k).powi(2) * echo * echo;
                 }
                 // E|a|² of the uniform complex amplitude.
-                self.re[r * wide + c] = (acc * 2.0 / 3.0) as f32;
+                e2[r * wide + c] = (acc * 2.0 / 3.0) as f32;
             }
         }
         let a2: Vec<f32> = self.axial.iter().map(|v| v * v).collect();
-        let l2: Vec<f32> = self.lateral.iter().map(|v| v * v).collect();
-        convolve_columns(&self.re, &mut self.tmp_re, rows, wide, &a2);
-        convolve_rows(&self.tmp_re, &mut self.re, rows, wide, &l2);
-        Ok(self
-            .re
+        let l2: Vec<f32> = self.lateral[0].iter().map(|v| v * v).collect();
+        let mut tmp = vec![0.0f32; rows * wide];
+        convolve_columns(&e2, &mut tmp, rows, wide, &a2);
+        convolve_rows(&tmp, &mut e2, rows, wide, &l2);
+        Ok(e2
             .chunks(wide)
             .flat_map(|row| &row[margin..margin + cols])
             .copied()
@@ -495,134 +539,48 @@ impl BMode {
     }
 }
 
-/// What the scattering pass needs per point: the phantom and the egg.
-struct Scatter<'a> {
-    egg: &'a Egg,
-    /// The egg's half extents, in lattice units.
-    box_q: Vector3<f64>,
-    /// Lattice spacing, m.
-    h: f64,
-    seed: u64,
-    inside: f64,
-    weights: [f64; ELEVATION_SAMPLES],
-}
+/// A band's number, scratch, envelope rows and output rows.
+type Band<'a, T> = (usize, ((&'a mut Scratch, &'a mut [f32]), &'a mut [T]));
 
-impl Scatter<'_> {
-    /// The complex amplitude (re, im) of the scatterers at the elevation
-    /// samples `q` (lattice units, `p/h + ½`), weighted by the slice
-    /// profile and the echogenicity.
-    #[inline]
-    fn at(&self, q: &[Vector3<f64>; ELEVATION_SAMPLES]) -> (f64, f64) {
-        let (mut ar, mut ai) = (0.0f64, 0.0f64);
-        for (qk, w) in q.iter().zip(&self.weights) {
-            let hsh = hash(floor_i64(qk.x), floor_i64(qk.y), floor_i64(qk.z), self.seed);
-            // Through i64 (exact: both are below 2⁵³): one signed
-            // conversion instead of the unsigned one's sequence.
-            let u = ((hsh >> 11) as i64) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
-            let v = (((hsh << 21) >> 11) as i64) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0;
-            // The egg's box first: most of the field is far outside.
-            let inside = (qk.x - 0.5).abs() < self.box_q.x
-                && (qk.y - 0.5).abs() < self.box_q.y
-                && (qk.z - 0.5).abs() < self.box_q.z
-                && self
-                    .egg
-                    .contains(&Point3::from((qk - Vector3::repeat(0.5)) * self.h));
-            let echo = if inside { self.inside } else { 1.0 };
-            ar += w * echo * u;
-            ai += w * echo * v;
-        }
-        (ar, ai)
-    }
-}
-
-impl BMode {
-    /// The convex array: scatterers along each beam (sample `r` at radius
-    /// `R + r·Δρ`, beam `b` at angle `−sector/2 + b·Δθ`), the axial PSF
-    /// along the beams, the lateral PSF across them (its width in beams
-    /// shrinking with depth), envelope and log compression in the polar
-    /// grid, then bilinear scan conversion to the frame; outside the
-    /// sector is black.
-    fn render_convex(
-        &mut self,
-        map: &PlaneMap,
-        scatter: &Scatter<'_>,
-        c: ConvexArray,
-        out: &mut Frame,
-    ) -> Result<(), SimError> {
-        let o = self.opts;
-        let (rows, cols) = (o.rows, o.cols);
-        let Some(tables) = self.convex.as_mut() else {
-            return Err(SimError::Invalid("no convex tables".into()));
-        };
-        let d_rho = (o.y_range.1 - o.y_range.0).abs() / (rows - 1) as f64;
-        let inv_h = 1.0 / o.scatterer_spacing;
-        let two_k = 4.0 * std::f64::consts::PI * o.centre_frequency / o.sound_speed;
-        let n = map.normal();
-        let offsets: [f64; ELEVATION_SAMPLES] =
-            std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
-        let (margin, wide) = (self.margin, cols + 2 * self.margin);
-        // The sample at radius ρ on beam b is `oP = o + ρ·d_b` (the plane
-        // map is affine): in lattice units, one multiply-add per
-        // coordinate and elevation sample.
-        for (d, &(st, ct)) in tables.beam_dirs.iter_mut().zip(&tables.beams) {
-            *d = (map.u * st - map.w * ct) * inv_h;
-        }
-        let origin = map.to_object(&Point2::new(0.0, c.radius)).coords;
-        let (beam_dirs, lateral) = (&tables.beam_dirs, &tables.lateral);
-        let axial_half = self.axial.len() / 2;
-        let scatter_row = |r: usize, re: &mut [f32], im: &mut [f32]| {
-            let rho = c.radius + d_rho * r as f64;
-            let (ph_s, ph_c) = (two_k * (rho - c.radius)).sin_cos();
-            let start: [Vector3<f64>; ELEVATION_SAMPLES] =
-                std::array::from_fn(|k| (origin + n * offsets[k]) * inv_h + Vector3::repeat(0.5));
-            // Only the beams that this depth's lateral kernel, or a
-            // neighbour's within the axial kernel, reaches from the sector
-            // (the kernels narrow with depth); the margin is as wide as the
-            // shallowest.
-            let reach = lateral[r.saturating_sub(axial_half)].len() / 2;
-            let (from, to) = (margin - reach, margin + cols + reach);
-            for (b, d) in beam_dirs.iter().enumerate().take(to).skip(from) {
-                let q: [Vector3<f64>; ELEVATION_SAMPLES] =
-                    std::array::from_fn(|k| start[k] + d * rho);
-                let (ar, ai) = scatter.at(&q);
-                re[b] = (ar * ph_c - ai * ph_s) as f32;
-                im[b] = (ar * ph_s + ai * ph_c) as f32;
-            }
-        };
-        each_row(&mut self.re, &mut self.im, wide, self.parallel, scatter_row);
-        convolve_columns(&self.re, &mut self.tmp_re, rows, wide, &self.axial);
-        convolve_columns(&self.im, &mut self.tmp_im, rows, wide, &self.axial);
-        convolve_rows_with(&self.tmp_re, &mut self.re, rows, wide, |r| {
-            &tables.lateral[r]
-        });
-        convolve_rows_with(&self.tmp_im, &mut self.im, rows, wide, |r| {
-            &tables.lateral[r]
-        });
-        let polar = &mut tables.polar;
-        display_levels(
-            (&self.re, &self.im),
-            &mut self.envelope,
-            (rows, cols, margin),
-            (self.background_rms, o.dynamic_range_db as f32),
-            depth_gain(o.depth_gain_db as f32, rows),
-            |i, level| polar[i] = level,
+/// The frame's rows in bands, one per scratch (on all cores or on one):
+/// envelopes into `env`, display levels into `out` through `put(out_row,
+/// levels)`.
+fn bands<T: Send>(
+    plan: &Plan<'_>,
+    scratch: &mut [Scratch],
+    env: &mut [f32],
+    out: &mut [T],
+    (parallel, isa): (bool, Isa),
+    put: impl Fn(&mut [T], &[f32]) + Sync,
+) {
+    let (rows, cols) = (plan.rows.len(), plan.cols);
+    let per = rows.div_ceil(scratch.len()).max(1);
+    let job = |(i, ((s, e), o)): Band<'_, T>| {
+        let r0 = i * per;
+        run_band(
+            plan,
+            r0..(r0 + per).min(rows),
+            s,
+            e,
+            isa,
+            |local, levels| put(&mut o[local * cols..(local + 1) * cols], levels),
         );
-        // Scan conversion of the displayed (log-compressed) values, as
-        // scanners do.
-        let p = &tables.polar;
-        for (px, &(i, fr, fc)) in out.data.iter_mut().zip(&tables.scan) {
-            *px = if i == u32::MAX {
-                0
-            } else {
-                let i = i as usize;
-                let top = p[i] * (1.0 - fc) + p[i + 1] * fc;
-                let bottom = p[i + cols] * (1.0 - fc) + p[i + cols + 1] * fc;
-                // Non-negative: adding ½ and truncating rounds.
-                (top * (1.0 - fr) + bottom * fr + 0.5) as u8
-            };
-        }
-        out.mapping = self.mapping;
-        Ok(())
+    };
+    if parallel {
+        use rayon::prelude::*;
+        scratch
+            .par_iter_mut()
+            .zip(env.par_chunks_mut(per * cols))
+            .zip(out.par_chunks_mut(per * cols))
+            .enumerate()
+            .for_each(job);
+    } else {
+        scratch
+            .iter_mut()
+            .zip(env.chunks_mut(per * cols))
+            .zip(out.chunks_mut(per * cols))
+            .enumerate()
+            .for_each(job);
     }
 }
 
@@ -651,7 +609,11 @@ pub fn png_bytes(frame: &Frame) -> Result<Vec<u8>, SimError> {
 }
 
 mod kernels;
+mod lattice;
+mod pipeline;
 #[cfg(test)]
 mod tests;
 
 use self::kernels::*;
+use self::lattice::{Dirs, ELEVATION_SAMPLES, MAX_ROW_EXTENT, Path, Phantom};
+use self::pipeline::{Isa, Plan, RowPlan, ScanTable, Scratch, run_band, scan_convert};

@@ -13,6 +13,7 @@ mod alloc_node;
 mod alloc_servo;
 mod bmode;
 mod bmode_loop;
+mod bmode_motion;
 mod estimation;
 mod features;
 mod geometry;

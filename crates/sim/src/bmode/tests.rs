@@ -20,7 +20,7 @@ fn db_of_power_matches_libm() {
 }
 
 mod floor {
-    use super::floor_i64;
+    use super::lattice::floor_i32;
 
     #[test]
     fn floor_by_bits_is_floor() {
@@ -29,16 +29,20 @@ mod floor {
             x ^= x << 13;
             x ^= x >> 7;
             x ^= x << 17;
-            // Values from ±1e-3 to ±1e7, and halves and integers exactly.
-            let m = (x >> 11) as f64 / (1u64 << 53) as f64;
-            let e = ((x & 0xff) % 11) as i32 - 3;
+            // Values from ±1e-3 to ±4e6 (the kernel's range is 2²²), and
+            // halves and integers exactly.
+            let m = (x >> 40) as f32 / (1u32 << 24) as f32;
+            let e = ((x & 0xff) % 10) as i32 - 3;
             let sign = if x & 0x100 == 0 { 1.0 } else { -1.0 };
-            for v in [sign * m * 10f64.powi(e), (sign * m * 1e4).round() * 0.5] {
-                assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
+            for v in [
+                sign * m * 10f32.powi(e) * 0.6,
+                (sign * m * 1e4).round() * 0.5,
+            ] {
+                assert_eq!(floor_i32(v), v.floor() as i32, "{v}");
             }
         }
         for v in [
-            0.0,
+            0.0f32,
             -0.0,
             0.5,
             -0.5,
@@ -46,12 +50,51 @@ mod floor {
             -1.0,
             2.5,
             -2.5,
-            4503599627370495.5,
-            -1e15 - 0.5,
-            3e15,
-            -3e17,
+            4_194_303.5,
+            -4_194_303.5,
+            1e-30,
+            -1e-30,
         ] {
-            assert_eq!(floor_i64(v), v.floor() as i64, "{v}");
+            assert_eq!(floor_i32(v), v.floor() as i32, "{v}");
+        }
+    }
+}
+
+/// The CPU's widest build of the kernels and the baseline one give the same bytes
+/// (no operation is fused or reordered between them), linear and convex.
+#[test]
+fn every_cpu_gives_the_same_frame() {
+    use nalgebra::Vector3;
+    use sonoservo_geometry::pose::pose_from_rpy;
+    let egg = Egg::paper();
+    let s_m_o = pose_from_rpy(
+        &Vector3::new(-0.010, -0.040, 0.003),
+        &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
+    );
+    for convex in [None, Some(ConvexArray::default())] {
+        let opts = BModeOptions {
+            rows: 200,
+            cols: 260,
+            convex,
+            ..BModeOptions::default()
+        };
+        let mut portable = BMode::new(opts).unwrap();
+        portable.isa = pipeline::Isa::Baseline;
+        let mut b = portable.frame();
+        portable.render(&egg, &s_m_o, &mut b).unwrap();
+        assert!(b.data.iter().any(|v| *v != b.data[0]));
+        let mut builds = vec![pipeline::Isa::detect()];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            builds.push(pipeline::Isa::Avx2);
+        }
+        for isa in builds {
+            let mut fast = BMode::new(opts).unwrap();
+            fast.isa = isa;
+            let mut a = fast.frame();
+            fast.render(&egg, &s_m_o, &mut a).unwrap();
+            assert_eq!(a, b, "{isa:?}, convex: {}", convex.is_some());
+            assert_eq!(fast.envelope(), portable.envelope(), "{isa:?}");
         }
     }
 }
