@@ -28,9 +28,15 @@ pub(crate) struct SweepArgs {
     /// Seed of the starts.
     #[arg(long, default_value = "1")]
     seed: u64,
-    /// Control steps per run.
-    #[arg(long, default_value = "1000", value_parser = at_least_one)]
-    iterations: usize,
+    /// Control steps per run (default 1000; with --measurement bmode, the
+    /// image scenarios' own 300).
+    #[arg(long, value_parser = at_least_one)]
+    iterations: Option<usize>,
+    /// What the servo sees: contours from the geometry (the default
+    /// configurations) or synthesised B-mode frames (task2-bmode.toml and
+    /// task2-bmode-convex.toml, each from the same starts).
+    #[arg(long, value_enum, default_value_t = Measurement::Contours)]
+    measurement: Measurement,
     /// The output directory (results in DIR/sweep, or DIR/sweep-views).
     #[arg(long, default_value = "out")]
     out: PathBuf,
@@ -52,6 +58,36 @@ pub(crate) struct SweepArgs {
     command: Option<SweepCommand>,
 }
 
+/// What the swept servos see.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Measurement {
+    /// Contours from the geometry, exact or noisy, as each configuration
+    /// says.
+    Contours,
+    /// Synthesised B-mode frames, linear and convex probes: the contour
+    /// tracked in each frame, as in `sonoservo run
+    /// scenarios/task2-bmode.toml`.
+    Bmode,
+}
+
+/// The image scenarios, each run on every sample: the shipped settings,
+/// the steps given or their own.
+pub(crate) fn bmode_configs(iterations: Option<usize>) -> Result<Vec<(String, Scenario)>, String> {
+    let mut list = Vec::new();
+    for (name, file) in [
+        ("bmode-linear", "task2-bmode.toml"),
+        ("bmode-convex", "task2-bmode-convex.toml"),
+    ] {
+        let mut s = scenario(file)?;
+        if let Some(n) = iterations {
+            s.control.max_iterations =
+                NonZeroUsize::new(n).ok_or("--iterations must be at least 1")?;
+        }
+        list.push((name.to_string(), s));
+    }
+    Ok(list)
+}
+
 #[derive(Debug, clap::Subcommand)]
 pub(crate) enum SweepCommand {
     /// The outputs of one sweep from its shards' output directories (each
@@ -65,6 +101,9 @@ pub(crate) enum SweepCommand {
         out: PathBuf,
     },
 }
+
+/// Control steps per run unless said otherwise.
+pub(crate) const DEFAULT_ITERATIONS: usize = 1000;
 
 pub(crate) fn scenario(file: &str) -> Result<Scenario, String> {
     let (name, text) = builtin()
@@ -145,7 +184,16 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         max_rotation: args.max_rotation.to_radians(),
         seed: args.seed,
     };
-    let (iterations, out) = (args.iterations, args.out);
+    let out = args.out;
+    let configs = match args.measurement {
+        Measurement::Contours => configs(args.iterations.unwrap_or(DEFAULT_ITERATIONS))?,
+        Measurement::Bmode => bmode_configs(args.iterations)?,
+    };
+    let iterations = configs
+        .iter()
+        .map(|(_, s)| s.control.max_iterations.get())
+        .max()
+        .unwrap_or(0);
     let shard = args.shard.unwrap_or(Shard::ALL);
     let dir = out.join("sweep");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
@@ -154,7 +202,7 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         .filter(|s| shard.contains(s.index))
         .collect();
     let mut tables = Vec::new();
-    for (name, sc) in configs(iterations)? {
+    for (name, sc) in configs {
         let t = std::time::Instant::now();
         let progress = Progress::new(&name, starts.len() as u64, u64::MAX);
         let results =
@@ -312,6 +360,7 @@ impl From<SweepArgs> for crate::sweep_views::ViewArgs {
             max_rotation: a.max_rotation,
             seed: a.seed,
             iterations: a.iterations,
+            measurement: a.measurement,
             out: a.out,
             study: a.study,
             shard: a.shard.unwrap_or(Shard::ALL),

@@ -20,7 +20,8 @@ pub(crate) struct ViewArgs {
     pub(crate) max_translation: f64,
     pub(crate) max_rotation: f64,
     pub(crate) seed: u64,
-    pub(crate) iterations: usize,
+    pub(crate) iterations: Option<usize>,
+    pub(crate) measurement: crate::sweep::Measurement,
     pub(crate) out: PathBuf,
     pub(crate) study: Option<PathBuf>,
     pub(crate) shard: Shard,
@@ -133,7 +134,7 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
             let text = std::fs::read_to_string(f).map_err(|e| format!("{}: {e}", f.display()))?;
             let (spec, it) =
                 StudyFile::parse(&f.display().to_string(), &text).map_err(|e| e.to_string())?;
-            (spec, it.unwrap_or(args.iterations))
+            (spec, it.or(args.iterations))
         }
         None => (
             RandomViewSpec {
@@ -156,7 +157,18 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
     let dir = args.out.join("sweep-views");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut tables = Vec::new();
-    for (name, sc) in configs(iterations)? {
+    let configs = match args.measurement {
+        crate::sweep::Measurement::Contours => {
+            configs(iterations.unwrap_or(crate::sweep::DEFAULT_ITERATIONS))?
+        }
+        crate::sweep::Measurement::Bmode => crate::sweep::bmode_configs(iterations)?,
+    };
+    let iterations = configs
+        .iter()
+        .map(|(_, s)| s.control.max_iterations.get())
+        .max()
+        .unwrap_or(0);
+    for (name, sc) in configs {
         let t = std::time::Instant::now();
         let progress = Progress::new(&name, views.len() as u64, u64::MAX);
         let results = sweep_views(&sc, &views, &|_| progress.inc()).map_err(|e| e.to_string())?;

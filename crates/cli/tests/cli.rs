@@ -83,6 +83,47 @@ fn sweep_writes_a_csv_per_configuration_and_a_plot() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// The sweep on synthesised frames: both probes from the same starts, on
+/// the paper's view and on random views, each start's frames made and
+/// tracked (a few steps here; `docs/bmode.md` has the 200-start study).
+#[test]
+fn sweep_on_bmode_frames() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-bmode-sweep-{}", std::process::id()));
+    let d = dir.to_str().unwrap();
+    for extra in [&[][..], &["--random-views"][..]] {
+        let mut args = vec![
+            "sweep",
+            "--measurement",
+            "bmode",
+            "--starts",
+            "2",
+            "--iterations",
+            "5",
+            "--out",
+            d,
+        ];
+        args.extend_from_slice(extra);
+        let (ok, out, err) = run(&args);
+        assert!(ok, "{err}");
+        assert!(
+            out.contains("bmode-linear") && out.contains("bmode-convex"),
+            "{out}"
+        );
+        let sub = if extra.is_empty() {
+            "sweep"
+        } else {
+            "sweep-views"
+        };
+        for f in ["bmode-linear.csv", "bmode-convex.csv", "summary.txt"] {
+            let csv = dir.join(sub).join(f);
+            assert!(csv.is_file(), "{sub}/{f}");
+        }
+        let rows = std::fs::read_to_string(dir.join(sub).join("bmode-linear.csv")).unwrap();
+        assert_eq!(rows.lines().count(), 3, "{rows}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn sweep_over_random_views_from_flags_and_from_a_study_file() {
     let dir = std::env::temp_dir().join(format!("sonoservo-views-test-{}", std::process::id()));
