@@ -329,15 +329,20 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// Source files longer than [`MAX_LINES`] under `root`'s crates, tests and
-/// xtask.
-fn long_files(root: &Path) -> Vec<String> {
+/// The Rust sources under `root`'s crates, tests and xtask, sorted.
+fn sources(root: &Path) -> Vec<PathBuf> {
     let mut files = Vec::new();
     for d in ["crates", "tests", "xtask"] {
         rust_files(&root.join(d), &mut files);
     }
     files.sort();
     files
+}
+
+/// Source files longer than [`MAX_LINES`] under `root`'s crates, tests and
+/// xtask.
+fn long_files(root: &Path) -> Vec<String> {
+    sources(root)
         .iter()
         .filter_map(|f| {
             let n = std::fs::read_to_string(f).ok()?.lines().count();
@@ -352,18 +357,13 @@ fn long_files(root: &Path) -> Vec<String> {
 }
 
 /// The one file allowed to hold `unsafe` (the workspace denies it): the
-/// synthesiser's run-time dispatch to its AVX2 build.
+/// synthesiser's run-time dispatch to its AVX2 and AVX-512 builds.
 const UNSAFE_ALLOWED: &str = "crates/sim/src/bmode/pipeline.rs";
 
 /// Every source file that lifts the workspace's `deny(unsafe_code)`, other
 /// than [`UNSAFE_ALLOWED`].
 fn unsafe_outside_allowed(root: &Path) -> Vec<String> {
-    let mut files = Vec::new();
-    for d in ["crates", "tests", "xtask"] {
-        rust_files(&root.join(d), &mut files);
-    }
-    files.sort();
-    files
+    sources(root)
         .iter()
         .filter(|f| !f.ends_with(UNSAFE_ALLOWED))
         .filter_map(|f| {
