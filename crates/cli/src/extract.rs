@@ -170,7 +170,8 @@ pub(crate) struct ExtractArgs {
     /// frame).
     #[arg(long, value_parser = list::<4>, value_name = "SX,SY,IXC,IYC", allow_hyphen_values = true)]
     mapping: Option<[f64; 4]>,
-    /// The pixel the rays start from (default: the darkest 2 mm square).
+    /// The pixel the rays start from (default: the deepest point of the
+    /// largest dark region).
     #[arg(long, value_parser = list::<2>, value_name = "COL,ROW")]
     at: Option<[f64; 2]>,
     /// Rays, 10 to 360.
@@ -317,4 +318,55 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
         ));
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On speckle-like noise, a large dark ellipse and a small darker
+    /// blob: the seed is deep inside the ellipse, not in the blob and not
+    /// at the ellipse's edge.
+    #[test]
+    fn the_seed_is_deep_in_the_largest_dark_region() {
+        let (w, h) = (400, 300);
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut noise = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 58) as i32 - 32
+        };
+        let mut data = vec![0u8; w * h];
+        for r in 0..h {
+            for c in 0..w {
+                let (x, y) = (c as f64 - 150.0, r as f64 - 160.0);
+                let ellipse = (x / 90.0).powi(2) + (y / 60.0).powi(2) < 1.0;
+                let blob = (c as f64 - 330.0).hypot(r as f64 - 60.0) < 12.0;
+                let level = if blob {
+                    30
+                } else if ellipse {
+                    90
+                } else {
+                    170
+                };
+                data[r * w + c] = (level + noise()).clamp(1, 255) as u8;
+            }
+        }
+        let frame = GrayFrame {
+            width: w,
+            height: h,
+            data,
+        };
+        let map = PixelMapping::new(1e-4, -1e-4, 0.0, 0.0).unwrap();
+        let p = map.to_pixel(&darkest_point(&frame, &map));
+        let (x, y) = (p.x - 150.0, p.y - 160.0);
+        let depth = 1.0 - ((x / 90.0).powi(2) + (y / 60.0).powi(2)).sqrt();
+        assert!(
+            depth > 0.6,
+            "seed at ({:.0}, {:.0}), depth {depth:.2}",
+            p.x,
+            p.y
+        );
+    }
 }

@@ -30,7 +30,7 @@ pub(crate) struct RegisterArgs {
     #[arg(long, value_parser = list::<4>, value_name = "SX,SY,IXC,IYC", allow_hyphen_values = true)]
     mapping: Option<[f64; 4]>,
     /// The first frame's seed pixel inside the section (default: the
-    /// darkest 2 mm square).
+    /// deepest point of the largest dark region).
     #[arg(long, value_parser = list::<2>, value_name = "COL,ROW")]
     seed: Option<[f64; 2]>,
     /// Rays per frame.

@@ -70,8 +70,8 @@ pub(crate) enum Measurement {
     Bmode,
 }
 
-/// The image scenarios, each run on every sample: the shipped settings,
-/// the steps given or their own.
+/// The image scenarios, each run on every sample: as shipped and with the
+/// recommended method, the steps given or their own.
 pub(crate) fn bmode_configs(iterations: Option<usize>) -> Result<Vec<(String, Scenario)>, String> {
     let mut list = Vec::new();
     for (name, file) in [
@@ -85,6 +85,14 @@ pub(crate) fn bmode_configs(iterations: Option<usize>) -> Result<Vec<(String, Sc
         }
         list.push((name.to_string(), s));
     }
+    // The same with the recommended method (`Scenario::recommended`: the
+    // planned path, the default limits and the estimator's averaged
+    // keyframes and restarts).
+    let recommended: Vec<_> = list
+        .iter()
+        .map(|(n, s)| (format!("{n}-recommended"), s.clone().recommended()))
+        .collect();
+    list.extend(recommended);
     Ok(list)
 }
 
