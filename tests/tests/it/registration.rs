@@ -133,7 +133,7 @@ fn a_sweep_of_exact_contours_registers_the_paper_egg_from_no_prior() {
 
 /// A random egg of the random-view sweep's ranges, object pose, and view
 /// through the egg's middle, tilted at random.
-fn random_case(rng: &mut Rng) -> (Egg, Isometry3<f64>, Isometry3<f64>) {
+pub(crate) fn random_case(rng: &mut Rng) -> (Egg, Isometry3<f64>, Isometry3<f64>) {
     let egg = Egg::new(
         rng.range(0.014, 0.026),
         rng.range(0.020, 0.034),
@@ -290,7 +290,7 @@ fn views_from_one_place_are_reported_weak_not_fitted() {
 /// on `s_m_o`, and the contour of each: tracked from the operator's click
 /// (the section's interior) in the first frame, re-found from it when
 /// lost.
-fn bmode_views(
+pub(crate) fn bmode_views(
     egg: &Egg,
     b_m_o: &Isometry3<f64>,
     s_m_o: &Isometry3<f64>,

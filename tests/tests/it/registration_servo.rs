@@ -1,0 +1,86 @@
+//! From registration to servo on random eggs: each egg and its pose
+//! registered from its own B-mode sweep (`registration::bmode_views`),
+//! then task 2 on B-mode frames of the true egg, with the registered model
+//! (`docs/registration.md`).
+
+use nalgebra::Isometry3;
+use sonoservo_estimation::{RegistrationOptions, register};
+use sonoservo_geometry::pose::rpy_from_rotation;
+use sonoservo_sim::scenario::{EggSpec, MeasurementSpec, ModelSpec, PoseSpec, builtin};
+use sonoservo_sim::{Outcome, Rng, Scenario, run};
+
+use crate::registration::{bmode_views, random_case};
+
+/// A pose in the scenario file's units (cm, degrees).
+fn spec(m: &Isometry3<f64>) -> PoseSpec {
+    let t = m.translation.vector * 100.0;
+    let r = rpy_from_rotation(&m.rotation).map(f64::to_degrees);
+    PoseSpec {
+        translation: [t.x, t.y, t.z],
+        rpy: [r.x, r.y, r.z],
+    }
+}
+
+fn egg_spec(e: &sonoservo_geometry::Egg) -> EggSpec {
+    EggSpec {
+        a: e.a() * 100.0,
+        b: e.b() * 100.0,
+        c: e.c() * 100.0,
+        d: e.d() * 100.0,
+    }
+}
+
+/// 20 random eggs, object poses and desired views; task 2's start from each
+/// view; the phantom of the seed. Prints each run and the counts (about
+/// 80 s: in the long studies).
+#[test]
+#[ignore]
+fn the_servo_on_registered_random_eggs() {
+    let (file, text) = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "task2-bmode.toml")
+        .unwrap();
+    let base = Scenario::from_toml(file, text).unwrap();
+    let (mut runs, mut goal, mut near) = (0, 0, 0);
+    for seed in 1..=20u64 {
+        let mut rng = Rng::new(seed);
+        let (egg, b_m_o, s_m_o) = random_case(&mut rng);
+        let views = bmode_views(&egg, &b_m_o, &s_m_o, seed);
+        if views.len() < 8 {
+            eprintln!("seed {seed}: {} frames cut the egg", views.len());
+            continue;
+        }
+        let r = register(&views, None, &RegistrationOptions::default()).unwrap();
+        let mut sc = base.clone();
+        sc.egg = egg_spec(&egg);
+        sc.object = spec(&b_m_o.inverse());
+        sc.desired = spec(&s_m_o);
+        if let MeasurementSpec::Bmode { seed: s, .. } = &mut sc.measurement {
+            *s = seed;
+        }
+        sc.model = Some(ModelSpec {
+            egg: Some(egg_spec(&r.egg)),
+            object: Some(spec(&r.b_m_o.inverse())),
+        });
+        sc.estimation.initial = sc.model.and_then(|m| m.object);
+        let Ok(done) = run(&sc, |_| {}) else {
+            eprintln!("seed {seed}: the start's plane misses the egg");
+            continue;
+        };
+        let end = done.summary();
+        runs += 1;
+        let failed = matches!(end.outcome, Outcome::Failed(_));
+        let (t, a) = (end.final_translation_error_cm, end.final_rotation_error_deg);
+        goal += usize::from(!failed && t < 0.05 && a < 0.5);
+        near += usize::from(!failed && t < 0.1 && a < 1.0);
+        eprintln!("seed {seed}: {:?}, {t:.4} cm, {a:.3}°", end.outcome);
+    }
+    eprintln!("{runs} runs: {goal} within 0.05 cm and 0.5°, {near} within 0.1 cm and 1°");
+    assert!(runs >= 15, "{runs} runs");
+    // Below the measured 10 of 20 (docs/registration.md), not the goal of
+    // 95 %: it guards against a collapse, with room for rounding.
+    assert!(
+        near * 5 >= runs * 2,
+        "{near} of {runs} within 0.1 cm and 1°"
+    );
+}
