@@ -1,8 +1,8 @@
 //! The phantom's scatterers sampled along a row: most of a frame's
 //! arithmetic. Written over fixed-width lanes of `f32`/`u32` that the
-//! compiler vectorises, and compiled for the baseline CPU and for AVX2
-//! (`pipeline`'s dispatch); no operation is fused or reordered between the
-//! two, so a frame is the same bytes on every CPU.
+//! compiler vectorises, and compiled for the baseline CPU, AVX2 and
+//! AVX-512F (`pipeline`'s dispatch); no operation is fused or reordered
+//! between the builds, so a frame is the same bytes on every CPU.
 
 use nalgebra::Vector3;
 use sonoservo_geometry::Egg;
@@ -156,7 +156,6 @@ pub(super) fn mix(mut x: u32) -> u32 {
 /// the node's hash) times the region's echogenicity, turned by the
 /// two-way phase `(cos, sin)` of the depth.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 pub(super) fn scatter_row(
     ph: &Phantom,
     paths: &[Path; ELEVATION_SAMPLES],
