@@ -4,7 +4,7 @@
 //!
 //! `cargo run --release -p sonoservo-tests --example task3_baseline [-- SEEDS ITERATIONS WINDOW measured|predicted|contour [RAYS]]`
 
-use sonoservo_sim::scenario::{MeasurementSpec, builtin};
+use sonoservo_sim::scenario::MeasurementSpec;
 use sonoservo_sim::{Outcome, Scenario, run};
 
 fn main() {
@@ -17,11 +17,7 @@ fn main() {
         .is_some_and(|s| s == "predicted" || s == "contour");
     let contour = args.get(3).is_some_and(|s| s == "contour");
     let rays: Option<usize> = args.get(4).and_then(|s| s.parse().ok());
-    let (_, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task3-noise.toml")
-        .expect("built in");
-    let base = Scenario::from_toml("task3-noise.toml", text).expect("valid");
+    let base = Scenario::builtin("task3-noise.toml").expect("built in");
     let (mut ok, mut lost, mut diverged, mut stalled, mut other) = (0, 0, 0, 0, 0);
     let mut finals = Vec::new();
     for seed in 1..=seeds {

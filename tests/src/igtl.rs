@@ -10,7 +10,6 @@ use sonoservo_node::scanner::{ScannerOptions, replay};
 use sonoservo_node::{Link, LinkError, Node, NodeOptions};
 use sonoservo_sim::bmode::Frame;
 use sonoservo_sim::measure::Measurement;
-use sonoservo_sim::scenario::builtin;
 use sonoservo_sim::{Scenario, runner, setup};
 
 /// The replaying peer's thread.
@@ -19,11 +18,7 @@ pub type Peer = JoinHandle<Result<(), LinkError>>;
 /// `scenarios/task2-bmode.toml` with no step limit in reach and no
 /// convergence: every frame is a full step.
 pub fn endless_task2_bmode() -> Result<Scenario, String> {
-    let (file, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task2-bmode.toml")
-        .ok_or("no built-in task2-bmode")?;
-    let mut sc = Scenario::from_toml(file, text).map_err(|e| e.to_string())?;
+    let mut sc = Scenario::builtin("task2-bmode.toml").map_err(|e| e.to_string())?;
     sc.control.max_iterations = std::num::NonZeroUsize::new(1_000_000).ok_or("zero")?;
     sc.control.convergence.0 = 0.0;
     Ok(sc)

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use sonoservo_sim::Scenario;
 use sonoservo_sim::report::{Series, line_plot_svg, write_atomic};
-use sonoservo_sim::scenario::{Law, builtin};
+use sonoservo_sim::scenario::Law;
 use sonoservo_sim::sweep::shard::{Manifest, Shard, Table};
 use sonoservo_sim::sweep::{Class, SweepSpec, csv, starts, sweep_with_progress};
 
@@ -70,9 +70,32 @@ pub(crate) enum Measurement {
     Bmode,
 }
 
+/// A sweep's configurations: (name, scenario).
+pub(crate) type Configs = Vec<(String, Scenario)>;
+
+/// The configurations for what the servos see: the contour ones
+/// (`contours(steps)`, 1000 steps unless given) or the image ones; and the
+/// most steps any of them runs (the study's record).
+pub(crate) fn chosen(
+    measurement: Measurement,
+    iterations: Option<usize>,
+    contours: impl FnOnce(usize) -> Result<Configs, String>,
+) -> Result<(Configs, usize), String> {
+    let configs = match measurement {
+        Measurement::Contours => contours(iterations.unwrap_or(DEFAULT_ITERATIONS))?,
+        Measurement::Bmode => bmode_configs(iterations)?,
+    };
+    let most = configs
+        .iter()
+        .map(|(_, s)| s.control.max_iterations.get())
+        .max()
+        .unwrap_or(0);
+    Ok((configs, most))
+}
+
 /// The image scenarios, each run on every sample: as shipped and with the
 /// recommended method, the steps given or their own.
-pub(crate) fn bmode_configs(iterations: Option<usize>) -> Result<Vec<(String, Scenario)>, String> {
+fn bmode_configs(iterations: Option<usize>) -> Result<Configs, String> {
     let mut list = Vec::new();
     for (name, file) in [
         ("bmode-linear", "task2-bmode.toml"),
@@ -111,14 +134,10 @@ pub(crate) enum SweepCommand {
 }
 
 /// Control steps per run unless said otherwise.
-pub(crate) const DEFAULT_ITERATIONS: usize = 1000;
+const DEFAULT_ITERATIONS: usize = 1000;
 
 pub(crate) fn scenario(file: &str) -> Result<Scenario, String> {
-    let (name, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == file)
-        .ok_or(format!("no built-in {file}"))?;
-    Scenario::from_toml(name, text).map_err(|e| e.to_string())
+    Scenario::builtin(file).map_err(|e| e.to_string())
 }
 
 /// The configurations compared: (name, scenario). The first is the
@@ -193,15 +212,7 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         seed: args.seed,
     };
     let out = args.out;
-    let configs = match args.measurement {
-        Measurement::Contours => configs(args.iterations.unwrap_or(DEFAULT_ITERATIONS))?,
-        Measurement::Bmode => bmode_configs(args.iterations)?,
-    };
-    let iterations = configs
-        .iter()
-        .map(|(_, s)| s.control.max_iterations.get())
-        .max()
-        .unwrap_or(0);
+    let (configs, iterations) = chosen(args.measurement, args.iterations, configs)?;
     let shard = args.shard.unwrap_or(Shard::ALL);
     let dir = out.join("sweep");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;

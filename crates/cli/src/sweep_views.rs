@@ -157,17 +157,7 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
     let dir = args.out.join("sweep-views");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut tables = Vec::new();
-    let configs = match args.measurement {
-        crate::sweep::Measurement::Contours => {
-            configs(iterations.unwrap_or(crate::sweep::DEFAULT_ITERATIONS))?
-        }
-        crate::sweep::Measurement::Bmode => crate::sweep::bmode_configs(iterations)?,
-    };
-    let iterations = configs
-        .iter()
-        .map(|(_, s)| s.control.max_iterations.get())
-        .max()
-        .unwrap_or(0);
+    let (configs, iterations) = crate::sweep::chosen(args.measurement, iterations, configs)?;
     for (name, sc) in configs {
         let t = std::time::Instant::now();
         let progress = Progress::new(&name, views.len() as u64, u64::MAX);

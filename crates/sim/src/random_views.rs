@@ -215,33 +215,18 @@ pub fn random_views(spec: &RandomViewSpec) -> Result<Vec<RandomView>, SimError> 
     Ok(out)
 }
 
-fn pose_spec(m: &Isometry3<f64>, u: &Units) -> PoseSpec {
-    let t = m.translation.vector / u.length.metres();
-    let r = rpy_from_rotation(&m.rotation) / u.angle.radians();
-    PoseSpec {
-        translation: [t.x, t.y, t.z],
-        rpy: [r.x, r.y, r.z],
-    }
-}
-
 /// `base` with the sample's egg, views, object pose and estimate (in the
 /// base's units), and its noise seed offset by the sample's index.
 pub fn scenario_for(base: &Scenario, v: &RandomView) -> Scenario {
     let mut s = base.clone();
     let u = s.units;
-    let k = u.length.metres();
     s.name = format!("{}-view{}", base.name, v.index);
-    s.egg = EggSpec {
-        a: v.egg.a() / k,
-        b: v.egg.b() / k,
-        c: v.egg.c() / k,
-        d: v.egg.d() / k,
-    };
-    s.desired = pose_spec(&v.s_m_o_star, &u);
-    s.object = pose_spec(&v.o_m_b, &u);
-    s.displacement = pose_spec(&v.displacement, &u);
+    s.egg = EggSpec::from_egg(&v.egg, &u);
+    s.desired = PoseSpec::from_isometry(&v.s_m_o_star, &u);
+    s.object = PoseSpec::from_isometry(&v.o_m_b, &u);
+    s.displacement = PoseSpec::from_isometry(&v.displacement, &u);
     if s.online() {
-        s.estimation.initial = Some(pose_spec(&v.o_m_b_estimate, &u));
+        s.estimation.initial = Some(PoseSpec::from_isometry(&v.o_m_b_estimate, &u));
     }
     match &mut s.measurement {
         MeasurementSpec::NoisyContour { seed, .. } | MeasurementSpec::Bmode { seed, .. } => {

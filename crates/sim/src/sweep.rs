@@ -164,13 +164,7 @@ pub fn starts(spec: &SweepSpec) -> Vec<Start> {
 
 fn with_displacement(base: &Scenario, d: &Isometry3<f64>) -> Scenario {
     let mut s = base.clone();
-    let (k, a) = (s.units.length.metres(), s.units.angle.radians());
-    let t = d.translation.vector / k;
-    let r = rpy_from_rotation(&d.rotation) / a;
-    s.displacement = PoseSpec {
-        translation: [t.x, t.y, t.z],
-        rpy: [r.x, r.y, r.z],
-    };
+    s.displacement = PoseSpec::from_isometry(d, &s.units);
     s
 }
 

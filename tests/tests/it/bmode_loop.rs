@@ -5,15 +5,11 @@
 //! study (8 linear, 5 convex) is `#[ignore]`d for time, and `.ci/run` runs
 //! it (`cargo test -p sonoservo-tests --test it -- --ignored`).
 
-use sonoservo_sim::scenario::{MeasurementSpec, builtin};
+use sonoservo_sim::scenario::MeasurementSpec;
 use sonoservo_sim::{Outcome, Scenario, Summary, run};
 
 fn task2_bmode(speckle: bool) -> Scenario {
-    let (name, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task2-bmode.toml")
-        .expect("built-in scenario");
-    let mut s = Scenario::from_toml(name, text).expect("valid scenario");
+    let mut s = Scenario::builtin("task2-bmode.toml").expect("built-in scenario");
     let MeasurementSpec::Bmode { speckle: sp, .. } = &mut s.measurement else {
         panic!("task2-bmode measures from B-mode frames");
     };
@@ -59,11 +55,7 @@ fn task2_on_speckle_free_frames_arrives() {
 
 /// The built-in scenario `file` with the scatterer phantom `seed`.
 fn with_phantom(file: &str, seed: u64) -> Scenario {
-    let (name, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == file)
-        .expect("built-in scenario");
-    let mut s = Scenario::from_toml(name, text).expect("valid scenario");
+    let mut s = Scenario::builtin(file).expect("built-in scenario");
     let MeasurementSpec::Bmode { seed: sd, .. } = &mut s.measurement else {
         panic!("{file} measures from B-mode frames");
     };

@@ -6,15 +6,11 @@ use std::net::TcpListener;
 
 use sonoservo_node::scanner::{Scanner, ScannerOptions};
 use sonoservo_node::{Node, NodeOptions};
-use sonoservo_sim::scenario::builtin;
+
 use sonoservo_sim::{Scenario, run};
 
 fn scenario(name: &str) -> Scenario {
-    let (file, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == name)
-        .expect("built-in scenario");
-    Scenario::from_toml(file, text).expect("valid scenario")
+    Scenario::builtin(name).expect("built-in scenario")
 }
 
 /// The run over TCP (lockstep) and its final probe pose as the scanner

@@ -390,32 +390,15 @@ fn bmode_sweeps_register_random_eggs() {
 #[test]
 #[ignore]
 fn the_servo_on_a_registered_model_ends_near_the_true_desired_view() {
-    use sonoservo_geometry::pose::rpy_from_rotation;
-    use sonoservo_sim::scenario::{EggSpec, ModelSpec, PoseSpec, builtin};
+    use sonoservo_sim::scenario::{EggSpec, ModelSpec, PoseSpec};
     use sonoservo_sim::{Outcome, Scenario, run};
     let (egg, b_m_o) = (Egg::paper(), o_m_b().inverse());
     let views = bmode_views(&egg, &b_m_o, &desired_pose(), 0);
     let r = register(&views, None, &RegistrationOptions::default()).unwrap();
-    let (file, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task2-bmode.toml")
-        .unwrap();
-    let mut sc = Scenario::from_toml(file, text).unwrap();
-    // The file's units: cm and degrees.
-    let o_m_b_reg = r.b_m_o.inverse();
-    let t = o_m_b_reg.translation.vector * 100.0;
-    let rpy = rpy_from_rotation(&o_m_b_reg.rotation).map(f64::to_degrees);
+    let mut sc = Scenario::builtin("task2-bmode.toml").unwrap();
     sc.model = Some(ModelSpec {
-        egg: Some(EggSpec {
-            a: r.egg.a() * 100.0,
-            b: r.egg.b() * 100.0,
-            c: r.egg.c() * 100.0,
-            d: r.egg.d() * 100.0,
-        }),
-        object: Some(PoseSpec {
-            translation: [t.x, t.y, t.z],
-            rpy: [rpy.x, rpy.y, rpy.z],
-        }),
+        egg: Some(EggSpec::from_egg(&r.egg, &sc.units)),
+        object: Some(PoseSpec::from_isometry(&r.b_m_o.inverse(), &sc.units)),
     });
     // The scenario's on-line contour estimator, started from the
     // registered pose: the frames, through it, say where the egg is.

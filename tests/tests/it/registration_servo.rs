@@ -3,32 +3,11 @@
 //! then task 2 on B-mode frames of the true egg, with the registered model
 //! (`docs/registration.md`).
 
-use nalgebra::Isometry3;
 use sonoservo_estimation::{RegistrationOptions, register};
-use sonoservo_geometry::pose::rpy_from_rotation;
-use sonoservo_sim::scenario::{EggSpec, MeasurementSpec, ModelSpec, PoseSpec, builtin};
+use sonoservo_sim::scenario::{EggSpec, MeasurementSpec, ModelSpec, PoseSpec};
 use sonoservo_sim::{Outcome, Rng, Scenario, run};
 
 use crate::registration::{bmode_views, random_case};
-
-/// A pose in the scenario file's units (cm, degrees).
-fn spec(m: &Isometry3<f64>) -> PoseSpec {
-    let t = m.translation.vector * 100.0;
-    let r = rpy_from_rotation(&m.rotation).map(f64::to_degrees);
-    PoseSpec {
-        translation: [t.x, t.y, t.z],
-        rpy: [r.x, r.y, r.z],
-    }
-}
-
-fn egg_spec(e: &sonoservo_geometry::Egg) -> EggSpec {
-    EggSpec {
-        a: e.a() * 100.0,
-        b: e.b() * 100.0,
-        c: e.c() * 100.0,
-        d: e.d() * 100.0,
-    }
-}
 
 /// 20 random eggs, object poses and desired views; task 2's start from each
 /// view; the phantom of the seed. Prints each run and the counts (about
@@ -36,11 +15,7 @@ fn egg_spec(e: &sonoservo_geometry::Egg) -> EggSpec {
 #[test]
 #[ignore]
 fn the_servo_on_registered_random_eggs() {
-    let (file, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task2-bmode.toml")
-        .unwrap();
-    let base = Scenario::from_toml(file, text).unwrap();
+    let base = Scenario::builtin("task2-bmode.toml").unwrap();
     let (mut runs, mut goal, mut near) = (0, 0, 0);
     for seed in 1..=20u64 {
         let mut rng = Rng::new(seed);
@@ -52,15 +27,16 @@ fn the_servo_on_registered_random_eggs() {
         }
         let r = register(&views, None, &RegistrationOptions::default()).unwrap();
         let mut sc = base.clone();
-        sc.egg = egg_spec(&egg);
-        sc.object = spec(&b_m_o.inverse());
-        sc.desired = spec(&s_m_o);
+        let u = sc.units;
+        sc.egg = EggSpec::from_egg(&egg, &u);
+        sc.object = PoseSpec::from_isometry(&b_m_o.inverse(), &u);
+        sc.desired = PoseSpec::from_isometry(&s_m_o, &u);
         if let MeasurementSpec::Bmode { seed: s, .. } = &mut sc.measurement {
             *s = seed;
         }
         sc.model = Some(ModelSpec {
-            egg: Some(egg_spec(&r.egg)),
-            object: Some(spec(&r.b_m_o.inverse())),
+            egg: Some(EggSpec::from_egg(&r.egg, &u)),
+            object: Some(PoseSpec::from_isometry(&r.b_m_o.inverse(), &u)),
         });
         sc.estimation.initial = sc.model.and_then(|m| m.object);
         let Ok(done) = run(&sc, |_| {}) else {

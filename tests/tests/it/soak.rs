@@ -4,7 +4,7 @@
 
 use std::num::NonZeroUsize;
 
-use sonoservo_sim::scenario::{MeasurementSpec, Positive, builtin};
+use sonoservo_sim::scenario::{MeasurementSpec, Positive};
 use sonoservo_sim::trace::TRACE_CAPACITY;
 use sonoservo_sim::{Record, Scenario, run};
 use sonoservo_tests::peak_heap;
@@ -17,8 +17,7 @@ use sonoservo_tests::peak_heap;
 const HEAP_BOUND: usize = 4 << 20;
 
 fn scenario(file: &str, steps: usize) -> Scenario {
-    let (name, text) = builtin().into_iter().find(|(n, _)| *n == file).unwrap();
-    let mut s = Scenario::from_toml(name, text).unwrap();
+    let mut s = Scenario::builtin(file).unwrap();
     s.control.max_iterations = NonZeroUsize::new(steps).unwrap();
     // Never converged: the run lasts every step.
     s.control.convergence = Positive(1e-300);

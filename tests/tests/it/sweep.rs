@@ -1,7 +1,7 @@
 //! The Monte-Carlo sweep of the convergence basin, small.
 
 use sonoservo_sim::Scenario;
-use sonoservo_sim::scenario::builtin;
+
 use sonoservo_sim::sweep::{
     Class, SweepSpec, counts, csv, rate_by_size, starts, success_rate, sweep,
 };
@@ -20,11 +20,7 @@ fn sweep_is_reproducible_and_classifies_every_start() {
         a.iter()
             .all(|s| s.translation <= 0.02 && s.rotation <= 20f64.to_radians() + 1e-12)
     );
-    let (name, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task1-esm.toml")
-        .unwrap();
-    let base = Scenario::from_toml(name, text).unwrap();
+    let base = Scenario::builtin("task1-esm.toml").unwrap();
     let results = sweep(&base, &a).unwrap();
     assert_eq!(results.len(), 12);
     assert_eq!(counts(&results).iter().map(|c| c.1).sum::<usize>(), 12);
@@ -56,11 +52,7 @@ fn sweep_is_reproducible_and_classifies_every_start() {
 /// all.
 #[test]
 fn the_robust_method_arrives_from_99_percent_of_the_basin() {
-    let (name, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task3-robust.toml")
-        .unwrap();
-    let mut sc = Scenario::from_toml(name, text).unwrap();
+    let mut sc = Scenario::builtin("task3-robust.toml").unwrap();
     sc.control.max_iterations = std::num::NonZeroUsize::new(1000).unwrap();
     if let sonoservo_sim::scenario::MeasurementSpec::NoisyContour { noise_px, .. } =
         &mut sc.measurement
@@ -99,11 +91,7 @@ fn random_views_are_reproducible_and_the_safe_defaults_hold_every_twist() {
         ..RandomViewSpec::default()
     };
     let views = random_views(&spec).unwrap();
-    let (name, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == "task1-esm.toml")
-        .unwrap();
-    let paper = Scenario::from_toml(name, text).unwrap();
+    let paper = Scenario::builtin("task1-esm.toml").unwrap();
     let mut safe = paper.clone();
     safe.control.limits = None;
     safe.control.acceleration = None;
@@ -157,8 +145,7 @@ fn the_planned_path_arrives_where_the_direct_law_does_not() {
     })
     .unwrap();
     let load = |file: &str| {
-        let (name, text) = builtin().into_iter().find(|(n, _)| *n == file).unwrap();
-        let mut s = Scenario::from_toml(name, text).unwrap();
+        let mut s = Scenario::builtin(file).unwrap();
         s.control.limits = None;
         s.control.acceleration = None;
         s.control.max_iterations = std::num::NonZeroUsize::new(1000).unwrap();

@@ -3,11 +3,7 @@
 use sonoservo_sim::{Outcome, Run, Scenario, run, scenario::builtin};
 
 fn scenario(file: &str) -> Scenario {
-    let (name, text) = builtin()
-        .into_iter()
-        .find(|(n, _)| *n == file)
-        .expect("built-in scenario");
-    Scenario::from_toml(name, text).expect("valid scenario")
+    Scenario::builtin(file).expect("built-in scenario")
 }
 
 fn go(file: &str) -> Run {

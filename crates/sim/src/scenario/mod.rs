@@ -55,6 +55,16 @@ pub struct Scenario {
 }
 
 impl Scenario {
+    /// The built-in scenario `file` (a name of [`builtin`], such as
+    /// `"task2-bmode.toml"`), parsed; an error for an unknown name.
+    pub fn builtin(file: &str) -> Result<Self, SimError> {
+        let (name, text) = builtin()
+            .into_iter()
+            .find(|(n, _)| *n == file)
+            .ok_or_else(|| SimError::Invalid(format!("no built-in scenario {file}")))?;
+        Self::from_toml(name, text)
+    }
+
     /// Parses TOML text; `origin` names it in errors.
     pub fn from_toml(origin: &str, text: &str) -> Result<Self, SimError> {
         let mut s: Scenario = toml::from_str(text).map_err(|e| SimError::Scenario {
@@ -235,4 +245,19 @@ pub fn builtin() -> Vec<(&'static str, &'static str)> {
             include_str!("../../scenarios/task2-bmode-convex.toml"),
         ),
     ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn builtin_scenarios_parse_by_name_and_unknown_names_are_errors() {
+        for (name, _) in builtin() {
+            let s = Scenario::builtin(name).unwrap();
+            assert!(!s.name.is_empty(), "{name}");
+        }
+        let err = Scenario::builtin("task9.toml").unwrap_err().to_string();
+        assert!(err.contains("task9.toml"), "{err}");
+    }
 }

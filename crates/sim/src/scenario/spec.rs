@@ -136,6 +136,16 @@ pub struct PoseSpec {
 }
 
 impl PoseSpec {
+    /// `m` (SI) in the units `u`: the inverse of [`PoseSpec::to_isometry`].
+    pub fn from_isometry(m: &Isometry3<f64>, u: &Units) -> Self {
+        let t = m.translation.vector / u.length.metres();
+        let r = sonoservo_geometry::pose::rpy_from_rotation(&m.rotation) / u.angle.radians();
+        Self {
+            translation: [t.x, t.y, t.z],
+            rpy: [r.x, r.y, r.z],
+        }
+    }
+
     /// The pose in SI units.
     pub fn to_isometry(&self, u: &Units) -> Isometry3<f64> {
         pose_from_rpy(
@@ -157,6 +167,19 @@ pub struct EggSpec {
     pub c: f64,
     /// Asymmetry.
     pub d: f64,
+}
+
+impl EggSpec {
+    /// `egg` (SI) in the units `u`.
+    pub fn from_egg(egg: &sonoservo_geometry::Egg, u: &Units) -> Self {
+        let k = u.length.metres();
+        Self {
+            a: egg.a() / k,
+            b: egg.b() / k,
+            c: egg.c() / k,
+            d: egg.d() / k,
+        }
+    }
 }
 
 /// What the servo knows of the object when it is not the truth (a
