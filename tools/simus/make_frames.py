@@ -184,6 +184,8 @@ def main():
     p.add_argument("--width", type=float, default=None, help="lateral field, m (default: the aperture)")
     p.add_argument("--db-thresh", type=float, default=None, help="SIMUS's spectral threshold, dB (default -100)")
     p.add_argument("--element-splitting", type=int, default=None, help="SIMUS's sub-elements per element")
+    p.add_argument("--only", nargs="+", default=None,
+                   help="make only these frames (names), in this order; each keeps its seed in the full set")
     args = p.parse_args()
     if args.quick:
         args.path_views, args.random_views = 1, 0
@@ -191,8 +193,14 @@ def main():
     os.makedirs(args.out, exist_ok=True)
     if args.set == "small" and args.width is None:
         args.width = 0.03
-    chosen = small_views(args) if args.set == "small" else views(args)
-    for i, (name, egg, t, rpy) in enumerate(chosen):
+    chosen = list(enumerate(small_views(args) if args.set == "small" else views(args)))
+    if args.only is not None:
+        by_name = {c[1][0]: c for c in chosen}
+        missing = [n for n in args.only if n not in by_name]
+        if missing:
+            p.error(f"no such frames in the set: {missing}")
+        chosen = [by_name[n] for n in args.only]
+    for i, (name, egg, t, rpy) in chosen:
         rng = np.random.default_rng(args.seed * 1000 + i)
         start = time.time()
         img, mapping, n = frame(egg, (rotation_from_rpy(*rpy), t), args, rng)

@@ -32,3 +32,4 @@ mod simus;
 mod soak;
 mod sweep;
 mod tasks;
+mod weak_edges;

@@ -5,14 +5,13 @@
 //! the points' distances to the true section (pixels of the frame), and
 //! the fitted cubic's largest distance from it.
 //!
-//! The goals (an edge on 19 of 20 rays, no gap over 2 ray spacings, the
-//! fitted section within 0.5 mm) are not met on these frames yet
-//! (`docs/bmode.md`); this test holds the extraction to what it does now,
-//! so that a change that makes it worse on them is seen.
+//! The goals, per frame: an edge on 19 of 20 rays, no gap over 2 ray
+//! spacings, median ≤ 1 px, p95 ≤ 3 px, and the section fitted to the
+//! points within 0.5 mm of the true one (along its normals) everywhere.
 
 use std::path::Path;
 
-use nalgebra::{Point2, Vector3};
+use nalgebra::{Point2, Vector2, Vector3};
 use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
 use sonoservo_features::{GradientOneOptions, gradient_one_fit_ordered};
 use sonoservo_geometry::pose::pose_from_rpy;
@@ -45,7 +44,10 @@ fn frames() -> Vec<(String, serde_json::Value)> {
     out
 }
 
-fn measure(name: &str, meta: &serde_json::Value) -> FrameResult {
+/// The extraction on frame `name` by `tracker`: from the section's
+/// interior point if it holds no contour, tracked from its contour if it
+/// does.
+fn measure(name: &str, meta: &serde_json::Value, tracker: &mut ContourTracker) -> FrameResult {
     let f = |v: &serde_json::Value| v.as_f64().unwrap();
     let m = &meta["pixel_mapping"];
     let mapping = PixelMapping::new(f(&m["sx"]), f(&m["sy"]), f(&m["ixc"]), f(&m["iyc"])).unwrap();
@@ -61,16 +63,20 @@ fn measure(name: &str, meta: &serde_json::Value) -> FrameResult {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/simus");
     let frame = read_image(&dir.join(format!("{name}.png"))).unwrap();
     let image = GrayImage::new(frame.width, frame.height, &frame.data).unwrap();
-    let rays = 20;
-    let mut tracker = ContourTracker::new(ExtractOptions {
-        rays,
-        ..ExtractOptions::default()
-    })
-    .unwrap();
-    let centre = section.interior_point();
+    let rays = tracker.options().rays;
+    // The rays' centre: the previous contour's centroid when tracking.
+    let previous = tracker.points();
+    let centre = if previous.is_empty() {
+        section.interior_point()
+    } else {
+        Point2::from(
+            previous.iter().map(|p| p.coords).sum::<Vector2<f64>>() / previous.len() as f64,
+        )
+    };
+    let seed = section.interior_point();
     let points: Vec<Point2<f64>> = tracker
         .find(&image, &mapping, || {
-            Ok::<_, sonoservo_features::FeatureError>(centre)
+            Ok::<_, sonoservo_features::FeatureError>(seed)
         })
         .map(|p| p.to_vec())
         .unwrap_or_default();
@@ -119,10 +125,7 @@ fn measure(name: &str, meta: &serde_json::Value) -> FrameResult {
             truth
                 .points
                 .iter()
-                .map(|c| {
-                    let g = fit.cubic.gradient(c.point.x, c.point.y).norm().max(1e-12);
-                    (fit.cubic.eval(c.point.x, c.point.y) / g).abs()
-                })
+                .map(|c| along_normal_to_zero(&fit.cubic, c.point, c.normal))
                 .fold(0.0, f64::max)
                 * 1e3
         })
@@ -137,24 +140,87 @@ fn measure(name: &str, meta: &serde_json::Value) -> FrameResult {
     }
 }
 
+/// The distance (m) from `p` along the normal `n` to the nearest zero of
+/// `cubic` within 5 mm; 5 mm if there is none (the fitted curve missed
+/// the true one there).
+fn along_normal_to_zero(cubic: &sonoservo_geometry::Cubic, p: Point2<f64>, n: Vector2<f64>) -> f64 {
+    let (reach, h) = (5e-3, 1e-5);
+    let at = |s: f64| cubic.eval(p.x + s * n.x, p.y + s * n.y);
+    let f0 = at(0.0);
+    if f0 == 0.0 {
+        return 0.0;
+    }
+    let mut s = h;
+    while s <= reach {
+        for signed in [s, -s] {
+            if at(signed).signum() != f0.signum() {
+                return s - h / 2.0;
+            }
+        }
+        s += h;
+    }
+    reach
+}
+
+fn tracker(weak_edge_db: f64) -> ContourTracker {
+    ContourTracker::new(ExtractOptions {
+        rays: 20,
+        weak_edge_db,
+        ..ExtractOptions::default()
+    })
+    .unwrap()
+}
+
+fn report(how: &str, r: &FrameResult) {
+    eprintln!(
+        "{} ({how}): {} of 20 rays, widest gap {} rays, median {:.2} px, p95 {:.2} px, fitted section within {:.2} mm",
+        r.name, r.found, r.max_gap_rays, r.median_px, r.p95_px, r.fit_max_mm
+    );
+}
+
+fn assert_goals(how: &str, r: &FrameResult) {
+    assert!(
+        r.found >= 19
+            && r.max_gap_rays <= 2
+            && r.median_px <= 1.0
+            && r.p95_px <= 3.0
+            && r.fit_max_mm <= 0.5,
+        "{} ({how}) misses a goal",
+        r.name
+    );
+}
+
+/// Every frame from a seed (the section's interior point), with the
+/// default extraction and with its first pass alone (`weak_edge_db = 0`,
+/// printed for `docs/bmode.md`); the sweep's frames also tracked, each
+/// from the last one's contour. The goals are asserted for the default.
 #[test]
 fn extraction_on_simus_frames() {
     let all = frames();
     assert!(!all.is_empty(), "no SIMUS frames in tests/data/simus");
     for (name, meta) in &all {
-        let r = measure(name, meta);
-        eprintln!(
-            "{}: {} of 20 rays, widest gap {} rays, median {:.2} px, p95 {:.2} px, fitted section within {:.2} mm",
-            r.name, r.found, r.max_gap_rays, r.median_px, r.p95_px, r.fit_max_mm
+        report("first pass alone", &measure(name, meta, &mut tracker(0.0)));
+        let r = measure(
+            name,
+            meta,
+            &mut tracker(ExtractOptions::default().weak_edge_db),
         );
-        // What the found points do meet: the distance goals.
-        assert!(r.median_px <= 1.0 && r.p95_px <= 3.0, "{}", r.name);
-        // Where they stand against the others (measured: 14 rays, a gap
-        // of 5, 1.57 mm).
-        assert!(
-            r.found >= 14 && r.max_gap_rays <= 5 && r.fit_max_mm < 2.0,
-            "{}",
-            r.name
-        );
+        report("from a seed", &r);
+        assert_goals("from a seed", &r);
+    }
+    let mut along = tracker(ExtractOptions::default().weak_edge_db);
+    let sweep: Vec<_> = all
+        .iter()
+        .filter(|(n, _)| n.starts_with("sweep-"))
+        .collect();
+    for (k, (name, meta)) in sweep.iter().enumerate() {
+        let r = measure(name, meta, &mut along);
+        let how = if k == 0 {
+            "sweep, from a seed"
+        } else {
+            "sweep, tracked"
+        };
+        report(how, &r);
+        assert_goals(how, &r);
     }
 }

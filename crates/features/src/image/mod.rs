@@ -17,6 +17,14 @@
 //!    (the log steepens the dark half); the step in linear intensity does
 //!    not. When tracking, the strip across each ray follows the previous
 //!    contour's shape, so an oblique boundary is not smeared across it.
+//! 3. **Weak edges** (ours, `weak`): a ray left without an edge is
+//!    refined where the other rays (from a seed) or the previous contour
+//!    (tracking) put the boundary, and takes the step found there if its
+//!    contrast is at least [`ExtractOptions::weak_edge_db`]; from a seed,
+//!    a point far off the others' shape is dropped first. A boundary's
+//!    contrast changes along it in real images (measured on SIMUS frames:
+//!    3–4 dB on one arc, 8–11 dB on the other), and one ray's gradient
+//!    does not tell a faint arc from speckle.
 //!
 //! A control loop keeps one [`ContourExtractor`], which makes the look-up
 //! tables and working arrays once; [`extract_contour`] and
@@ -24,7 +32,8 @@
 //!
 //! Files by concern: `gray` (the image and its sampling), `options`,
 //! `extractor` (the entry points), `shape` (the previous contour's shape),
-//! `rays` (the search and the refinement), `edge` (the step models and the
+//! `rays` (the search and the refinement), `weak` (the second pass for
+//! rays without a clear edge), `edge` (the step models and the
 //! speckle likelihood), `tests`.
 
 use crate::error::FeatureError;
@@ -38,6 +47,7 @@ mod shape;
 #[cfg(test)]
 mod tests;
 mod tracker;
+mod weak;
 
 use self::extractor::*;
 pub use self::extractor::{ContourExtractor, extract_contour, track_contour};

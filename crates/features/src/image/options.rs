@@ -51,6 +51,13 @@ pub struct ExtractOptions {
     /// boundary oblique to the ray stays at one offset across the strip.
     /// Default true.
     pub follow_contour: bool,
+    /// A ray whose strongest gradient is below [`Self::min_gradient`] is
+    /// refined once more where the other rays (or, tracking, the previous
+    /// contour) put the boundary, and takes the step found there if it is
+    /// within [`Self::track_band`] of that and at least this contrast, dB
+    /// (outside over inside, strip-averaged linear intensity). 0 turns
+    /// this second pass off. Default 2 dB.
+    pub weak_edge_db: f64,
 }
 
 impl Default for ExtractOptions {
@@ -67,6 +74,7 @@ impl Default for ExtractOptions {
             refine_strip: 4.0e-3,
             dynamic_range_db: 50.0,
             follow_contour: true,
+            weak_edge_db: 2.0,
         }
     }
 }
@@ -132,6 +140,13 @@ impl ExtractOptions {
                 "refine_strip",
                 self.refine_strip,
                 "non-negative, at most 256 steps",
+            );
+        }
+        if !(self.weak_edge_db >= 0.0 && self.weak_edge_db.is_finite()) {
+            return bad(
+                "weak_edge_db",
+                self.weak_edge_db,
+                "0 (off) or positive, finite",
             );
         }
         if !(self.dynamic_range_db >= 0.0 && self.dynamic_range_db <= 200.0) {

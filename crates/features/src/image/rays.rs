@@ -144,7 +144,7 @@ impl<'i, 'a> Rays<'i, 'a> {
                 }
             }
         }
-        Ok(found)
+        Ok(self.complete_from_shape(centre, points, found))
     }
 
     /// [`track_contour`] once the options are checked.
@@ -194,6 +194,9 @@ impl<'i, 'a> Rays<'i, 'a> {
                 found += 1;
             }
         }
+        let found = self.weak_rays(&centre, points, found, &shape, opts.track_band, |dir| {
+            polygon_crossing(previous, &centre, dir)
+        });
         Ok(found)
     }
 
@@ -271,6 +274,20 @@ impl<'i, 'a> Rays<'i, 'a> {
         t0: f64,
         shape: &Shape,
     ) -> Option<f64> {
+        self.refine_with_contrast(centre, dir, t0, shape)
+            .map(|(t, _)| t)
+    }
+
+    /// [`Self::refine`] and the fitted step's contrast: the outside level
+    /// over the inside one (linear intensity, or grey levels when the
+    /// display is not undone) on the final window.
+    pub(super) fn refine_with_contrast(
+        &mut self,
+        centre: &Point2<f64>,
+        dir: &Vector2<f64>,
+        t0: f64,
+        shape: &Shape,
+    ) -> Option<(f64, f64)> {
         let o = self.opts;
         // Samples every step along the ray (the likelihood fit is
         // continuous) and every 0.4 mm across it: the lateral speckle is
@@ -339,12 +356,14 @@ impl<'i, 'a> Rays<'i, 'a> {
         let k2 = step_split(&cum[..], lo, hi)?;
         // Then the blurred step by quasi-likelihood on the same window.
         let (lo, hi) = (k2.saturating_sub(m), (k2 + m + 1).min(n));
+        let inside = (cum[k2] - cum[lo]) / (k2 - lo) as f64;
+        let outside = (cum[hi] - cum[k2]) / (hi - k2) as f64;
         let per = (2 * strip + 1) as f64;
         for v in profile.iter_mut().take(hi).skip(lo) {
             *v /= per;
         }
         let at = blurred_step(&profile[..hi], lo, hi, k2, 4.0, &mut cdf[..], &mut pdf[..])
             .unwrap_or(k2 as f64 - 0.5);
-        Some(t_first + at * h)
+        Some((t_first + at * h, outside / inside))
     }
 }

@@ -30,8 +30,13 @@ impl Shape {
     /// as the points allow (two points per harmonic and one more), the
     /// circle if the fit fails.
     pub(super) fn fit(points: &[Point2<f64>], centre: &Point2<f64>) -> Self {
+        Self::fit_up_to(points, centre, SHAPE_HARMONICS)
+    }
+
+    /// [`Self::fit`] with at most `max` harmonics.
+    pub(super) fn fit_up_to(points: &[Point2<f64>], centre: &Point2<f64>, max: usize) -> Self {
         const HUBER: f64 = 0.5e-3;
-        let harmonics = ((points.len().saturating_sub(1)) / 2).min(SHAPE_HARMONICS);
+        let harmonics = ((points.len().saturating_sub(1)) / 2).min(max.min(SHAPE_HARMONICS));
         let mut shape = Self::CIRCLE;
         for pass in 0..4 {
             let weight = |u: &Vector2<f64>, r: f64| {
@@ -121,6 +126,11 @@ impl Shape {
             (s, c) = (s * u.x + c * u.y, c * u.x - s * u.y);
         }
         v
+    }
+
+    /// The radius along the unit direction `u`.
+    pub(super) fn radius(&self, u: &Vector2<f64>) -> f64 {
+        self.cos[0] + self.relative_radius(u)
     }
 
     /// The radius along the unit direction `u = (cos φ, sin φ)`, less its

@@ -232,3 +232,60 @@ fn strips_along_the_previous_contour_beat_arcs_on_oblique_edges() {
         "RMS error: arcs {arc}, shaped strips {shaped} (m; measured 5.7e-4, 1.0e-4)"
     );
 }
+
+/// A dark disc of radius 1 cm, 10.5 dB below the background, except where
+/// the background above y = 3 mm is 6.5 dB darker (a brightness that
+/// changes with depth): there the boundary is only 4 dB, as the faint arc
+/// of a SIMUS frame, and its gradient along one ray (6.7 grey levels per
+/// mm, smoothed as the search does) is below
+/// [`ExtractOptions::min_gradient`], so the strongest-gradient search
+/// drops the upper rays; the second pass finds them where the rest of the
+/// contour puts the boundary, from a seed and tracking.
+#[test]
+fn the_second_pass_finds_a_faint_arc() {
+    let map = PixelMapping::new(1e-4, -1e-4, 200.0, 200.0).unwrap();
+    let phi = |x: f64| 0.5 * (1.0 + erf(x / std::f64::consts::SQRT_2));
+    let data: Vec<u8> = (0..400 * 400)
+        .map(|i| {
+            let p = map.to_metric(&Point2::new((i % 400) as f64, (i / 400) as f64));
+            let outside = if p.y > 0.003 { 10f64.powf(-0.65) } else { 1.0 };
+            let intensity = 0.09 + (outside - 0.09) * phi((p.coords.norm() - 0.01) / 0.6e-3);
+            ((10.0 * intensity.log10() + 50.0) / 50.0 * 255.0).round() as u8
+        })
+        .collect();
+    let image = GrayImage::new(400, 400, &data).unwrap();
+    let seed = Point2::new(0.0, -0.002);
+    let off = ExtractOptions {
+        weak_edge_db: 0.0,
+        ..ExtractOptions::default()
+    };
+    let mut pts = [Point2::origin(); 20];
+    let without = extract_contour(&image, &map, &seed, &off, &mut pts).unwrap();
+    assert!(without <= 13, "{without} rays without the second pass");
+    let on = ExtractOptions::default();
+    let n = extract_contour(&image, &map, &seed, &on, &mut pts).unwrap();
+    assert_eq!(n, 20);
+    // Within 2 px; the worst (measured 0.18 mm) are the rays by the
+    // backgrounds' seam, whose strips straddle both.
+    let worst = pts
+        .iter()
+        .map(|p| (p.coords.norm() - 0.01).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.2e-3, "from a seed: {worst} m off");
+    // Tracking from a contour 1 mm too large.
+    let previous: Vec<Point2<f64>> = (0..20)
+        .map(|k| Point2::from(ray_direction(k, 20) * 0.011))
+        .collect();
+    let tracked = track_contour(&image, &map, &previous, &off, &mut pts).unwrap();
+    assert!(
+        tracked <= 13,
+        "{tracked} rays tracked without the second pass"
+    );
+    let n = track_contour(&image, &map, &previous, &on, &mut pts).unwrap();
+    assert_eq!(n, 20);
+    let worst = pts
+        .iter()
+        .map(|p| (p.coords.norm() - 0.01).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 0.2e-3, "tracked: {worst} m off");
+}
