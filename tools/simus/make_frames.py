@@ -37,6 +37,11 @@ def rotation_from_rpy(roll, pitch, yaw):
     return rz @ ry @ rx
 
 
+def rpy_from_rotation(r):
+    """The roll, pitch, yaw of R = Rz(yaw)·Ry(pitch)·Rx(roll)."""
+    return (math.atan2(r[2, 1], r[2, 2]), math.asin(-max(-1.0, min(1.0, r[2, 0]))), math.atan2(r[1, 0], r[0, 0]))
+
+
 def egg_value(egg, p):
     """Eq. 5 at object points p (3×N): < 0 inside."""
     a, b, c, d = egg
@@ -160,6 +165,27 @@ def small_views(args):
         elif fits(egg, t, r):
             out.append((f"lesion-{eggs}", egg, t, r))
             eggs += 1
+    # The sweep's egg seen from other orientations, the plane turned about
+    # the lateral axis (out of plane) or the beam axis, through the
+    # section's centre, for an estimator that needs more than parallel
+    # planes: after every other frame, so the set's seeds do not change.
+    if args.tilt_views and args.sweep_views:
+        _, egg, t0, r0 = out[0]
+        rot0 = rotation_from_rpy(*r0)
+        ins = inside(egg, (rot0, t0), xs.ravel(), -zs.ravel())
+        c = np.array([xs.ravel()[ins].mean(), -zs.ravel()[ins].mean(), 0.0])
+        turns = [("x", 10.0), ("x", -10.0), ("y", 15.0), ("y", -15.0), ("x", 20.0), ("y", 30.0)]
+        k = 0
+        for axis, angle in turns[: args.tilt_views]:
+            a = math.radians(angle)
+            q = rotation_from_rpy(a, 0, 0) if axis == "x" else rotation_from_rpy(0, a, 0)
+            # The probe turned by q about c: s'Mo = q⁻¹·(sMo − c) + c.
+            rot = q.T @ rot0
+            t = q.T @ (t0 - c) + c
+            r = np.array(rpy_from_rotation(rot))
+            if fits(egg, t, r):
+                k += 1
+                out.append((f"tilt-{k}", egg, t, r))
     return out
 
 
@@ -181,6 +207,8 @@ def main():
                    help="paper: the paper's egg and random eggs (wider than the L11-5v's aperture); "
                         "small: 1-2 cm lesions that fit it, a sweep and other eggs")
     p.add_argument("--sweep-views", type=int, default=4)
+    p.add_argument("--tilt-views", type=int, default=0,
+                   help="--set small: the sweep's egg from up to 6 other orientations (tilt-1, ...)")
     p.add_argument("--width", type=float, default=None, help="lateral field, m (default: the aperture)")
     p.add_argument("--db-thresh", type=float, default=None, help="SIMUS's spectral threshold, dB (default -100)")
     p.add_argument("--element-splitting", type=int, default=None, help="SIMUS's sub-elements per element")

@@ -262,14 +262,22 @@ pub fn measurement(scenario: &Scenario) -> Result<Measurement, SimError> {
             speckle,
             convex,
             depth_gain_db,
+            psf,
+            inside_echogenicity,
         } => {
+            let k = scenario.units.length.metres();
+            let default = BModeOptions::default();
             // Frames are identical on one core or all; all is faster.
             let synth = BMode::new(BModeOptions {
                 seed,
                 speckle,
                 depth_gain_db,
                 convex: convex.then(crate::bmode::ConvexArray::default),
-                ..BModeOptions::default()
+                axial_sigma: psf.map_or(default.axial_sigma, |p| p.axial.0 * k),
+                lateral_sigma: psf.map_or(default.lateral_sigma, |p| p.lateral.0 * k),
+                inside_echogenicity: inside_echogenicity
+                    .map_or(default.inside_echogenicity, |e| e.0),
+                ..default
             })?
             .with_all_cores();
             Measurement::image(

@@ -253,3 +253,45 @@ fn a_mistyped_iteration_count_is_refused_on_its_line() {
         .to_string();
     assert!(e.contains("a=1e-302 m") && !e.contains("00000"), "{e}");
 }
+
+/// The B-mode synthesiser's keys, on `task2-bmode.toml` (parsed, not run:
+/// a run renders frames): out-of-range values are refused in one line,
+/// the range's ends accepted as the table in `docs/reliability.md` says.
+#[test]
+fn the_bmode_keys_refuse_values_out_of_their_ranges() {
+    let text = base("task2-bmode.toml");
+    let psf = |a: &str, l: &str| format!("{{ axial = {a}, lateral = {l} }}");
+    let refused = [
+        ("psf", psf("0", "0.01")),
+        ("psf", psf("0.01", "-1")),
+        ("psf", psf("nan", "0.01")),
+        ("psf", psf("1.5", "0.01")),
+        ("psf", psf("0.01", "inf")),
+        ("psf", "{ axial = 0.01 }".to_string()),
+        ("inside_echogenicity", "0".into()),
+        ("inside_echogenicity", "1.5".into()),
+        ("inside_echogenicity", "nan".into()),
+        ("depth_gain_db", "101".into()),
+        ("depth_gain_db", "nan".into()),
+    ];
+    for (key, value) in &refused {
+        let t = set(&text, "measurement", key, value);
+        let message = Scenario::from_toml("case", &t)
+            .err()
+            .unwrap_or_else(|| panic!("{key} = {value} was accepted"))
+            .to_string();
+        assert!(!message.contains('\n'), "{key} = {value}: {message}");
+    }
+    for (key, value) in [
+        ("psf", psf("1.0", "0.0075")),
+        ("inside_echogenicity", "1.0".into()),
+        ("inside_echogenicity", "0.01".into()),
+        ("depth_gain_db", "-100".into()),
+    ] {
+        let t = set(&text, "measurement", key, &value);
+        assert!(
+            Scenario::from_toml("case", &t).is_ok(),
+            "{key} = {value} refused"
+        );
+    }
+}

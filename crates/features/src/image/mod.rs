@@ -54,4 +54,4 @@ pub use self::extractor::{ContourExtractor, extract_contour, track_contour};
 pub use self::gray::GrayImage;
 pub use self::options::ExtractOptions;
 pub use self::tracker::{ContourTracker, MAX_RAYS};
-use self::{edge::*, rays::*, shape::*};
+use self::{edge::*, rays::*, shape::*, weak::*};

@@ -194,9 +194,14 @@ impl<'i, 'a> Rays<'i, 'a> {
                 found += 1;
             }
         }
-        let found = self.weak_rays(&centre, points, found, &shape, opts.track_band, |dir| {
-            polygon_crossing(previous, &centre, dir)
-        });
+        let found = self.weak_rays(
+            &centre,
+            points,
+            found,
+            &shape,
+            opts.track_band,
+            Expect::Contour(previous),
+        );
         Ok(found)
     }
 

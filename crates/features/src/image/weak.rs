@@ -10,19 +10,27 @@
 //! boundary, the step stands out of the speckle again, but only where the
 //! boundary is known to be, so the second pass looks only there.
 
-use nalgebra::{Point2, Vector2};
+use nalgebra::Point2;
 
 use super::*;
+
+/// Where the boundary is expected on a ray without a point.
+pub(super) enum Expect<'p> {
+    /// Where the ray crosses this contour (tracking: the previous one).
+    Contour(&'p [Point2<f64>]),
+    /// Where the shape puts it.
+    Shape,
+}
 
 impl Rays<'_, '_> {
     /// Completes `points[..found]` (the contour points of the rays that
     /// found an edge, in ray order, on rays from `centre`): each ray
-    /// without a point, where `predict` gives the boundary's distance
-    /// along it, is refined there ([`Self::refine_with_contrast`], strips
-    /// bent along `shape`) and takes the step if it lies within
-    /// `tolerance` (m) of the prediction and is at least
-    /// [`ExtractOptions::weak_edge_db`] of contrast. Returns the new count;
-    /// the points stay in ray order. `points` holds at least `opts.rays`.
+    /// without a point, where `expect` puts the boundary on it, is
+    /// refined there ([`Self::refine_with_contrast`], strips bent along
+    /// `shape`) and takes the step if it lies within `tolerance` (m) of
+    /// that and is at least [`ExtractOptions::weak_edge_db`] of contrast.
+    /// Returns the new count; the points stay in ray order. `points`
+    /// holds at least `opts.rays`.
     pub(super) fn weak_rays(
         &mut self,
         centre: &Point2<f64>,
@@ -30,7 +38,7 @@ impl Rays<'_, '_> {
         found: usize,
         shape: &Shape,
         tolerance: f64,
-        predict: impl Fn(&Vector2<f64>) -> Option<f64>,
+        expect: Expect<'_>,
     ) -> usize {
         let opts = self.opts;
         let rays = opts.rays;
@@ -55,7 +63,11 @@ impl Rays<'_, '_> {
                 continue;
             }
             let dir = ray_direction(k, rays);
-            let Some(r) = predict(&dir).filter(|r| *r > 0.0 && *r < opts.max_radius) else {
+            let expected = match expect {
+                Expect::Contour(contour) => polygon_crossing(contour, centre, &dir),
+                Expect::Shape => Some(shape.radius(&dir)),
+            };
+            let Some(r) = expected.filter(|r| *r > 0.0 && *r < opts.max_radius) else {
                 continue;
             };
             if let Some((t, ratio)) = self.refine_with_contrast(centre, &dir, r, shape)
@@ -74,17 +86,17 @@ impl Rays<'_, '_> {
         }
         count
     }
-}
 
-impl Rays<'_, '_> {
-    /// [`Self::extract`]'s second pass, in two rounds (the first shrinks
-    /// the gaps, so the second's shape may take more harmonics): the shape
-    /// of the points found, with the harmonics the widest gap allows (a
-    /// harmonic's half period spans it, so the series cannot swing in
-    /// it); once that is all [`SHAPE_HARMONICS`], the points more than
-    /// [`OFF_SHAPE`] off it dropped; then the rays without a point
-    /// completed where the shape puts the boundary. Only with half the
-    /// rays found.
+    /// [`Self::extract`]'s second pass, round after round while it gains
+    /// points: the shape of the points found, with the harmonics the
+    /// widest run of rays without a point allows (a harmonic's half
+    /// period spans it, so the series cannot swing in it); the points more
+    /// than [`OFF_SHAPE`] off it dropped once that is all
+    /// [`SHAPE_HARMONICS`], more than the tracking band before; then the
+    /// rays without a point searched where the shape puts the boundary,
+    /// within the same distance. Each round's points narrow the runs, so
+    /// the next shape may take more harmonics. Only with half the rays
+    /// found.
     pub(super) fn complete_from_shape(
         &mut self,
         centre: &Point2<f64>,
@@ -95,22 +107,27 @@ impl Rays<'_, '_> {
         if !(self.opts.weak_edge_db > 0.0 && self.opts.refine_window > 0.0) {
             return found;
         }
-        for _ in 0..2 {
+        for _ in 0..rays {
             if 2 * found < rays {
                 break;
             }
             let gap = widest_gap(&points[..found], centre, rays);
             let harmonics = rays / (2 * gap).max(1);
             let shape = Shape::fit_up_to(&points[..found], centre, harmonics);
+            // A shape with fewer harmonics bends less than the boundary:
+            // it is trusted only to the tracking band.
             let tolerance = if harmonics >= SHAPE_HARMONICS {
-                found = drop_off_shape(points, found, centre, &shape);
                 OFF_SHAPE
             } else {
                 self.opts.track_band
             };
-            found = self.weak_rays(centre, points, found, &shape, tolerance, |dir| {
-                Some(shape.radius(dir))
-            });
+            let kept = drop_off_shape(points, found, centre, &shape, tolerance);
+            let now = self.weak_rays(centre, points, kept, &shape, tolerance, Expect::Shape);
+            let settled = now == found;
+            found = now;
+            if settled {
+                break;
+            }
         }
         found
     }
@@ -122,19 +139,20 @@ impl Rays<'_, '_> {
 /// faint arc 1.26 mm out.
 const OFF_SHAPE: f64 = 1.0e-3;
 
-/// Keeps the points of `points[..found]` within [`OFF_SHAPE`] of `shape`
-/// (in order); returns how many.
+/// Keeps the points of `points[..found]` within `tolerance` (m) of
+/// `shape` (in order); returns how many.
 fn drop_off_shape(
     points: &mut [Point2<f64>],
     found: usize,
     centre: &Point2<f64>,
     shape: &Shape,
+    tolerance: f64,
 ) -> usize {
     let mut kept = 0;
     for j in 0..found {
         let d = points[j] - centre;
         let r = d.norm();
-        if r > 0.0 && (r - shape.radius(&(d / r))).abs() <= OFF_SHAPE {
+        if r > 0.0 && (r - shape.radius(&(d / r))).abs() <= tolerance {
             points[kept] = points[j];
             kept += 1;
         }

@@ -183,7 +183,13 @@ impl Scenario {
                 true,
             ));
         }
-        if let MeasurementSpec::Bmode { depth_gain_db, .. } = &self.measurement {
+        if let MeasurementSpec::Bmode {
+            depth_gain_db,
+            psf,
+            inside_echogenicity,
+            ..
+        } = &self.measurement
+        {
             v.push((
                 "measurement.depth_gain_db",
                 depth_gain_db.abs(),
@@ -191,6 +197,14 @@ impl Scenario {
                 100.0,
                 true,
             ));
+            // Up to 1 cm: wider is no longer an image of a section.
+            if let Some(p) = psf {
+                v.push(("measurement.psf.axial", p.axial.0 * k, 0.0, 0.01, false));
+                v.push(("measurement.psf.lateral", p.lateral.0 * k, 0.0, 0.01, false));
+            }
+            if let Some(e) = inside_echogenicity {
+                v.push(("measurement.inside_echogenicity", e.0, 0.0, 1.0, false));
+            }
         }
         if let MeasurementSpec::NoisyContour {
             rays,

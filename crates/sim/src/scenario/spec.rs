@@ -526,7 +526,25 @@ pub enum MeasurementSpec {
         /// frame, dB (`BModeOptions::depth_gain_db`; default 0).
         #[serde(default)]
         depth_gain_db: f64,
+        /// The point-spread function's σ, in the file's length unit
+        /// (default `BModeOptions`': 0.15 mm axial, 0.4 mm lateral).
+        #[serde(default)]
+        psf: Option<PsfSpec>,
+        /// The scattering amplitude inside the egg relative to outside,
+        /// in (0, 1] (`BModeOptions::inside_echogenicity`; default 0.3).
+        #[serde(default)]
+        inside_echogenicity: Option<Positive>,
     },
+}
+
+/// `measurement.psf`: the σ of the synthesiser's point-spread function.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PsfSpec {
+    /// Along the beam (the pulse envelope).
+    pub axial: Positive,
+    /// Across the beam.
+    pub lateral: Positive,
 }
 
 fn uniform() -> Noise {
