@@ -29,6 +29,7 @@ mod registration_servo;
 mod safety;
 mod scenario_values;
 mod simus;
+mod simus_estimation;
 mod simus_speckle;
 mod soak;
 mod sweep;

@@ -81,7 +81,11 @@ fn sweep(
 /// equivalent descriptions (one surface): `R` and `R·Rx(π)`, and `(b, c)`
 /// swapped with `R·Rx(±π/2)`. The smallest by the rotation error, and
 /// whether `(b, c)` are swapped in it.
-fn errors_swap(r: &Registration, egg: &Egg, b_m_o: &Isometry3<f64>) -> ([f64; 4], f64, f64, bool) {
+pub(crate) fn errors_swap(
+    r: &Registration,
+    egg: &Egg,
+    b_m_o: &Isometry3<f64>,
+) -> ([f64; 4], f64, f64, bool) {
     let rel = |x: f64, y: f64| (x - y).abs() / y;
     let half_pi = std::f64::consts::FRAC_PI_2;
     [
