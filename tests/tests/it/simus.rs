@@ -12,7 +12,7 @@
 use std::path::Path;
 
 use nalgebra::{Isometry3, Point2, Vector2, Vector3};
-use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
+use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage, flatten_depth_gain};
 use sonoservo_features::{GradientOneOptions, gradient_one_fit_ordered};
 use sonoservo_geometry::pose::pose_from_rpy;
 use sonoservo_geometry::{Egg, PixelMapping, Section};
@@ -219,6 +219,19 @@ fn with_gain(frame: &SimusFrame, g: f64) -> SimusFrame {
     }
 }
 
+/// `frame` with its gain's change with depth taken out
+/// (`flatten_depth_gain`).
+fn flattened(frame: &SimusFrame) -> SimusFrame {
+    let image = GrayImage::new(frame.width, frame.height, &frame.data).unwrap();
+    let mut data = vec![0; frame.data.len()];
+    flatten_depth_gain(&image, &mut data).unwrap();
+    SimusFrame {
+        name: frame.name.clone(),
+        data,
+        ..*frame
+    }
+}
+
 /// The goals of coverage: an edge on 19 of 20 rays, no gap over
 /// two ray spacings.
 fn covers(r: &FrameResult) -> bool {
@@ -244,12 +257,16 @@ fn extraction_on_simus_frames() {
     let all = simus_frames();
     assert!(!all.is_empty(), "no SIMUS frames in tests/data/simus");
     let default = ExtractOptions::default().weak_edge_db;
-    let mut results = vec![];
+    let (mut results, mut ramps) = (vec![], vec![]);
     for frame in &all {
         report("first pass alone", &measure(frame, &mut tracker(0.0)));
         let r = measure(frame, &mut tracker(default));
         report("from a seed", &r);
         results.push(("from a seed", r));
+        report(
+            "flattened",
+            &measure(&flattened(frame), &mut tracker(default)),
+        );
         // A display gain from −10 dB at the top to +10 dB at the bottom,
         // and the reverse, on the grey levels (50 dB over 255).
         for (how, gain) in [
@@ -258,10 +275,12 @@ fn extraction_on_simus_frames() {
             ("gain −5 → +5 dB", 10.0),
             ("gain +5 → −5 dB", -10.0),
         ] {
-            report(
-                how,
-                &measure(&with_gain(frame, gain), &mut tracker(default)),
-            );
+            let ramped = with_gain(frame, gain);
+            let r = measure(&ramped, &mut tracker(default));
+            report(how, &r);
+            let f = measure(&flattened(&ramped), &mut tracker(default));
+            report(&format!("{how}, flattened"), &f);
+            ramps.push((r, f));
         }
         for (how, opts) in [
             ("ours, default, from a seed", BModeOptions::default()),
@@ -295,6 +314,21 @@ fn extraction_on_simus_frames() {
             r.max_gap_rays
         );
     }
+    // Under the ramps, flattening the frame first does better on both
+    // counts (measured in docs/bmode.md).
+    let count = |flat: bool, goal: fn(&FrameResult) -> bool| {
+        ramps
+            .iter()
+            .filter(|(r, f)| goal(if flat { f } else { r }))
+            .count()
+    };
+    let (covered, covered_flat) = (count(false, covers), count(true, covers));
+    let (good, good_flat) = (count(false, accurate), count(true, accurate));
+    println!(
+        "under the ramps ({} cases): coverage {covered}, flattened {covered_flat}; accuracy {good}, flattened {good_flat}",
+        ramps.len()
+    );
+    assert!(covered_flat > covered && good_flat > good);
     // Measured: 3 of 7 (lesion-1 and sweep-0 from a seed, sweep-0 along
     // the sweep).
     let good = results.iter().filter(|(_, r)| accurate(r)).count();

@@ -30,7 +30,8 @@
 //! tables and working arrays once; [`extract_contour`] and
 //! [`track_contour`] make them on each call.
 //!
-//! Files by concern: `gray` (the image and its sampling), `options`,
+//! Files by concern: `gray` (the image and its sampling), `flatten` (a
+//! gain that changes with depth, taken out before), `options`,
 //! `extractor` (the entry points), `shape` (the previous contour's shape),
 //! `rays` (the search and the refinement), `weak` (the second pass for
 //! rays without a clear edge), `edge` (the step models and the
@@ -40,6 +41,7 @@ use crate::error::FeatureError;
 
 mod edge;
 mod extractor;
+mod flatten;
 mod gray;
 mod options;
 mod rays;
@@ -51,6 +53,7 @@ mod weak;
 
 use self::extractor::*;
 pub use self::extractor::{ContourExtractor, extract_contour, track_contour};
+pub use self::flatten::flatten_depth_gain;
 pub use self::gray::GrayImage;
 pub use self::options::ExtractOptions;
 pub use self::tracker::{ContourTracker, MAX_RAYS};
