@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::Point2;
-use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
+use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour, flatten_depth_gain};
 use sonoservo_features::{FEATURE_NAMES, convert_length_unit, features, gradient_one_fit_ordered};
 use sonoservo_geometry::PixelMapping;
 use sonoservo_sim::bmode::{BMode, BModeOptions};
@@ -180,6 +180,11 @@ pub(crate) struct ExtractArgs {
     /// The overlay PNG (default IMAGE-overlay.png in the current directory).
     #[arg(long, value_name = "FILE.png")]
     overlay: Option<PathBuf>,
+    /// Take a display gain that changes with depth (along the rows) out of
+    /// the frame first (`flatten_depth_gain`); for a linear array's frame
+    /// whose brightness changes with depth.
+    #[arg(long)]
+    flatten: bool,
     /// JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -193,6 +198,7 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
         at,
         rays,
         overlay,
+        flatten,
         json,
     } = args;
     let at_px = at.map(|v| Point2::new(v[0], v[1]));
@@ -200,8 +206,19 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
     if let Some(n) = rays {
         opts.rays = usize::from(n);
     }
-    let frame = read_image(&image).map_err(|e| e.to_string())?;
+    let mut frame = read_image(&image).map_err(|e| e.to_string())?;
     let mapping = frame_mapping(mapping, &frame, &image)?;
+    // The gain removed, dB per cm of depth.
+    let removed_db_per_cm = if flatten {
+        let gray =
+            GrayImage::new(frame.width, frame.height, &frame.data).map_err(|e| e.to_string())?;
+        let mut flat = vec![0; frame.data.len()];
+        let slope = flatten_depth_gain(&gray, &mut flat).map_err(|e| e.to_string())?;
+        frame.data = flat;
+        Some(slope * opts.dynamic_range_db / 255.0 / (mapping.sy().abs() * 100.0))
+    } else {
+        None
+    };
     let centre = match at_px {
         Some(p) => mapping.to_metric(&p),
         None => darkest_point(&frame, &mapping),
@@ -267,6 +284,7 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
             "points_px": px.iter().map(|p| [p.x, p.y]).collect::<Vec<_>>(),
             "features_cm": s.as_ref().ok().map(|s| convert_length_unit(s, 0.01).iter().copied().collect::<Vec<_>>()),
             "fit_error": s.as_ref().err(),
+            "depth_gain_removed_db_per_cm": removed_db_per_cm,
             "overlay": overlay.display().to_string(),
         });
         println!(
@@ -274,6 +292,9 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
             serde_json::to_string_pretty(&doc).map_err(|e| e.to_string())?
         );
     } else {
+        if let Some(g) = removed_db_per_cm {
+            println!("depth gain removed: {g:+.2} dB/cm");
+        }
         println!(
             "{}: {} × {}, rays from ({:.3}, {:.3}) cm: {n} of {} found an edge",
             image.display(),

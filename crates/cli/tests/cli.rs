@@ -241,6 +241,50 @@ fn extract_finds_the_contour_in_a_rendered_frame() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `extract --flatten` on a rendered frame whose display level is ramped
+/// by 20 dB from top to bottom (2.5 dB/cm over its 8 cm): it reports the
+/// ramp it took out (measured 2.56 dB/cm; 0.06 on the frame as rendered)
+/// and finds the contour.
+#[test]
+fn extract_flattens_a_depth_gain() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-flatten-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let frame = dir.join("frame.pgm");
+    let (ok, _, err) = run(&["render", "--out", frame.to_str().unwrap()]);
+    assert!(ok, "{err}");
+    let bytes = std::fs::read(&frame).unwrap();
+    let header = b"P5\n768 576\n255\n";
+    assert!(bytes.starts_with(header));
+    let (rows, cols) = (576usize, 768usize);
+    let mut ramped = bytes.clone();
+    for (i, v) in ramped[header.len()..].iter_mut().enumerate() {
+        let db = 20.0 * ((i / cols) as f64 / (rows - 1) as f64 - 0.5);
+        *v = (*v as f64 + db * 255.0 / 50.0).round().clamp(0.0, 255.0) as u8;
+    }
+    let ramp = dir.join("ramped.pgm");
+    std::fs::write(&ramp, &ramped).unwrap();
+    for (file, expected) in [(&frame, 0.0), (&ramp, 2.5)] {
+        let overlay = dir.join("overlay.png");
+        let (ok, out, err) = run(&[
+            "extract",
+            file.to_str().unwrap(),
+            "--flatten",
+            "--json",
+            "--overlay",
+            overlay.to_str().unwrap(),
+        ]);
+        assert!(ok, "{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).expect("valid JSON");
+        let removed = v["depth_gain_removed_db_per_cm"].as_f64().unwrap();
+        assert!(
+            (removed - expected).abs() < 0.25,
+            "{removed} dB/cm removed, {expected} put in"
+        );
+        assert!(v["found"].as_u64().unwrap() >= 16, "{out}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn views_shows_the_paper_views() {
     let (ok, out, err) = run(&["views"]);
