@@ -95,8 +95,9 @@ impl Rays<'_, '_> {
     /// [`SHAPE_HARMONICS`], more than the tracking band before; then the
     /// rays without a point searched where the shape puts the boundary,
     /// within the same distance. Each round's points narrow the runs, so
-    /// the next shape may take more harmonics. Only with half the rays
-    /// found.
+    /// the next shape may take more harmonics. Only with a third of the
+    /// rays found (measured on a SIMUS frame whose first pass found 9 of
+    /// 20: 13 with a third, 9 with half).
     pub(super) fn complete_from_shape(
         &mut self,
         centre: &Point2<f64>,
@@ -108,7 +109,7 @@ impl Rays<'_, '_> {
             return found;
         }
         for _ in 0..rays {
-            if 2 * found < rays {
+            if 3 * found < rays {
                 break;
             }
             let gap = widest_gap(&points[..found], centre, rays);
