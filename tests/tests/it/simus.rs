@@ -338,7 +338,7 @@ fn extraction_on_simus_frames() {
         ramps.len()
     );
     assert!(covered_flat > covered && good_flat > good);
-    // Measured: 5 of 13 (lesion-1 and sweep-0 from a seed; sweep-0,
+    // Measured: 5 of 14 (lesion-1 and sweep-0 from a seed; sweep-0,
     // sweep-2 and sweep-3 along the sweep).
     let good = results.iter().filter(|(_, r)| accurate(r)).count();
     println!(
