@@ -181,7 +181,7 @@ pub(crate) fn simus_like() -> BModeOptions {
 /// contrast and with `task2-bmode-simus.toml`'s; asserted for the latter
 /// (the goal): speckle sizes within 25 % of SIMUS's, contrast
 /// within 2 dB. Measured: the default's speckle is 2.0–2.4× SIMUS's
-/// axially and 5.4–6.1× laterally, its contrast 2.4–4.2 dB deeper.
+/// axially and 5.4–6.1× laterally, its contrast 2.4–4.7 dB deeper.
 #[test]
 fn the_synthesiser_against_simus() {
     println!(
