@@ -183,10 +183,13 @@ fn along_normal_to_zero(cubic: &sonoservo_geometry::Cubic, p: Point2<f64>, n: Ve
     reach
 }
 
-fn tracker(weak_edge_db: f64) -> ContourTracker {
+/// A tracker with the second pass at `weak_edge_db`, tracking too
+/// (`track_weak_edges`: the faint arc is kept along the sweep).
+pub(crate) fn tracker(weak_edge_db: f64) -> ContourTracker {
     ContourTracker::new(ExtractOptions {
         rays: 20,
         weak_edge_db,
+        track_weak_edges: weak_edge_db > 0.0,
         ..ExtractOptions::default()
     })
     .unwrap()

@@ -9,7 +9,7 @@ use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use sonoservo_estimation::{
     EstimatorOptions, OnlineContourEstimator, RegistrationOptions, RegistrationView, register,
 };
-use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
+use sonoservo_features::image::{ExtractOptions, GrayImage};
 use sonoservo_geometry::{Egg, Section};
 use sonoservo_sim::bmode::BModeOptions;
 
@@ -48,7 +48,7 @@ fn views(source: Source) -> (Egg, Vec<RegistrationView>) {
             _ => f,
         })
         .collect();
-    let mut tracker = ContourTracker::new(ExtractOptions::default()).unwrap();
+    let mut tracker = crate::simus::tracker(ExtractOptions::default().weak_edge_db);
     let views = frames
         .iter()
         .map(|frame| {

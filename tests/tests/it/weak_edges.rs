@@ -19,6 +19,7 @@ fn false_edges(
     let opts = ExtractOptions {
         min_gradient: f64::MAX,
         weak_edge_db,
+        track_weak_edges: true,
         ..ExtractOptions::default()
     };
     let mut found = 0;

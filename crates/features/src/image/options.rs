@@ -52,12 +52,19 @@ pub struct ExtractOptions {
     /// Default true.
     pub follow_contour: bool,
     /// A ray whose strongest gradient is below [`Self::min_gradient`] is
-    /// refined once more where the other rays (or, tracking, the previous
-    /// contour) put the boundary, and takes the step found there if it is
+    /// refined once more where the other rays (or, tracking with
+    /// [`Self::track_weak_edges`], the previous contour) put the boundary, and takes the step found there if it is
     /// within [`Self::track_band`] of that and at least this contrast, dB
     /// (outside over inside, strip-averaged linear intensity). 0 turns
     /// this second pass off. Default 2 dB.
     pub weak_edge_db: f64,
+    /// The same second pass when tracking, where the previous contour
+    /// says where the boundary is. Default false: it keeps a faint arc
+    /// tracked (SIMUS frames, `docs/bmode.md`), but on our synthesiser's
+    /// random eggs the points it adds cost the registered servo study
+    /// (`registration_servo`: 6 of 20 runs within 0.1 cm and 1° with it,
+    /// 10 without).
+    pub track_weak_edges: bool,
 }
 
 impl Default for ExtractOptions {
@@ -75,6 +82,7 @@ impl Default for ExtractOptions {
             dynamic_range_db: 50.0,
             follow_contour: true,
             weak_edge_db: 2.0,
+            track_weak_edges: false,
         }
     }
 }

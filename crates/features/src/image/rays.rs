@@ -194,14 +194,18 @@ impl<'i, 'a> Rays<'i, 'a> {
                 found += 1;
             }
         }
-        let found = self.weak_rays(
-            &centre,
-            points,
-            found,
-            &shape,
-            opts.track_band,
-            Expect::Contour(previous),
-        );
+        let found = if opts.track_weak_edges {
+            self.weak_rays(
+                &centre,
+                points,
+                found,
+                &shape,
+                opts.track_band,
+                Expect::Contour(previous),
+            )
+        } else {
+            found
+        };
         Ok(found)
     }
 

@@ -281,6 +281,10 @@ fn the_second_pass_finds_a_faint_arc() {
         tracked <= 13,
         "{tracked} rays tracked without the second pass"
     );
+    let on = ExtractOptions {
+        track_weak_edges: true,
+        ..on
+    };
     let n = track_contour(&image, &map, &previous, &on, &mut pts).unwrap();
     assert_eq!(n, 20);
     let worst = pts
