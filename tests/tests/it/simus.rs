@@ -260,7 +260,7 @@ fn accurate(r: &FrameResult) -> bool {
 fn extraction_on_simus_frames() {
     let all = simus_frames();
     assert!(!all.is_empty(), "no SIMUS frames in tests/data/simus");
-    let default = ExtractOptions::default().weak_edge_db;
+    let default = ExtractOptions::weak_edges().weak_edge_db;
     let (mut results, mut ramps) = (vec![], vec![]);
     for frame in &all {
         report("first pass alone", &measure(frame, &mut tracker(0.0)));

@@ -48,7 +48,7 @@ fn views(source: Source) -> (Egg, Vec<RegistrationView>) {
             _ => f,
         })
         .collect();
-    let mut tracker = crate::simus::tracker(ExtractOptions::default().weak_edge_db);
+    let mut tracker = crate::simus::tracker(ExtractOptions::weak_edges().weak_edge_db);
     let views = frames
         .iter()
         .map(|frame| {

@@ -38,7 +38,7 @@ fn false_edges(
 
 /// Homogeneous speckle (the plane 10 cm from the egg; 16 circles of 5–9 mm
 /// radius over the frame) and the egg's dark inside (3 circles), 3 seeds:
-/// at the default 2 dB, measured 8.5 % of 960 rays in the bright speckle
+/// at `ExtractOptions::weak_edges`' 2 dB, measured 8.5 % of 960 rays in the bright speckle
 /// and 6.7 % of 180 in the dark (`-- --nocapture` prints each threshold).
 /// Held below 12 %: the second pass searches only where the boundary is
 /// expected and only rays the first pass dropped, so a false point is one
@@ -89,7 +89,7 @@ fn speckle_alone_rarely_passes_for_a_weak_edge() {
             bright[k].0, bright[k].1, dark[k].0, dark[k].1
         );
     }
-    let default = ExtractOptions::default().weak_edge_db;
+    let default = ExtractOptions::weak_edges().weak_edge_db;
     let k = thresholds.iter().position(|t| *t == default).unwrap();
     for (what, (n, of)) in [("bright", bright[k]), ("dark", dark[k])] {
         assert!(

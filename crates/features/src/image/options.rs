@@ -55,8 +55,11 @@ pub struct ExtractOptions {
     /// refined once more where the other rays (or, tracking with
     /// [`Self::track_weak_edges`], the previous contour) put the boundary, and takes the step found there if it is
     /// within [`Self::track_band`] of that and at least this contrast, dB
-    /// (outside over inside, strip-averaged linear intensity). 0 turns
-    /// this second pass off. Default 2 dB.
+    /// (outside over inside, strip-averaged linear intensity). 0 (the
+    /// default) turns this second pass off; [`Self::weak_edges`] sets the
+    /// measured 2 dB. Off by default: on our synthesiser's frames, whose
+    /// first pass drops few rays, the loop's studies end as well or worse
+    /// with it (`docs/bmode.md`).
     pub weak_edge_db: f64,
     /// The same second pass when tracking, where the previous contour
     /// says where the boundary is. Default false: it keeps a faint arc
@@ -81,13 +84,25 @@ impl Default for ExtractOptions {
             refine_strip: 4.0e-3,
             dynamic_range_db: 50.0,
             follow_contour: true,
-            weak_edge_db: 2.0,
+            weak_edge_db: 0.0,
             track_weak_edges: false,
         }
     }
 }
 
 impl ExtractOptions {
+    /// The default with the weak-edge second pass on, from a seed and
+    /// tracking (2 dB): for frames whose boundary's contrast changes along
+    /// it, as a plane-wave scanner's faint upper arc (SIMUS frames,
+    /// `docs/bmode.md`).
+    pub fn weak_edges() -> Self {
+        Self {
+            weak_edge_db: 2.0,
+            track_weak_edges: true,
+            ..Self::default()
+        }
+    }
+
     /// The options of the paper's method alone: strongest gradient, no
     /// refinement.
     pub fn paper() -> Self {

@@ -262,7 +262,7 @@ fn the_second_pass_finds_a_faint_arc() {
     let mut pts = [Point2::origin(); 20];
     let without = extract_contour(&image, &map, &seed, &off, &mut pts).unwrap();
     assert!(without <= 13, "{without} rays without the second pass");
-    let on = ExtractOptions::default();
+    let on = ExtractOptions::weak_edges();
     let n = extract_contour(&image, &map, &seed, &on, &mut pts).unwrap();
     assert_eq!(n, 20);
     // Within 2 px; the worst (measured 0.18 mm) are the rays by the
@@ -281,10 +281,6 @@ fn the_second_pass_finds_a_faint_arc() {
         tracked <= 13,
         "{tracked} rays tracked without the second pass"
     );
-    let on = ExtractOptions {
-        track_weak_edges: true,
-        ..on
-    };
     let n = track_contour(&image, &map, &previous, &on, &mut pts).unwrap();
     assert_eq!(n, 20);
     let worst = pts
