@@ -112,6 +112,12 @@ impl ExtractOptions {
         }
     }
 
+    /// Whether the weak-edge pass runs: it refines, so it needs the
+    /// refinement on.
+    pub(super) fn weak_pass(&self) -> bool {
+        self.weak_edge_db > 0.0 && self.refine_window > 0.0
+    }
+
     pub(super) fn check(&self, buffer: usize) -> Result<(), FeatureError> {
         let bad = |name, value, reason| {
             Err(FeatureError::InvalidOption {

@@ -42,7 +42,7 @@ impl Rays<'_, '_> {
     ) -> usize {
         let opts = self.opts;
         let rays = opts.rays;
-        if !(opts.weak_edge_db > 0.0 && opts.refine_window > 0.0) || found >= rays {
+        if !opts.weak_pass() || found >= rays {
             return found;
         }
         let min_ratio = 10f64.powf(opts.weak_edge_db / 10.0);
@@ -105,7 +105,7 @@ impl Rays<'_, '_> {
         mut found: usize,
     ) -> usize {
         let rays = self.opts.rays;
-        if !(self.opts.weak_edge_db > 0.0 && self.opts.refine_window > 0.0) {
+        if !self.opts.weak_pass() {
             return found;
         }
         for _ in 0..rays {
