@@ -19,6 +19,9 @@ use sonoservo_geometry::shape::SectionSample;
 
 use crate::FeatureError;
 
+mod noise;
+pub use noise::{MomentMatrix, polygon_moment_covariance, recentring};
+
 /// How many moments a [`Moments`] holds.
 pub const N_MOMENTS: usize = 10;
 
