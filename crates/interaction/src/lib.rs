@@ -85,6 +85,12 @@ pub enum InteractionError {
         /// Index of the sample.
         index: usize,
     },
+    /// A matrix that must be invertible is not (to working precision).
+    #[error("{what} is singular")]
+    Singular {
+        /// Which matrix.
+        what: &'static str,
+    },
     /// An output buffer too short for its stride (or a stride under 9).
     #[error("a buffer of {len} values cannot hold six columns of 9 at stride {stride}")]
     BadBuffer {

@@ -29,6 +29,9 @@ use sonoservo_geometry::shape::{SectionSample, Surface, section_samples};
 
 use crate::InteractionError;
 
+mod weighted;
+pub use weighted::WeightedMoments;
+
 /// `L_m`: the rates of the ten moments (rows, in the order of
 /// [`MOMENT_ORDERS`]) per unit of the probe screw `[v; ω]` (columns), in
 /// the units of the moments per m/s and per rad/s.
@@ -186,6 +189,8 @@ pub struct MomentInteraction {
     pub features: Vector6<f64>,
     /// `L_s`.
     pub matrix: Matrix6<f64>,
+    /// `L_m`, the moments' (for [`WeightedMoments`]).
+    pub moment_matrix: MomentInteractionMatrix,
 }
 
 impl MomentInteraction {
@@ -205,6 +210,7 @@ impl MomentInteraction {
             moments: *m,
             features,
             matrix: ds_dm * lm,
+            moment_matrix: *lm,
         })
     }
 
