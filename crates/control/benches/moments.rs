@@ -1,14 +1,17 @@
 //! Cost of one step of the model-free moments servo on a 60-point
 //! contour: the normal estimator's update, the moments, features and
-//! `L̂` from the polygon and the estimated normals, and the law.
+//! `L̂` from the polygon and the estimated normals, and the law, on the
+//! invariants and on the weighted moments.
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Point2, Vector3, Vector6};
-use sonoservo_control::moments::{MomentServo, MomentServoOptions};
+use sonoservo_control::moments::{MomentServo, MomentServoOptions, WeightedPhase};
 use sonoservo_estimation::normals::{NormalEstimator, NormalOptions};
+use sonoservo_features::moments::Moments;
 use sonoservo_geometry::pose::{pose_from_rpy, se3_exp};
 use sonoservo_geometry::shape::{HARMONIC_TERMS, Harmonic, section_samples};
+use sonoservo_interaction::moments::MomentInteraction;
 use std::hint::black_box;
 
 const RAYS: usize = 60;
@@ -39,6 +42,10 @@ fn bench(c: &mut Criterion) {
     let i = est.moment_interaction(&pose, &points).unwrap().unwrap();
     let mut servo =
         MomentServo::new(i.features * 1.01, i.matrix, MomentServoOptions::default()).unwrap();
+    let m = Moments(i.moments.0.map(|v| v * 1.001));
+    let desired = MomentInteraction::with_moment_matrix(&m, &i.moment_matrix).unwrap();
+    let mut weighted =
+        MomentServo::with_weights(&desired, &points, MomentServoOptions::default()).unwrap();
     c.bench_function(
         "moments servo step, 60 points (normals, features, L^, law)",
         |b| {
@@ -50,6 +57,21 @@ fn bench(c: &mut Criterion) {
                 let cmd = servo.command(Some((&i.features, &i.matrix)));
                 servo.reset();
                 cmd.twist
+            })
+        },
+    );
+    // The weighted law once switched (the first command switches).
+    weighted.command_moments(Some(&i));
+    assert_eq!(weighted.phase(), WeightedPhase::Weighted);
+    c.bench_function(
+        "moments servo step, 60 points, weighted moments (normals, moments, L^, law)",
+        |b| {
+            b.iter(|| {
+                let i = est
+                    .moment_interaction(black_box(&pose), black_box(&points))
+                    .unwrap()
+                    .unwrap();
+                weighted.command_moments(Some(&i)).twist
             })
         },
     );

@@ -8,9 +8,18 @@
 //! mean, as [`InteractionChoice`] says. No model of the object is used:
 //! the caller supplies `s` and `L̂` each frame (from the contour and the
 //! surface normals, exact or estimated) and `s*`, `L*` once.
+//!
+//! Two feature sets, one after the other when the servo is made with
+//! [`MomentServo::with_weights`]: far from the goal the six invariants
+//! (`x_g, y_g, α, √a, φ₁, φ₂`), whose basin is wide; once the error of
+//! the [`WeightedMoments`] (all ten moments, weighted by how contour noise
+//! reaches them) falls below [`MomentServoOptions::weighted_below`], those,
+//! whose fixed point under noise is the generalised least-squares pose,
+//! four times less spread than the invariants' (`docs/moments.md`).
 
-use nalgebra::{Matrix6, Vector6};
+use nalgebra::{Matrix6, Point2, Vector6};
 use serde::{Deserialize, Serialize};
+use sonoservo_interaction::moments::{MomentInteraction, WeightedMoments};
 
 use crate::law::{AccelerationLimit, Gain, InteractionChoice, MAX_LAW_CONDITION, Saturation};
 use crate::{ControlError, StopReason, Watchdog};
@@ -43,6 +52,16 @@ pub struct MomentServoOptions {
     /// within 2 cm / 20° (`docs/moments.md`), 50 arrive with 0.02 or 0.05,
     /// 46 with 0.1, 30 with none.
     pub damping: f64,
+    /// For a servo made [`MomentServo::with_weights`]: the error of the
+    /// weighted features (a Mahalanobis distance, in standard deviations
+    /// of a one-frame estimate under a contour noise of one feature unit
+    /// per point coordinate) below which the law leaves the invariants for
+    /// them, until [`MomentServo::reset`]. 0: never; infinity: from the
+    /// start. Default 1: measured on 52 random lesions
+    /// (`docs/moments.md`).
+    pub weighted_below: f64,
+    /// The interaction matrix of the weighted phase.
+    pub weighted_interaction: InteractionChoice,
 }
 
 impl Default for MomentServoOptions {
@@ -55,6 +74,8 @@ impl Default for MomentServoOptions {
             watchdog: Watchdog::default(),
             feature_unit: 0.01,
             damping: 0.05,
+            weighted_below: 1.0,
+            weighted_interaction: InteractionChoice::Mean,
         }
     }
 }
@@ -81,6 +102,13 @@ impl MomentServoOptions {
                 reason: "must be non-negative and finite",
             });
         }
+        if !(self.weighted_below >= 0.0) {
+            return Err(ControlError::InvalidOption {
+                name: "weighted_below",
+                value: self.weighted_below,
+                reason: "must be non-negative",
+            });
+        }
         if !(self.watchdog.max_overshoot > 1.0) {
             return Err(ControlError::InvalidOption {
                 name: "watchdog.max_overshoot",
@@ -103,6 +131,8 @@ pub struct MomentCommand {
     pub e_norm: Option<f64>,
     /// Why the twist is not the law's (as for [`Servo`](crate::Servo)).
     pub stop: Option<StopReason>,
+    /// Whether `e` is the weighted features' (else the invariants').
+    pub weighted: bool,
 }
 
 /// The moments servo's state between steps. Allocates nothing.
@@ -110,6 +140,10 @@ pub struct MomentCommand {
 pub struct MomentServo {
     s_star: Vector6<f64>,
     l_star: Matrix6<f64>,
+    weights: Option<Weighted>,
+    phase: WeightedPhase,
+    /// The least `‖r‖` since the switch to the weighted moments.
+    r_min: f64,
     opts: MomentServoOptions,
     last_twist: Vector6<f64>,
     last_e: Option<f64>,
@@ -135,6 +169,9 @@ impl MomentServo {
         Ok(Self {
             s_star,
             l_star,
+            weights: None,
+            phase: WeightedPhase::Invariants,
+            r_min: f64::INFINITY,
             opts,
             last_twist: Vector6::zeros(),
             last_e: None,
@@ -142,6 +179,35 @@ impl MomentServo {
             held: 0,
             stopped: false,
         })
+    }
+
+    /// A servo to the desired view `desired` (its moments, invariants and
+    /// both interaction matrices), whose contour there is `contour`: the
+    /// invariants' law, then the weighted features' (module doc), driven
+    /// by [`Self::command_moments`]. `desired.moments` may be averaged over
+    /// frames; `contour` sets the weights only.
+    pub fn with_weights(
+        desired: &MomentInteraction,
+        contour: &[Point2<f64>],
+        opts: MomentServoOptions,
+    ) -> Result<Self, ControlError> {
+        let mut servo = Self::new(desired.features, desired.matrix, opts)?;
+        let map = WeightedMoments::new(
+            contour,
+            &desired.moments,
+            &desired.moment_matrix,
+            opts.feature_unit,
+        )?;
+        servo.weights = Some(Weighted {
+            map,
+            lm_star: desired.moment_matrix,
+        });
+        Ok(servo)
+    }
+
+    /// Which features the law runs on.
+    pub fn phase(&self) -> WeightedPhase {
+        self.phase
     }
 
     /// The options.
@@ -157,6 +223,8 @@ impl MomentServo {
     /// Re-arms the servo after a stop; the next twist starts from rest.
     pub fn reset(&mut self) {
         self.stopped = false;
+        self.phase = WeightedPhase::Invariants;
+        self.r_min = f64::INFINITY;
         self.held = 0;
         self.last_twist = Vector6::zeros();
         self.last_e = None;
@@ -168,6 +236,68 @@ impl MomentServo {
     /// failed step holds still for up to `hold_frames` frames, then stops;
     /// a diverging `‖e‖` or a law far outside the limits stops.
     pub fn command(&mut self, measured: Option<(&Vector6<f64>, &Matrix6<f64>)>) -> MomentCommand {
+        self.step(measured, None)
+    }
+
+    /// The twist for the next period from the measured section (its
+    /// moments, invariants and both interaction matrices; None: no
+    /// section), as [`Self::command`] does, on the invariants or, for a
+    /// servo made [`Self::with_weights`] and near enough the goal, on the
+    /// weighted features.
+    pub fn command_moments(&mut self, measured: Option<&MomentInteraction>) -> MomentCommand {
+        let (Some(w), Some(i)) = (self.weights, measured) else {
+            return self.command(measured.map(|i| (&i.features, &i.matrix)));
+        };
+        let r = w.map.residual(&i.moments);
+        let norm = r.norm();
+        let below = self.opts.weighted_below;
+        let next = match self.phase {
+            WeightedPhase::Invariants if norm < below => WeightedPhase::Weighted,
+            // Climbing back: the weighted law is not converging here (a
+            // model error the noise model does not know, such as a coarse
+            // quadrature of a sharp contour); the invariants take over.
+            WeightedPhase::Weighted if norm > (2.0 * self.r_min).max(below / 2.0) => {
+                WeightedPhase::Abandoned
+            }
+            phase => phase,
+        };
+        if next != self.phase {
+            // A new task function: its norm is not comparable with the
+            // last one's.
+            self.phase = next;
+            self.last_e = None;
+            self.growth = 0;
+        }
+        if self.phase != WeightedPhase::Weighted {
+            return self.step(Some((&i.features, &i.matrix)), None);
+        }
+        self.r_min = self.r_min.min(norm);
+        // ‖r − L·x‖² = ‖Qᵀr − U·x‖² + const (L = Q·U, thin QR): the
+        // square law on (Qᵀr, U) is the least-squares one on all ten.
+        let lm = match self.opts.weighted_interaction {
+            InteractionChoice::Current => i.moment_matrix,
+            InteractionChoice::Desired => w.lm_star,
+            InteractionChoice::Mean => (i.moment_matrix + w.lm_star) * 0.5,
+        };
+        let qr = w.map.whiten(&lm).qr();
+        let (u, qt_r) = (qr.r(), qr.q().transpose() * r);
+        let (u, qt_r) = (
+            Matrix6::from(u.fixed_view::<6, 6>(0, 0)),
+            Vector6::from(qt_r.fixed_rows::<6>(0)),
+        );
+        // The whole residual's norm is what the law decreases, and what is
+        // zero only at the goal.
+        self.step(Some((&qt_r, &u)), Some(norm))
+    }
+
+    /// One step of the law on the invariants (`residual` None) or on the
+    /// weighted moments' `(Qᵀr, U)` with `‖r‖`, behind the watchdog.
+    fn step(
+        &mut self,
+        measured: Option<(&Vector6<f64>, &Matrix6<f64>)>,
+        residual: Option<f64>,
+    ) -> MomentCommand {
+        let weighted = residual.is_some();
         let stop = |servo: &mut Self, reason| {
             servo.last_twist = Vector6::zeros();
             MomentCommand {
@@ -175,13 +305,14 @@ impl MomentServo {
                 e: None,
                 e_norm: None,
                 stop: Some(reason),
+                weighted: false,
             }
         };
         if self.stopped {
             return stop(self, StopReason::Stopped);
         }
         let result = match measured {
-            Some((s, l)) => self.law(s, l),
+            Some((s, l)) => self.law(s, l, weighted),
             None => Err(ControlError::NoMeasurement),
         };
         let (e, unlimited) = match result {
@@ -199,7 +330,7 @@ impl MomentServo {
             }
         };
         self.held = 0;
-        let e_norm = self.scaled(&e).norm();
+        let e_norm = residual.unwrap_or_else(|| self.scaled(&e, false).norm());
         self.growth = match self.last_e {
             Some(prev) if e_norm > prev => self.growth + 1,
             _ => 0,
@@ -230,37 +361,50 @@ impl MomentServo {
             e: Some(e),
             e_norm: Some(e_norm),
             stop: None,
+            weighted,
         }
     }
 
-    /// `e` with the length features (x_g, y_g, √a) in the feature unit.
-    fn scaled(&self, e: &Vector6<f64>) -> Vector6<f64> {
+    /// `e` with the length features (x_g, y_g, √a) in the feature unit
+    /// (the weighted features are in it already).
+    fn scaled(&self, e: &Vector6<f64>, weighted: bool) -> Vector6<f64> {
         let mut e = *e;
+        if weighted {
+            return e;
+        }
         for k in [0, 1, 3] {
             e[k] /= self.opts.feature_unit;
         }
         e
     }
 
-    /// `e = s − s*` and the unlimited twist `−λ·L⁻¹·e`.
+    /// `e = s − s*` and the unlimited twist `−λ·L⁻¹·e`, on the invariants
+    /// or the weighted features.
     fn law(
         &self,
         s: &Vector6<f64>,
         l_current: &Matrix6<f64>,
+        weighted: bool,
     ) -> Result<(Vector6<f64>, Vector6<f64>), ControlError> {
         if !s.iter().chain(l_current.iter()).all(|v| v.is_finite()) {
             return Err(ControlError::NonFinite {
                 what: "measured moment features or their interaction matrix",
             });
         }
-        let mut e = s - self.s_star;
-        // α is an orientation modulo π: take the nearer turn.
-        let pi = std::f64::consts::PI;
-        e[2] -= pi * (e[2] / pi).round();
-        let m = match self.opts.interaction {
-            InteractionChoice::Current => *l_current,
-            InteractionChoice::Desired => self.l_star,
-            InteractionChoice::Mean => (l_current + self.l_star) * 0.5,
+        // The weighted step comes as (Qᵀr, U), already the law's pair.
+        let (e, m) = if weighted {
+            (*s, *l_current)
+        } else {
+            let mut e = s - self.s_star;
+            // α is an orientation modulo π: take the nearer turn.
+            let pi = std::f64::consts::PI;
+            e[2] -= pi * (e[2] / pi).round();
+            let m = match self.opts.interaction {
+                InteractionChoice::Current => *l_current,
+                InteractionChoice::Desired => self.l_star,
+                InteractionChoice::Mean => (l_current + self.l_star) * 0.5,
+            };
+            (e, m)
         };
         // Columns per feature unit of motion, and each row scaled to unit
         // norm: the solution is the same (v = −λ·M⁻¹·e for any row
@@ -282,7 +426,7 @@ impl MomentServo {
             er[r] /= n;
         }
         let lu = ms.lu();
-        let es = self.scaled(&e);
+        let es = self.scaled(&e, weighted);
         let (Some(x), Some(inv)) = (lu.solve(&er), lu.try_inverse()) else {
             return Err(ControlError::SingularLaw {
                 condition: f64::INFINITY,
@@ -305,6 +449,27 @@ impl MomentServo {
         let v = Vector6::from_fn(|c, _| -lambda * x[c] * scale_col(c));
         Ok((e, v))
     }
+}
+
+/// Which features a [`MomentServo`] runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WeightedPhase {
+    /// The six invariants (always, for a servo made with [`MomentServo::new`]).
+    Invariants,
+    /// The weighted moments.
+    Weighted,
+    /// The invariants again, the weighted residual having grown back
+    /// (to twice its least value and above half the switch threshold);
+    /// until [`MomentServo::reset`].
+    Abandoned,
+}
+
+/// The weighted residual and the desired `L_m*`.
+#[derive(Debug, Clone, Copy)]
+struct Weighted {
+    map: WeightedMoments,
+    lm_star: sonoservo_interaction::moments::MomentInteractionMatrix,
 }
 
 #[cfg(test)]
@@ -400,5 +565,80 @@ mod tests {
         sm[2] = std::f64::consts::PI - 0.01;
         let cmd = s.command(Some((&sm, &Matrix6::identity())));
         assert!((cmd.e.unwrap()[2] + 0.01).abs() < 1e-12);
+    }
+
+    /// The exact section of a lumpy lesion at `sMo`: what the servo
+    /// measures, and its contour.
+    fn section(s_m_o: &nalgebra::Isometry3<f64>) -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
+        use sonoservo_features::moments::Moments;
+        use sonoservo_geometry::shape::{HARMONIC_TERMS, Harmonic, section_samples};
+        let k: [f64; HARMONIC_TERMS] = std::array::from_fn(|i| 0.06 * (1.3 * i as f64).sin());
+        let lesion = Harmonic::new(0.011, k).ok()?;
+        let cut = section_samples(&lesion, s_m_o, 60).ok()?;
+        let m = Moments::of_samples(&cut.samples).ok()?;
+        let i = MomentInteraction::new(&m, &cut.samples).ok()?;
+        Some((i, cut.samples.iter().map(|s| s.point).collect()))
+    }
+
+    #[test]
+    fn the_weighted_law_takes_over_near_the_goal_and_gives_way_if_it_climbs() {
+        use nalgebra::{Isometry3, Vector3};
+        use sonoservo_geometry::pose::se3_exp;
+        let view = Isometry3::new(
+            Vector3::new(0.001, -0.002, 0.003),
+            Vector3::new(0.4, -0.3, 0.6),
+        );
+        let (desired, contour) = section(&view).unwrap();
+        let opts = MomentServoOptions::default();
+        let mut servo = MomentServo::with_weights(&desired, &contour, opts).unwrap();
+        // From 3 mm and 3° away: the invariants first, then the weighted
+        // moments, to the goal (bMo = I, so sMo = bMs⁻¹).
+        let start = Vector6::new(0.002, -0.001, 0.002, 0.03, -0.03, 0.02);
+        let mut b_m_s = view.inverse() * se3_exp(&start);
+        let mut phases = Vec::new();
+        for _ in 0..500 {
+            let i = section(&b_m_s.inverse()).map(|(i, _)| i);
+            let cmd = servo.command_moments(i.as_ref());
+            assert!(cmd.stop.is_none(), "{:?}", cmd.stop);
+            assert!(Saturation::PROBE_ON_TISSUE.admits(&cmd.twist, 1e-12));
+            phases.push(servo.phase());
+            b_m_s *= se3_exp(&(cmd.twist * 0.04));
+        }
+        assert_eq!(phases[0], WeightedPhase::Invariants);
+        assert_eq!(servo.phase(), WeightedPhase::Weighted);
+        let err = view * b_m_s;
+        assert!(err.translation.vector.norm() < 1e-6, "{err}");
+        assert!(err.rotation.angle() < 1e-5, "{err}");
+        // A residual that climbs back hands the law to the invariants,
+        // until a reset.
+        let far = section(&(view * se3_exp(&Vector6::new(0.004, 0.0, 0.0, 0.0, 0.0, 0.1))))
+            .unwrap()
+            .0;
+        let cmd = servo.command_moments(Some(&far));
+        assert!(!cmd.weighted);
+        assert_eq!(servo.phase(), WeightedPhase::Abandoned);
+        servo.command_moments(Some(&desired));
+        assert_eq!(servo.phase(), WeightedPhase::Abandoned);
+        servo.reset();
+        servo.command_moments(Some(&desired));
+        assert_eq!(servo.phase(), WeightedPhase::Weighted);
+        // Never, or from the start.
+        for (below, phase) in [
+            (0.0, WeightedPhase::Invariants),
+            (f64::INFINITY, WeightedPhase::Weighted),
+        ] {
+            let o = MomentServoOptions {
+                weighted_below: below,
+                ..opts
+            };
+            let mut s = MomentServo::with_weights(&desired, &contour, o).unwrap();
+            s.command_moments(Some(&far));
+            assert_eq!(s.phase(), phase);
+        }
+        let bad = MomentServoOptions {
+            weighted_below: f64::NAN,
+            ..opts
+        };
+        assert!(MomentServo::with_weights(&desired, &contour, bad).is_err());
     }
 }
