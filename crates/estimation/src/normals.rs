@@ -7,16 +7,16 @@
 //! Each ray keeps its last [`NormalOptions::keyframes`] points in the base
 //! frame, a new one whenever the point has moved at least
 //! [`NormalOptions::min_step`] from the last kept one (so the history keeps
-//! its spread when the probe slows down). The normal at ray `k` is that of
-//! the plane fitted by least squares (total, by the 3 × 3 scatter's
-//! smallest eigenvector) to the kept points of rays `k − 1`, `k`, `k + 1`
-//! and their current points: a local tangent plane of the surface, spanned
-//! by the contour's direction and the direction the probe swept it. It is
-//! trusted only when the points spread at least
-//! [`NormalOptions::min_spread`] across the contour's direction (the
-//! second-largest principal axis); otherwise the ray keeps its previous
-//! estimate, or has none. Oriented outward: its in-plane part along the
-//! contour's outward normal.
+//! its spread when the probe slows down). The normal at ray `k` is across
+//! two tangents of the surface there: the contour's (a central difference
+//! of the neighbouring rays' points) and the curve the ray's point drew on
+//! the surface as the probe swept it (the derivative, at the current
+//! plane, of a least-squares polynomial, with its intercept, through the
+//! ray's kept points and its current one, as functions of their distance
+//! to that plane). It is trusted only when the kept points spread at least
+//! [`NormalOptions::min_spread`] across the plane; otherwise the ray keeps
+//! its previous estimate, or has none. Oriented outward: its in-plane part
+//! along the contour's outward normal.
 //!
 //! This is our variant of the local estimation of Mebarki, Krupa &
 //! Chaumette (2010), which fits local surface parameters by recursive least
@@ -43,10 +43,15 @@ pub struct NormalOptions {
     /// 0.15 mm.
     pub min_spread: f64,
     /// Rays each side over which the contour's tangent is differenced and
-    /// the sweep's direction averaged (against noise). Default 0: the
-    /// tangent from the two neighbours, the direction of the ray alone.
+    /// the sweep's direction averaged (against noise). 0: the tangent from
+    /// the two neighbours, the direction of the ray alone. Default 2.
     pub smoothing: usize,
-    /// Fit the sweep's direction by a quadratic (true, default) or a line.
+    /// Fit the sweep's direction by a quadratic (true) or a line (false,
+    /// default). Smoothing 0 with the quadratic is the most accurate on
+    /// exact contours (median 0.14° against 2.75°), smoothing 2 with the
+    /// line on contours with ±0.1 mm of noise (2.90° against 9.34°), and in
+    /// the model-free loop it gives up one run of 52 on exact contours and
+    /// doubles the arrivals on noisy ones (`docs/moments.md`).
     pub quadratic: bool,
 }
 
@@ -56,8 +61,8 @@ impl Default for NormalOptions {
             keyframes: 6,
             min_step: 2e-4,
             min_spread: 1.5e-4,
-            smoothing: 0,
-            quadratic: true,
+            smoothing: 2,
+            quadratic: false,
         }
     }
 }
@@ -76,6 +81,9 @@ pub struct NormalEstimator {
     current: Vec<Point3<f64>>,
     /// Last trusted normal per ray (base frame, unit); NaN if none.
     normal: Vec<Vector3<f64>>,
+    /// This frame's sweep direction per ray ([`Self::along`]), NaN where
+    /// none: each is averaged over up to `2·smoothing + 1` rays.
+    sweep_dir: Vec<Vector3<f64>>,
     /// The samples [`Self::moment_interaction`] builds (kept: no
     /// allocation per frame).
     samples: Vec<SectionSample>,
@@ -109,6 +117,7 @@ impl NormalEstimator {
             next: vec![0; rays],
             current: vec![nan; rays],
             normal: vec![Vector3::repeat(f64::NAN); rays],
+            sweep_dir: vec![Vector3::repeat(f64::NAN); rays],
             samples: vec![SectionSample::default(); rays],
         })
     }
@@ -120,6 +129,7 @@ impl NormalEstimator {
         self.next.fill(0);
         self.current.fill(nan);
         self.normal.fill(Vector3::repeat(f64::NAN));
+        self.sweep_dir.fill(Vector3::repeat(f64::NAN));
     }
 
     /// Takes one frame: the contour's points by ray (image plane, m; NaN
@@ -156,6 +166,9 @@ impl NormalEstimator {
         }
         let z = b_m_s.rotation * Vector3::z();
         for k in 0..self.rays {
+            self.sweep_dir[k] = self.along(k, &z).unwrap_or(Vector3::repeat(f64::NAN));
+        }
+        for k in 0..self.rays {
             if let Some(n) = self.fit(k, points, b_m_s, &z) {
                 self.normal[k] = n;
             }
@@ -165,50 +178,69 @@ impl NormalEstimator {
 
     /// The direction the sweep follows the surface at ray `j`'s current
     /// point: the derivative at the current plane of a least-squares
-    /// polynomial (quadratic, or linear with three points or
-    /// [`NormalOptions::quadratic`] off) through the ray's kept points as
-    /// functions of their distance to that plane. None if they do not
-    /// spread [`NormalOptions::min_spread`] across the plane.
+    /// polynomial with intercept (quadratic with four points or more and
+    /// [`NormalOptions::quadratic`] on, else linear) through the ray's kept
+    /// points and its current one, as functions of their distance to that
+    /// plane. None if they do not spread [`NormalOptions::min_spread`]
+    /// across the plane.
     fn along(&self, j: usize, z: &Vector3<f64>) -> Option<Vector3<f64>> {
         let kf = self.opts.keyframes;
         let here = self.current[j];
         if !here.x.is_finite() {
             return None;
         }
-        // Normal equations of P − P₀ = b·h + c·h², h the distance to the plane.
-        let (mut s2, mut s3, mut s4) = (0.0, 0.0, 0.0);
-        let (mut r1, mut r2) = (Vector3::zeros(), Vector3::zeros());
-        let (mut count, mut sum_h) = (0usize, 0.0);
+        // Least squares P − P₀ = a + b·h (+ c·h²), h the distance to the
+        // plane, over the kept points and the current one (h = 0): the
+        // intercept is fitted, so the current point's noise is averaged
+        // with the others' rather than pinning the curve.
+        let mut sh = [0.0f64; 5];
+        let mut r = [Vector3::zeros(); 3];
+        let mut count = 0usize;
+        let mut add = |d: Vector3<f64>, h: f64| {
+            let mut hk = 1.0;
+            for v in sh.iter_mut() {
+                *v += hk;
+                hk *= h;
+            }
+            r[0] += d;
+            r[1] += d * h;
+            r[2] += d * (h * h);
+            count += 1;
+        };
+        add(Vector3::zeros(), 0.0);
         for p in self.kept[j * kf..(j + 1) * kf]
             .iter()
-            .filter(|p| p.x.is_finite())
+            .filter(|p| p.x.is_finite() && **p != here)
         {
             let d = p - here;
-            let h = d.dot(z);
-            s2 += h * h;
-            s3 += h * h * h;
-            s4 += h * h * h * h;
-            r1 += d * h;
-            r2 += d * (h * h);
-            count += 1;
-            sum_h += h;
+            add(d, d.dot(z));
         }
-        if count < 2 {
+        if count < 3 {
             return None;
         }
-        let mean = sum_h / count as f64;
-        let spread = (s2 / count as f64 - mean * mean).max(0.0).sqrt();
+        let n = count as f64;
+        let mean = sh[1] / n;
+        let spread = (sh[2] / n - mean * mean).max(0.0).sqrt();
         if !(spread >= self.opts.min_spread) {
             return None;
         }
-        let det = s2 * s4 - s3 * s3;
-        Some(
-            if self.opts.quadratic && count >= 4 && det > 1e-12 * s2 * s4 {
-                (r1 * s4 - r2 * s3) / det
-            } else {
-                r1 / s2
-            },
-        )
+        let linear = || (r[1] * n - r[0] * sh[1]) / (n * sh[2] - sh[1] * sh[1]);
+        if !(self.opts.quadratic && count >= 4) {
+            return Some(linear());
+        }
+        let a = nalgebra::Matrix3::new(
+            sh[0], sh[1], sh[2], sh[1], sh[2], sh[3], sh[2], sh[3], sh[4],
+        );
+        // Scale by the spread so that the 3 × 3 is well conditioned.
+        let (k1, k2) = (1.0 / spread, 1.0 / (spread * spread));
+        let d = nalgebra::Matrix3::from_diagonal(&Vector3::new(1.0, k1, k2));
+        match (d * a * d).try_inverse() {
+            Some(inv) => {
+                let row = inv.row(1) * k1;
+                Some(r[0] * row[0] + r[1] * (row[1] * k1) + r[2] * (row[2] * k2))
+            }
+            None => Some(linear()),
+        }
     }
 
     /// The normal of ray `k`: across the contour's tangent (a central
@@ -226,7 +258,11 @@ impl NormalEstimator {
         let w = self.opts.smoothing.min((n - 1) / 2);
         let mut along = Vector3::zeros();
         for d in 0..=2 * w {
-            along += self.along((k + n + d - w) % n, z)?;
+            let a = self.sweep_dir[(k + n + d - w) % n];
+            if !a.x.is_finite() {
+                return None;
+            }
+            along += a;
         }
         let span = w.max(1);
         let (a, c) = (points[(k + n - span) % n], points[(k + span) % n]);
