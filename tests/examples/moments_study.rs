@@ -4,13 +4,15 @@
 //! on superellipsoids and the lesion mesh. Prints one line per
 //! configuration; `docs/moments.md` holds the tables.
 //!
-//! `cargo run --release -p sonoservo-tests --example moments_study`
+//! `cargo run --release -p sonoservo-tests --example moments_study [FILTER]`
+//! (FILTER: run only the configurations whose name contains it, or one of
+//! its `|`-separated parts).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use sonoservo_control::InteractionChoice;
 use sonoservo_control::moments::MomentServoOptions;
 use sonoservo_estimation::normals::NormalOptions;
-use sonoservo_tests::moments_loop::{Kind, ModelFree, Tally, basin, model_free};
+use sonoservo_tests::moments_loop::{Config, Kind, ModelFree, Noisy, Tally, basin, model_free};
 
 fn print(name: &str, t: &Tally) {
     println!(
@@ -30,13 +32,19 @@ fn print(name: &str, t: &Tally) {
 }
 
 fn main() {
+    let only: Option<String> = std::env::args().nth(1);
     let with = |interaction| MomentServoOptions {
         interaction,
         ..MomentServoOptions::default()
     };
+    // The six invariants throughout (never the weighted moments).
+    let invariants = MomentServoOptions {
+        weighted_below: 0.0,
+        ..MomentServoOptions::default()
+    };
     let undamped = MomentServoOptions {
         damping: 0.0,
-        ..MomentServoOptions::default()
+        ..invariants
     };
     // Undamped with the watchdog's velocity test opened, to see where the
     // runs it stops would go (a diagnostic, not a setting).
@@ -44,66 +52,191 @@ fn main() {
     open.watchdog.max_overshoot = f64::MAX;
     let damped = |damping| MomentServoOptions {
         damping,
-        ..MomentServoOptions::default()
+        ..invariants
     };
-    let smoothed = NormalOptions {
-        smoothing: 2,
-        quadratic: false,
+    // The most accurate normals on exact contours (the default is the
+    // most robust on noisy ones).
+    let precise = NormalOptions {
+        smoothing: 0,
+        quadratic: true,
         ..NormalOptions::default()
     };
+    let noisy = |servo, desired_frames| {
+        Config::Noisy(
+            servo,
+            Noisy {
+                noise: 1e-4,
+                desired_frames,
+            },
+        )
+    };
+    let free = |servo, noise, desired_frames, normals| {
+        Config::ModelFree(ModelFree {
+            desired_frames,
+            servo,
+            ..model_free(InteractionChoice::Mean, noise, normals)
+        })
+    };
+    let d = MomentServoOptions::default();
     let configs = [
         (
-            "mean, damping 0.05 (default)",
-            Ok(MomentServoOptions::default()),
-        ),
-        ("mean, damping 0.02", Ok(damped(0.02))),
-        ("mean, damping 0.1", Ok(damped(0.1))),
-        ("mean, undamped", Ok(undamped)),
-        ("mean, undamped, no velocity-peak stop", Ok(open)),
-        ("desired L*", Ok(with(InteractionChoice::Desired))),
-        ("current L^", Ok(with(InteractionChoice::Current))),
-        (
-            "current L^, estimated normals",
-            Err(model_free(
-                InteractionChoice::Current,
-                0.0,
-                NormalOptions::default(),
-            )),
+            "default (invariants, then weighted moments)",
+            Config::Exact(d),
         ),
         (
-            "mean, estimated normals (L* from a sweep at the desired view)",
-            Err(model_free(
-                InteractionChoice::Mean,
-                0.0,
-                NormalOptions::default(),
-            )),
-        ),
-        (
-            "mean, estimated normals, contours ±0.1 mm",
-            Err(model_free(
-                InteractionChoice::Mean,
-                1e-4,
-                NormalOptions::default(),
-            )),
-        ),
-        (
-            "mean, estimated normals (smoothed 2 rays, linear), contours ±0.1 mm",
-            Err(model_free(InteractionChoice::Mean, 1e-4, smoothed)),
-        ),
-        (
-            "mean, estimated normals, contours ±0.1 mm, s* the mean of 25 frames",
-            Err(ModelFree {
-                desired_frames: 25,
-                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
+            "weighted moments throughout (weighted_below infinite)",
+            Config::Exact(MomentServoOptions {
+                weighted_below: f64::INFINITY,
+                ..d
             }),
         ),
+        (
+            "weighted_below 0.3",
+            Config::Exact(MomentServoOptions {
+                weighted_below: 0.3,
+                ..d
+            }),
+        ),
+        (
+            "weighted_below 3",
+            Config::Exact(MomentServoOptions {
+                weighted_below: 3.0,
+                ..d
+            }),
+        ),
+        (
+            "weighted phase on the desired L*",
+            Config::Exact(MomentServoOptions {
+                weighted_interaction: InteractionChoice::Desired,
+                ..d
+            }),
+        ),
+        ("invariants only, damping 0.05", Config::Exact(invariants)),
+        ("invariants only, damping 0.02", Config::Exact(damped(0.02))),
+        ("invariants only, damping 0.1", Config::Exact(damped(0.1))),
+        ("invariants only, undamped", Config::Exact(undamped)),
+        (
+            "invariants only, undamped, no velocity-peak stop",
+            Config::Exact(open),
+        ),
+        (
+            "desired L*, invariants only",
+            Config::Exact(MomentServoOptions {
+                weighted_below: 0.0,
+                ..with(InteractionChoice::Desired)
+            }),
+        ),
+        (
+            "current L^, invariants only",
+            Config::Exact(MomentServoOptions {
+                weighted_below: 0.0,
+                ..with(InteractionChoice::Current)
+            }),
+        ),
+        ("contours ±0.1 mm, s* of 1 frame", noisy(d, 1)),
+        ("contours ±0.1 mm, s* of 25 frames", noisy(d, 25)),
+        ("contours ±0.1 mm, s* of 100 frames", noisy(d, 100)),
+        (
+            "contours ±0.1 mm, s* of 25 frames, invariants only",
+            noisy(invariants, 25),
+        ),
+        (
+            "contours ±0.1 mm, s* of 100 frames, invariants only",
+            noisy(invariants, 100),
+        ),
+        (
+            "model-free (estimated normals)",
+            free(d, 0.0, 1, NormalOptions::default()),
+        ),
+        (
+            "model-free, invariants only",
+            free(invariants, 0.0, 1, NormalOptions::default()),
+        ),
+        (
+            "model-free, current L^, invariants only",
+            Config::ModelFree(ModelFree {
+                servo: invariants,
+                ..model_free(InteractionChoice::Current, 0.0, NormalOptions::default())
+            }),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 1 frame",
+            free(d, 1e-4, 1, NormalOptions::default()),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames",
+            free(d, 1e-4, 25, NormalOptions::default()),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 100 frames",
+            free(d, 1e-4, 100, NormalOptions::default()),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames, normals unsmoothed, quadratic",
+            free(d, 1e-4, 25, precise),
+        ),
+        (
+            "model-free, normals unsmoothed, quadratic",
+            free(d, 0.0, 1, precise),
+        ),
+        (
+            "model-free, normals smoothed 2 rays, quadratic",
+            free(
+                d,
+                0.0,
+                1,
+                NormalOptions {
+                    quadratic: true,
+                    ..NormalOptions::default()
+                },
+            ),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames, normals smoothed 2 rays, quadratic",
+            free(
+                d,
+                1e-4,
+                25,
+                NormalOptions {
+                    quadratic: true,
+                    ..NormalOptions::default()
+                },
+            ),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 100 frames, normals unsmoothed, quadratic",
+            free(d, 1e-4, 100, precise),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames, invariants only",
+            free(invariants, 1e-4, 25, NormalOptions::default()),
+        ),
     ];
+    let wanted = |name: &str| {
+        only.as_deref()
+            .is_none_or(|o| o.split('|').any(|o| name.contains(o)))
+    };
     for (name, config) in configs {
-        let t = basin(60, 2010, Kind::Harmonic, config);
-        print(name, &t);
+        let name = format!("lesions, {name}");
+        if wanted(&name) {
+            print(&name, &basin(60, 2010, Kind::Harmonic, config));
+        }
     }
     for kind in [Kind::Superellipsoid, Kind::Mesh] {
-        let t = basin(60, 2010, kind, Ok(MomentServoOptions::default()));
-        print(&format!("{kind:?}"), &t);
+        let runs = [
+            ("default", Config::Exact(d)),
+            ("invariants only", Config::Exact(invariants)),
+            ("contours ±0.1 mm, s* of 25 frames", noisy(d, 25)),
+            (
+                "contours ±0.1 mm, s* of 25 frames, invariants only",
+                noisy(invariants, 25),
+            ),
+        ];
+        for (name, config) in runs {
+            let name = format!("{kind:?}, {name}");
+            if wanted(&name) {
+                print(&name, &basin(60, 2010, kind, config));
+            }
+        }
     }
 }

@@ -12,7 +12,8 @@ use sonoservo_estimation::normals::{NormalEstimator, NormalOptions};
 use sonoservo_features::moments::Moments;
 use sonoservo_geometry::pose::{rotation_from_theta_u, se3_exp};
 use sonoservo_geometry::shape::{Mesh, Shape, section_samples};
-use sonoservo_sim::moments::{Body, measure_exact};
+use sonoservo_interaction::moments::MomentInteraction;
+use sonoservo_sim::moments::{Body, measure_exact, section_exact};
 
 pub const RAYS: usize = 60;
 pub const PERIOD: f64 = 0.04;
@@ -78,7 +79,7 @@ pub struct End {
 
 /// The object at the base's origin (`bMo = I`); the probe starts at
 /// `bMs* · D⁻¹` (`D`: the desired pose in the start's frame) and runs
-/// `steps` periods.
+/// `steps` periods with exact normals.
 pub fn run(
     shape: &Body,
     s_star_m_o: &Isometry3<f64>,
@@ -86,15 +87,72 @@ pub fn run(
     opts: MomentServoOptions,
     steps: usize,
 ) -> Option<End> {
-    let (s_star, l_star) = measure(shape, s_star_m_o)?;
-    let mut servo = MomentServo::new(s_star, l_star, opts).ok()?;
+    let exact = Noisy {
+        noise: 0.0,
+        desired_frames: 1,
+    };
+    run_noisy(shape, s_star_m_o, d, opts, exact, steps)
+}
+
+/// Contour noise on the exact sections: each point moved within ±`noise`
+/// (m) per coordinate, `m*` the mean of `desired_frames` frames of the
+/// desired view.
+#[derive(Debug, Clone, Copy)]
+pub struct Noisy {
+    pub noise: f64,
+    pub desired_frames: usize,
+}
+
+/// The section with exact normals, its moments from the contour's
+/// polygon moved by `noise` (or the exact moments, without noise), and
+/// the contour.
+fn measure_noisy(
+    body: &Body,
+    s_m_o: &Isometry3<f64>,
+    noise: &mut Noise,
+) -> Option<(MomentInteraction, Vec<nalgebra::Point2<f64>>)> {
+    let (exact, contour) = section_exact(body, s_m_o, RAYS)?;
+    if noise.half == 0.0 {
+        return Some((exact, contour));
+    }
+    let points: Vec<_> = contour.iter().map(|p| p + noise.draw()).collect();
+    let m = Moments::of_polygon(&points).ok()?;
+    let i = MomentInteraction::with_moment_matrix(&m, &exact.moment_matrix).ok()?;
+    Some((i, points))
+}
+
+/// As [`run`], with contour noise.
+pub fn run_noisy(
+    shape: &Body,
+    s_star_m_o: &Isometry3<f64>,
+    d: &Isometry3<f64>,
+    opts: MomentServoOptions,
+    how: Noisy,
+    steps: usize,
+) -> Option<End> {
+    let mut noise = Noise {
+        half: how.noise,
+        rng: Rng::new(99),
+    };
+    let (at_desired, contour) = measure_noisy(shape, s_star_m_o, &mut noise)?;
+    let frames = how.desired_frames.max(1);
+    let mut m_star = at_desired.moments.0;
+    for _ in 1..frames {
+        let (i, _) = measure_noisy(shape, s_star_m_o, &mut noise)?;
+        for (a, v) in m_star.iter_mut().zip(i.moments.0) {
+            *a += v;
+        }
+    }
+    let m_star = Moments(m_star.map(|v| v / frames as f64));
+    let desired = MomentInteraction::with_moment_matrix(&m_star, &at_desired.moment_matrix).ok()?;
+    let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
     let b_m_s_star = s_star_m_o.inverse();
     let mut b_m_s = b_m_s_star * d.inverse();
     let mut reason = None;
     let mut e_norm = f64::NAN;
     for _ in 0..steps {
-        let measured = measure(shape, &b_m_s.inverse());
-        let cmd = servo.command(measured.as_ref().map(|(s, l)| (s, l)));
+        let measured = measure_noisy(shape, &b_m_s.inverse(), &mut noise).map(|(i, _)| i);
+        let cmd = servo.command_moments(measured.as_ref());
         if let Some(r) = &cmd.stop {
             reason = Some(r.to_string());
         }
@@ -124,11 +182,11 @@ pub fn measure_model_free(
     b_m_s: &Isometry3<f64>,
     est: &mut NormalEstimator,
     noise: &mut Noise,
-) -> Option<(Vector6<f64>, nalgebra::Matrix6<f64>)> {
+) -> Option<(MomentInteraction, Vec<nalgebra::Point2<f64>>)> {
     let cut = section_samples(shape, &b_m_s.inverse(), RAYS).ok()?;
     let points: Vec<_> = cut.samples.iter().map(|s| s.point + noise.draw()).collect();
     let i = est.moment_interaction(b_m_s, &points).ok()??;
-    Some((i.features, i.matrix))
+    Some((i, points))
 }
 
 /// Uniform noise on each contour point, each coordinate within ±`half`
@@ -159,6 +217,8 @@ pub struct ModelFree {
     pub choice: InteractionChoice,
     pub noise: f64,
     pub normals: NormalOptions,
+    /// The servo's other options.
+    pub servo: MomentServoOptions,
 }
 
 pub fn model_free(choice: InteractionChoice, noise: f64, normals: NormalOptions) -> ModelFree {
@@ -167,6 +227,7 @@ pub fn model_free(choice: InteractionChoice, noise: f64, normals: NormalOptions)
         choice,
         noise,
         normals,
+        servo: MomentServoOptions::default(),
     }
 }
 
@@ -200,21 +261,25 @@ pub fn run_model_free(
         measure_model_free(shape, &at, &mut est, &mut noise);
         at *= se3_exp(&(sweep_twist(step) * PERIOD));
     }
-    let (_, l_star) = measure_model_free(shape, &b_m_s_star, &mut est, &mut noise)?;
-    // s*: the mean over `desired_frames` frames of the desired view.
+    let (at_desired, contour) = measure_model_free(shape, &b_m_s_star, &mut est, &mut noise)?;
+    // m*: the mean over `desired_frames` frames of the desired view.
     let cut = section_samples(shape, s_star_m_o, RAYS).ok()?;
-    let mut s_star = Vector6::zeros();
-    for _ in 0..how.desired_frames.max(1) {
+    let mut m_star = [0.0; sonoservo_features::moments::N_MOMENTS];
+    let frames = how.desired_frames.max(1);
+    for _ in 0..frames {
         let points: Vec<_> = cut.samples.iter().map(|s| s.point + noise.draw()).collect();
-        s_star += sonoservo_features::moments::moment_features(&Moments::of_polygon(&points).ok()?)
-            .ok()?;
+        let m = Moments::of_polygon(&points).ok()?;
+        for (a, v) in m_star.iter_mut().zip(m.0) {
+            *a += v / frames as f64;
+        }
     }
-    s_star /= how.desired_frames.max(1) as f64;
+    let desired =
+        MomentInteraction::with_moment_matrix(&Moments(m_star), &at_desired.moment_matrix).ok()?;
     let opts = MomentServoOptions {
         interaction: how.choice,
-        ..MomentServoOptions::default()
+        ..how.servo
     };
-    let mut servo = MomentServo::new(s_star, l_star, opts).ok()?;
+    let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
     let mut est = NormalEstimator::new(RAYS, how.normals).ok()?;
     let mut b_m_s = b_m_s_star * d.inverse();
     let (mut reason, mut e_norm) = (None, f64::NAN);
@@ -223,7 +288,7 @@ pub fn run_model_free(
         let twist = if step < 30 {
             sweep_twist(step)
         } else {
-            let cmd = servo.command(measured.as_ref().map(|(s, l)| (s, l)));
+            let cmd = servo.command_moments(measured.as_ref().map(|(i, _)| i));
             if let Some(r) = &cmd.stop {
                 reason = Some(r.to_string());
             }
@@ -276,15 +341,20 @@ pub struct Tally {
     pub median: (f64, f64),
 }
 
+/// How the runs of a basin measure.
+#[derive(Debug, Clone, Copy)]
+pub enum Config {
+    /// Exact sections and normals.
+    Exact(MomentServoOptions),
+    /// Exact normals, noisy contours.
+    Noisy(MomentServoOptions, Noisy),
+    /// The model-free run (implicit shapes only).
+    ModelFree(ModelFree),
+}
+
 /// `runs` random objects of `kind`, views and starts within 2 cm / 20°
-/// from `seed`, under `config` (`Ok`: exact normals; `Err`: the
-/// model-free run with that choice, for implicit shapes).
-pub fn basin(
-    runs: usize,
-    seed: u64,
-    kind: Kind,
-    config: Result<MomentServoOptions, ModelFree>,
-) -> Tally {
+/// from `seed`, under `config`.
+pub fn basin(runs: usize, seed: u64, kind: Kind, config: Config) -> Tally {
     let mut rng = Rng::new(seed);
     let mut t = Tally::default();
     let mut ends = Vec::new();
@@ -299,9 +369,12 @@ pub fn basin(
             continue;
         }
         let end = match (config, &body) {
-            (Ok(opts), _) => run(&body, &view, &d, opts, 750),
-            (Err(how), Body::Shape(shape)) => run_model_free(shape, &view, &d, how, 780),
-            (Err(_), Body::Mesh(_)) => None,
+            (Config::Exact(opts), _) => run(&body, &view, &d, opts, 750),
+            (Config::Noisy(opts, how), _) => run_noisy(&body, &view, &d, opts, how, 750),
+            (Config::ModelFree(how), Body::Shape(shape)) => {
+                run_model_free(shape, &view, &d, how, 780)
+            }
+            (Config::ModelFree(_), Body::Mesh(_)) => None,
         };
         let Some(end) = end else { continue };
         t.runs += 1;

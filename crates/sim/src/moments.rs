@@ -12,7 +12,7 @@ use nalgebra::{Isometry3, Matrix6, Point2, Vector6};
 use serde::{Deserialize, Serialize};
 use sonoservo_control::moments::{MomentServo, MomentServoOptions};
 use sonoservo_estimation::normals::{NormalEstimator, NormalOptions};
-use sonoservo_features::moments::{Moments, moment_features};
+use sonoservo_features::moments::Moments;
 use sonoservo_geometry::shape::{
     HARMONIC_TERMS, Harmonic, Mesh, Shape, Superellipsoid, section_samples,
 };
@@ -255,8 +255,12 @@ pub struct MomentsRecord {
     pub time: f64,
     /// The measured features (SI), NaN when the frame gave none.
     pub s: [f64; 6],
-    /// `‖e‖` with lengths in cm (NaN on a held frame).
+    /// `‖e‖` of the law's features (NaN on a held frame): the invariants'
+    /// with lengths in cm, or the weighted features' (a Mahalanobis
+    /// distance, `MomentServoOptions::weighted_below`).
     pub e_norm: f64,
+    /// Whether the law ran on the weighted features.
+    pub weighted: bool,
     /// The commanded twist (m/s, rad/s).
     pub v: [f64; 6],
     /// Probe pose error to the desired pose: m, rad.
@@ -284,34 +288,50 @@ pub fn measure_exact(
     s_m_o: &Isometry3<f64>,
     rays: usize,
 ) -> Option<(Vector6<f64>, Matrix6<f64>)> {
-    let i = match body {
+    section_exact(body, s_m_o, rays).map(|(i, _)| (i.features, i.matrix))
+}
+
+/// The exact section at `sMo` as the moments servo takes it (moments,
+/// features and both interaction matrices), and its contour polygon
+/// (the traced points, or the mesh's section). None if the plane does not
+/// cut the object.
+pub fn section_exact(
+    body: &Body,
+    s_m_o: &Isometry3<f64>,
+    rays: usize,
+) -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
+    match body {
         Body::Shape(shape) => {
             let cut = section_samples(shape, s_m_o, rays).ok()?;
             let m = Moments::of_samples(&cut.samples).ok()?;
-            MomentInteraction::new(&m, &cut.samples).ok()?
+            let i = MomentInteraction::new(&m, &cut.samples).ok()?;
+            Some((i, cut.samples.iter().map(|s| s.point).collect()))
         }
         Body::Mesh(mesh) => {
             let cut = mesh.section(s_m_o).ok()?;
             let m = Moments::of_polygon(&cut.points).ok()?;
             let lm = moment_interaction_of_polygon(&m, &cut.points, &cut.normals).ok()?;
-            MomentInteraction::with_moment_matrix(&m, &lm).ok()?
+            Some((
+                MomentInteraction::with_moment_matrix(&m, &lm).ok()?,
+                cut.points,
+            ))
         }
-    };
-    Some((i.features, i.matrix))
+    }
 }
 
-/// Features and `L̂` from the contour's polygon and estimated normals,
-/// after the estimator took the frame.
+/// The section as the model-free servo takes it (moments from the
+/// contour's polygon, `L̂` from the normals estimated), after the
+/// estimator took the frame, and the contour.
 fn measure_estimated(
     shape: &Shape,
     b_m_s: &Isometry3<f64>,
     est: &mut NormalEstimator,
     rays: usize,
-) -> Option<(Vector6<f64>, Matrix6<f64>)> {
+) -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
     let cut = section_samples(shape, &b_m_s.inverse(), rays).ok()?;
     let points: Vec<Point2<f64>> = cut.samples.iter().map(|s| s.point).collect();
     let i = est.moment_interaction(b_m_s, &points).ok()??;
-    Some((i.features, i.matrix))
+    Some((i, points))
 }
 
 /// The out-of-plane sweep of the estimated-normals runs: 1.5 mm along the
@@ -344,8 +364,8 @@ pub fn run_moments(
     let b_m_s_star = s_star_m_o.inverse();
     let mut est =
         NormalEstimator::new(rays, NormalOptions::default()).map_err(|e| fail(&e.to_string()))?;
-    let (s_star, l_star) = match (sc.normals, &body) {
-        (NormalsSource::Exact, _) => measure_exact(&body, &s_star_m_o, rays)
+    let (desired, contour) = match (sc.normals, &body) {
+        (NormalsSource::Exact, _) => section_exact(&body, &s_star_m_o, rays)
             .ok_or_else(|| fail("the desired view does not cut the object"))?,
         (NormalsSource::Estimated, Body::Shape(shape)) => {
             let mut at = b_m_s_star;
@@ -353,21 +373,18 @@ pub fn run_moments(
                 measure_estimated(shape, &at, &mut est, rays);
                 at *= se3_exp(&(sweep_twist(step, c.period) * c.period));
             }
-            let (_, l_star) = measure_estimated(shape, &b_m_s_star, &mut est, rays)
+            let desired = measure_estimated(shape, &b_m_s_star, &mut est, rays)
                 .ok_or_else(|| fail("the sweep at the desired view gave no normals"))?;
-            let cut =
-                section_samples(shape, &s_star_m_o, rays).map_err(|e| fail(&e.to_string()))?;
-            let points: Vec<_> = cut.samples.iter().map(|s| s.point).collect();
-            let m = Moments::of_polygon(&points).map_err(|e| fail(&e.to_string()))?;
-            let s_star = moment_features(&m).map_err(|e| fail(&e.to_string()))?;
             est.reset();
-            (s_star, l_star)
+            desired
         }
         (NormalsSource::Estimated, Body::Mesh(_)) => {
             return Err(fail("estimated normals need an implicit shape"));
         }
     };
-    let mut servo = MomentServo::new(s_star, l_star, c.servo).map_err(|e| fail(&e.to_string()))?;
+    let s_star = desired.features;
+    let mut servo =
+        MomentServo::with_weights(&desired, &contour, c.servo).map_err(|e| fail(&e.to_string()))?;
     let mut b_m_s = b_m_s_star * d.inverse();
     let mut records = Vec::with_capacity(c.iterations);
     let sweep = if sc.normals == NormalsSource::Estimated {
@@ -376,29 +393,32 @@ pub fn run_moments(
         0
     };
     let mut failure = None;
+    let mut weighted = false;
     for step in 0..c.iterations + sweep {
         let s_m_o = b_m_s.inverse();
         let measured = match (&body, sc.normals) {
             (Body::Shape(shape), NormalsSource::Estimated) => {
                 measure_estimated(shape, &b_m_s, &mut est, rays)
             }
-            _ => measure_exact(&body, &s_m_o, rays),
+            _ => section_exact(&body, &s_m_o, rays),
         };
         let (twist, e_norm) = if step < sweep {
             (sweep_twist(step, c.period), f64::NAN)
         } else {
-            let cmd = servo.command(measured.as_ref().map(|(s, l)| (s, l)));
+            let cmd = servo.command_moments(measured.as_ref().map(|(i, _)| i));
             if servo.is_stopped() {
                 failure = cmd.stop.map(|r| r.to_string());
             }
+            weighted = cmd.weighted;
             (cmd.twist, cmd.e_norm.unwrap_or(f64::NAN))
         };
         let err = b_m_s_star.inverse() * b_m_s;
         records.push(MomentsRecord {
             iteration: step,
             time: step as f64 * c.period,
-            s: measured.map_or([f64::NAN; 6], |(s, _)| s.into()),
+            s: measured.map_or([f64::NAN; 6], |(i, _)| i.features.into()),
             e_norm,
+            weighted,
             v: twist.into(),
             pose_error: [err.translation.vector.norm(), err.rotation.angle()],
         });
@@ -459,13 +479,14 @@ impl MomentsRun {
         let folder = crate::report::run_folder(dir, &self.scenario.name)?;
         let io = |e: std::io::Error| SimError::Invalid(format!("{}: {e}", folder.display()));
         let mut csv = String::from(
-            "iteration,time_s,xg_m,yg_m,alpha_rad,sqrt_a_m,phi1,phi2,e_norm,vx,vy,vz,wx,wy,wz,pose_error_m,pose_error_rad\n",
+            "iteration,time_s,xg_m,yg_m,alpha_rad,sqrt_a_m,phi1,phi2,e_norm,weighted,vx,vy,vz,wx,wy,wz,pose_error_m,pose_error_rad\n",
         );
         for r in &self.records {
+            let flag = f64::from(u8::from(r.weighted));
             let cells: Vec<String> = [r.time]
                 .iter()
                 .chain(&r.s)
-                .chain(std::iter::once(&r.e_norm))
+                .chain([&r.e_norm, &flag])
                 .chain(&r.v)
                 .chain(&r.pose_error)
                 .map(|x| format!("{x:e}"))

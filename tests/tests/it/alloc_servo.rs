@@ -65,9 +65,10 @@ fn assert_no_allocations(opts: ServoOptions) {
 #[test]
 fn moments_servo_steps_allocate_nothing() {
     use nalgebra::{Point2, Vector6};
-    use sonoservo_control::moments::{MomentServo, MomentServoOptions};
+    use sonoservo_control::moments::{MomentServo, MomentServoOptions, WeightedPhase};
     use sonoservo_estimation::normals::{NormalEstimator, NormalOptions};
     use sonoservo_geometry::shape::{SectionSample, section_samples, section_samples_from};
+    use sonoservo_interaction::moments::MomentInteraction;
     const RAYS: usize = 60;
     let mut rng = sonoservo_tests::Rng::new(3);
     let lesion = sonoservo_tests::shapes::random_harmonic(&mut rng);
@@ -79,42 +80,49 @@ fn moments_servo_steps_allocate_nothing() {
     let centre = section_samples(&lesion, &view, RAYS)
         .expect("the view")
         .centre;
-    let mut servo = None;
+    // Toward a view 1 mm and 1° away, on the invariants, then the
+    // weighted moments.
+    let near = view * se3_exp(&Vector6::new(0.001, 0.0, 0.0, 0.0, 0.0175, 0.0));
+    let desired = MomentInteraction::exact(&lesion, &near, RAYS).expect("the near view");
+    let contour: Vec<_> = section_samples(&lesion, &near, RAYS)
+        .expect("the near view")
+        .samples
+        .iter()
+        .map(|s| s.point)
+        .collect();
+    let mut servo = Some(
+        MomentServo::with_weights(&desired, &contour, MomentServoOptions::default())
+            .expect("servo"),
+    );
     let mut b_m_s = view.inverse();
-    let mut step = |k: usize,
-                    b_m_s: &mut nalgebra::Isometry3<f64>,
-                    servo: &mut Option<MomentServo>| {
-        section_samples_from(&lesion, &b_m_s.inverse(), &centre, &mut traced).expect("in view");
-        for (p, s) in points.iter_mut().zip(&traced) {
-            *p = s.point;
-        }
-        let measured = est
-            .moment_interaction(b_m_s, &points)
-            .expect("one point per ray");
-        let twist = match (k < 30, measured) {
-            (false, Some(i)) => {
-                // Servo toward a slightly different view of the same lesion.
-                let s = servo.get_or_insert_with(|| {
-                    MomentServo::new(i.features * 1.001, i.matrix, MomentServoOptions::default())
-                        .expect("servo")
-                });
-                s.command(Some((&i.features, &i.matrix))).twist
+    let mut step =
+        |k: usize, b_m_s: &mut nalgebra::Isometry3<f64>, servo: &mut Option<MomentServo>| {
+            section_samples_from(&lesion, &b_m_s.inverse(), &centre, &mut traced).expect("in view");
+            for (p, s) in points.iter_mut().zip(&traced) {
+                *p = s.point;
             }
-            _ => Vector6::new(
-                0.0,
-                0.0,
-                if k < 15 { 0.0025 } else { -0.0025 },
-                0.0,
-                0.0,
-                0.0,
-            ),
+            let measured = est
+                .moment_interaction(b_m_s, &points)
+                .expect("one point per ray");
+            let twist = match (k < 30, measured) {
+                (false, Some(i)) => {
+                    let s = servo.as_mut().expect("made before the loop");
+                    s.command_moments(Some(&i)).twist
+                }
+                _ => Vector6::new(
+                    0.0,
+                    0.0,
+                    if k < 15 { 0.0025 } else { -0.0025 },
+                    0.0,
+                    0.0,
+                    0.0,
+                ),
+            };
+            *b_m_s *= se3_exp(&(twist * 0.04));
         };
-        *b_m_s *= se3_exp(&(twist * 0.04));
-    };
     for k in 0..40 {
         step(k, &mut b_m_s, &mut servo);
     }
-    assert!(servo.is_some(), "the servo ran in the warm-up");
     let ((), allocations) = sonoservo_tests::count_allocations(|| {
         for k in 40..240 {
             step(k, &mut b_m_s, &mut servo);
@@ -124,4 +132,6 @@ fn moments_servo_steps_allocate_nothing() {
         allocations, 0,
         "heap allocations in 200 moments servo steps"
     );
+    let phase = servo.as_ref().map(MomentServo::phase);
+    assert_eq!(phase, Some(WeightedPhase::Weighted), "the weighted law ran");
 }

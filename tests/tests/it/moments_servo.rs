@@ -11,7 +11,9 @@ use sonoservo_geometry::pose::se3_exp;
 use sonoservo_geometry::shape::section_samples;
 use sonoservo_sim::moments::Body;
 use sonoservo_tests::Rng;
-use sonoservo_tests::moments_loop::{Kind, PERIOD, RAYS, basin, model_free, run, start};
+use sonoservo_tests::moments_loop::{
+    Config, Kind, Noisy, PERIOD, RAYS, basin, model_free, run, start,
+};
 use sonoservo_tests::shapes::{random_cutting_pose, random_harmonic};
 
 #[test]
@@ -44,13 +46,18 @@ fn a_lesion_is_reached_from_a_small_start() {
 /// seed, 7, the exact-normal servo reached 12 of 14).
 #[test]
 fn random_lesions_are_reached() {
-    let exact = basin(60, 2010, Kind::Harmonic, Ok(MomentServoOptions::default()));
+    let exact = basin(
+        60,
+        2010,
+        Kind::Harmonic,
+        Config::Exact(MomentServoOptions::default()),
+    );
     assert!(exact.arrived * 100 >= exact.runs * 95, "{exact:?}");
     let free = basin(
         60,
         2010,
         Kind::Harmonic,
-        Err(model_free(
+        Config::ModelFree(model_free(
             InteractionChoice::Mean,
             0.0,
             NormalOptions::default(),
@@ -104,11 +111,41 @@ fn normal_errors(noise: f64, opts: NormalOptions) -> (f64, f64) {
     (errors[errors.len() / 2], errors[errors.len() * 95 / 100])
 }
 
+/// Contours with ±0.1 mm of noise per point (±1 px at 0.1 mm), exact
+/// normals, `s*` the mean of 25 frames of the desired view, on the study's
+/// 60 draws: the default servo (the invariants, then the weighted moments)
+/// brings at least 80 % of the runs within 0.05 cm and 0.5° (measured in
+/// `docs/moments.md`, "In the loop").
+#[test]
+fn noisy_contours_are_reached_on_the_weighted_moments() {
+    let noisy = Noisy {
+        noise: 1e-4,
+        desired_frames: 25,
+    };
+    let t = basin(
+        60,
+        2010,
+        Kind::Harmonic,
+        Config::Noisy(MomentServoOptions::default(), noisy),
+    );
+    assert!(t.arrived * 100 >= t.runs * 80, "{t:?}");
+}
+
 #[test]
 fn normals_from_a_short_sweep_match_the_surface() {
-    let (median, p95) = normal_errors(0.0, NormalOptions::default());
-    println!("exact contours: median {median:.2}°, p95 {p95:.2}°");
+    // Unsmoothed with the quadratic: the most accurate on exact contours.
+    let precise = NormalOptions {
+        smoothing: 0,
+        quadratic: true,
+        ..NormalOptions::default()
+    };
+    let (median, p95) = normal_errors(0.0, precise);
+    println!("exact contours, unsmoothed, quadratic: median {median:.2}°, p95 {p95:.2}°");
     assert!(median < 0.5 && p95 < 1.0, "median {median}°, p95 {p95}°");
+    // The default (smoothed over 2 rays each side, linear) on ±0.1 mm.
+    let (median, p95) = normal_errors(1e-4, NormalOptions::default());
+    println!("±0.1 mm, default: median {median:.2}°, p95 {p95:.2}°");
+    assert!(median < 4.0 && p95 < 8.0, "median {median}°, p95 {p95}°");
     for smoothing in [0, 2, 4] {
         for quadratic in [true, false] {
             let o = NormalOptions {
