@@ -172,6 +172,24 @@ fn main() {
             free(d, 1e-4, 100, NormalOptions::default()),
         ),
         (
+            "model-free, contours ±0.1 mm, s* of 25 frames, L* the mean of 8 sweeps",
+            Config::ModelFree(ModelFree {
+                desired_sweeps: 8,
+                desired_frames: 25,
+                servo: d,
+                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
+            }),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 100 frames, L* the mean of 8 sweeps",
+            Config::ModelFree(ModelFree {
+                desired_sweeps: 8,
+                desired_frames: 100,
+                servo: d,
+                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
+            }),
+        ),
+        (
             "model-free, contours ±0.1 mm, s* of 25 frames, normals unsmoothed, quadratic",
             free(d, 1e-4, 25, precise),
         ),

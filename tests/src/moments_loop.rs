@@ -214,6 +214,9 @@ impl Noise {
 pub struct ModelFree {
     /// Frames of the desired view averaged into `s*` (1: one frame).
     pub desired_frames: usize,
+    /// Sweeps through the desired view whose estimates of `L*` are
+    /// averaged (1: one).
+    pub desired_sweeps: usize,
     pub choice: InteractionChoice,
     pub noise: f64,
     pub normals: NormalOptions,
@@ -224,6 +227,7 @@ pub struct ModelFree {
 pub fn model_free(choice: InteractionChoice, noise: f64, normals: NormalOptions) -> ModelFree {
     ModelFree {
         desired_frames: 1,
+        desired_sweeps: 1,
         choice,
         noise,
         normals,
@@ -239,7 +243,8 @@ pub fn sweep_twist(step: usize) -> Vector6<f64> {
 }
 
 /// The model-free run. The desired view is recorded with the sweep through
-/// it (`s*` from its contour, `L*` from the normals the sweep gives);
+/// it, `desired_sweeps` times (`s*` from its contour, `L*` the mean of the
+/// estimates the sweeps give);
 /// from the start the probe first makes the same sweep so that the
 /// estimator sees the surface, then the servo runs with `L̂` from the
 /// estimated normals.
@@ -257,11 +262,23 @@ pub fn run_model_free(
     let b_m_s_star = s_star_m_o.inverse();
     let mut est = NormalEstimator::new(RAYS, how.normals).ok()?;
     let mut at = b_m_s_star;
-    for step in 0..30 {
-        measure_model_free(shape, &at, &mut est, &mut noise);
-        at *= se3_exp(&(sweep_twist(step) * PERIOD));
+    // L*: the mean of the estimates at the desired view after each sweep.
+    let mut lm_acc = sonoservo_interaction::moments::MomentInteractionMatrix::zeros();
+    let mut got = 0;
+    let mut last = None;
+    for _ in 0..how.desired_sweeps.max(1) {
+        for step in 0..30 {
+            measure_model_free(shape, &at, &mut est, &mut noise);
+            at *= se3_exp(&(sweep_twist(step) * PERIOD));
+        }
+        if let Some((i, c)) = measure_model_free(shape, &b_m_s_star, &mut est, &mut noise) {
+            lm_acc += i.moment_matrix;
+            got += 1;
+            last = Some((i, c));
+        }
     }
-    let (at_desired, contour) = measure_model_free(shape, &b_m_s_star, &mut est, &mut noise)?;
+    let (mut at_desired, contour) = last?;
+    at_desired.moment_matrix = lm_acc / got as f64;
     // m*: the mean over `desired_frames` frames of the desired view.
     let cut = section_samples(shape, s_star_m_o, RAYS).ok()?;
     let mut m_star = [0.0; sonoservo_features::moments::N_MOMENTS];
