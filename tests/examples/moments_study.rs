@@ -12,7 +12,9 @@
 use sonoservo_control::InteractionChoice;
 use sonoservo_control::moments::MomentServoOptions;
 use sonoservo_estimation::normals::NormalOptions;
-use sonoservo_tests::moments_loop::{Config, Kind, ModelFree, Noisy, Tally, basin, model_free};
+use sonoservo_tests::moments_loop::{
+    Config, Kind, ModelFree, Noisy, Tally, basin, basin_of, model_free, random_view_cases,
+};
 
 fn print(name: &str, t: &Tally) {
     println!(
@@ -238,6 +240,29 @@ fn main() {
         let name = format!("lesions, {name}");
         if wanted(&name) {
             print(&name, &basin(60, 2010, Kind::Harmonic, config));
+        }
+    }
+    // The random-view sweep's eggs, views and starts (200, seed 1), on
+    // which docs/robustness.md measures the egg-model method.
+    let eggs = [
+        ("default", Config::Exact(d)),
+        ("invariants only", Config::Exact(invariants)),
+        ("contours ±0.1 mm, s* of 25 frames", noisy(d, 25)),
+        (
+            "model-free (estimated normals)",
+            free(d, 0.0, 1, NormalOptions::default()),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames",
+            free(d, 1e-4, 25, NormalOptions::default()),
+        ),
+    ];
+    let mut cases = None;
+    for (name, config) in eggs {
+        let name = format!("random-view eggs, {name}");
+        if wanted(&name) {
+            let cases = cases.get_or_insert_with(|| random_view_cases(200, 1));
+            print(&name, &basin_of(cases, config));
         }
     }
     for kind in [Kind::Superellipsoid, Kind::Mesh] {

@@ -373,23 +373,54 @@ pub enum Config {
 /// from `seed`, under `config`.
 pub fn basin(runs: usize, seed: u64, kind: Kind, config: Config) -> Tally {
     let mut rng = Rng::new(seed);
-    let mut t = Tally::default();
-    let mut ends = Vec::new();
+    let mut cases = Vec::new();
     for _ in 0..runs {
         let Some((body, view)) = draw(&mut rng, kind) else {
             continue;
         };
         let d = start(&mut rng, 0.02, 20f64.to_radians());
+        cases.push((body, view, d));
+    }
+    basin_of(&cases, config)
+}
+
+/// The eggs, desired views and starts of the random-view sweep
+/// (`sonoservo sweep --random-views`, `sonoservo_sim::random_views`) for
+/// `samples` and `seed`, each egg at the base's origin: the draws on which
+/// the egg-model method's rates are measured.
+pub fn random_view_cases(samples: usize, seed: u64) -> Vec<(Body, Isometry3<f64>, Isometry3<f64>)> {
+    use sonoservo_sim::random_views::{RandomViewSpec, random_views};
+    let spec = RandomViewSpec {
+        samples,
+        seed,
+        ..RandomViewSpec::default()
+    };
+    random_views(&spec)
+        .map(|views| {
+            views
+                .iter()
+                .map(|v| (Body::Shape(Shape::Egg(v.egg)), v.s_m_o_star, v.displacement))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// The runs of `cases` (object, desired view `sMo*`, start displacement
+/// `D`) under `config`.
+pub fn basin_of(cases: &[(Body, Isometry3<f64>, Isometry3<f64>)], config: Config) -> Tally {
+    let mut t = Tally::default();
+    let mut ends = Vec::new();
+    for (body, view, d) in cases {
         // Only starts whose image shows the object (as the egg sweeps).
-        if measure(&body, &(d * view)).is_none() {
+        if measure(body, &(d * view)).is_none() {
             t.missed += 1;
             continue;
         }
-        let end = match (config, &body) {
-            (Config::Exact(opts), _) => run(&body, &view, &d, opts, 750),
-            (Config::Noisy(opts, how), _) => run_noisy(&body, &view, &d, opts, how, 750),
+        let end = match (config, body) {
+            (Config::Exact(opts), _) => run(body, view, d, opts, 750),
+            (Config::Noisy(opts, how), _) => run_noisy(body, view, d, opts, how, 750),
             (Config::ModelFree(how), Body::Shape(shape)) => {
-                run_model_free(shape, &view, &d, how, 780)
+                run_model_free(shape, view, d, how, 780)
             }
             (Config::ModelFree(_), Body::Mesh(_)) => None,
         };
