@@ -29,6 +29,19 @@ fn bench(c: &mut Criterion) {
             bch.iter(|| b.render(&egg, black_box(&s_m_o), &mut f).unwrap())
         });
     }
+    // An object that is not an egg: the sections of the elevation planes
+    // traced and crossed row by row, then the same lattice and kernels.
+    {
+        use sonoservo_geometry::shape::{HARMONIC_TERMS, Harmonic, Shape};
+        use sonoservo_sim::moments::Body;
+        let k: [f64; HARMONIC_TERMS] = std::array::from_fn(|i| 0.06 * (1.3 * i as f64).sin());
+        let lesion = Body::Shape(Shape::Harmonic(Harmonic::new(0.011, k).unwrap()));
+        let mut b = BMode::new(BModeOptions::default()).unwrap();
+        let mut f = b.frame();
+        c.bench_function("B-mode frame 576x768, spherical-harmonic lesion", |bch| {
+            bch.iter(|| b.render_body(&lesion, black_box(&s_m_o), &mut f).unwrap())
+        });
+    }
     // Section V.B on a synthesised frame, 20 rays: the paper's search of
     // whole rays, the same with the step refinement, and tracking (the
     // loop's case: a band around the previous contour, refined).

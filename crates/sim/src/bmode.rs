@@ -19,11 +19,13 @@
 //! the CPU runs; every build gives the same bytes. A 576 × 768 frame takes
 //! 3.3 ms on one core (`docs/bmode.md`).
 
-use nalgebra::{Isometry3, Point2, Vector3};
+use nalgebra::{Isometry3, Point2, Point3, Vector3};
 use serde::{Deserialize, Serialize};
+use sonoservo_geometry::shape::Shape;
 use sonoservo_geometry::{Egg, PixelMapping, PlaneMap};
 
 use crate::SimError;
+use crate::moments::Body;
 
 /// Options of the synthesiser (SI units).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -358,12 +360,43 @@ impl BMode {
         s_m_o: &Isometry3<f64>,
         out: &mut Frame,
     ) -> Result<(), SimError> {
+        self.render_region(Region::Egg(egg), s_m_o, out)
+    }
+
+    /// Renders the frame of any object of a moments scenario: an egg as
+    /// [`Self::render`] does, and the other shapes and meshes by the
+    /// sections of the planes at the elevation samples (the same lattice,
+    /// speckle and image formation; it allocates the traced sections).
+    /// Linear arrays only.
+    pub fn render_body(
+        &mut self,
+        body: &Body,
+        s_m_o: &Isometry3<f64>,
+        out: &mut Frame,
+    ) -> Result<(), SimError> {
+        match body {
+            Body::Shape(Shape::Egg(egg)) => self.render(egg, s_m_o, out),
+            _ => self.render_region(Region::Body(body), s_m_o, out),
+        }
+    }
+
+    fn render_region(
+        &mut self,
+        region: Region<'_>,
+        s_m_o: &Isometry3<f64>,
+        out: &mut Frame,
+    ) -> Result<(), SimError> {
         let map = PlaneMap::new(s_m_o).map_err(|e| SimError::Invalid(e.to_string()))?;
         if out.data.len() != self.envelope.len() {
             return Err(SimError::Invalid("frame buffer of the wrong size".into()));
         }
+        if matches!(region, Region::Body(_)) && self.opts.convex.is_some() {
+            return Err(SimError::Invalid(
+                "B-mode: convex arrays render eggs only (other objects: linear arrays)".into(),
+            ));
+        }
         if !self.opts.speckle {
-            let expected = self.expected_intensity(egg, s_m_o)?;
+            let expected = self.expected_intensity_of(&|p| region.contains(p), s_m_o)?;
             let dr = self.opts.dynamic_range_db as f32;
             let top = self.background_rms * 10f32.powf(15.0 / 20.0);
             let gain = depth_gain(self.opts.depth_gain_db as f32, self.opts.rows);
@@ -383,14 +416,17 @@ impl BMode {
         let two_k = 4.0 * std::f64::consts::PI * o.centre_frequency / o.sound_speed;
         let offsets: [Vector3<f64>; ELEVATION_SAMPLES] =
             std::array::from_fn(|k| n * (elevation_offset(k) * o.elevation_sigma));
-        let half = egg.half_extents();
-        let phantom = Phantom::new(
-            egg,
-            o.seed,
-            o.inside_echogenicity,
-            h,
-            std::array::from_fn(elevation_weight),
-        );
+        let weights = std::array::from_fn(elevation_weight);
+        let (half, phantom) = match region {
+            Region::Egg(egg) => (
+                egg.half_extents(),
+                Phantom::new(egg, o.seed, o.inside_echogenicity, h, weights),
+            ),
+            Region::Body(body) => (
+                Vector3::repeat(body.bounding_radius()),
+                Phantom::with_spans(o.seed, o.inside_echogenicity, h, weights),
+            ),
+        };
         let (margin, wide) = (self.margin, cols + 2 * self.margin);
         // Each row's paths through the lattice: the sample at column (or
         // beam) c is `start + dir[c]·t` (the plane map is affine).
@@ -432,6 +468,12 @@ impl BMode {
                 (rp.from, rp.to) = (0, wide);
                 let (s, cs) = (two_k * y).sin_cos();
                 rp.phase = (cs as f32, s as f32);
+            }
+            if let Region::Body(body) = region {
+                let e = std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
+                let (y0, y1) = o.y_range;
+                let y = |r: usize| y0 + (y1 - y0) * r as f64 / (rows - 1) as f64;
+                region::fill_spans(body, s_m_o, e, &mut self.plan, y, (x0, dx))?;
             }
         }
         let gain = o.depth_gain_db as f32;
@@ -495,6 +537,14 @@ impl BMode {
         egg: &Egg,
         s_m_o: &Isometry3<f64>,
     ) -> Result<Vec<f32>, SimError> {
+        self.expected_intensity_of(&|p| egg.contains(p), s_m_o)
+    }
+
+    fn expected_intensity_of(
+        &mut self,
+        inside: &dyn Fn(&Point3<f64>) -> bool,
+        s_m_o: &Isometry3<f64>,
+    ) -> Result<Vec<f32>, SimError> {
         let map = PlaneMap::new(s_m_o).map_err(|e| SimError::Invalid(e.to_string()))?;
         let o = self.opts;
         let (rows, cols) = (o.rows, o.cols);
@@ -510,7 +560,7 @@ impl BMode {
                 let mut acc = 0.0;
                 for k in 0..ELEVATION_SAMPLES {
                     let p = base + n * (elevation_offset(k) * o.elevation_sigma);
-                    let echo = if egg.contains(&p) {
+                    let echo = if inside(&p) {
                         o.inside_echogenicity
                     } else {
                         1.0
@@ -611,9 +661,27 @@ pub fn png_bytes(frame: &Frame) -> Result<Vec<u8>, SimError> {
 mod kernels;
 mod lattice;
 mod pipeline;
+mod region;
 #[cfg(test)]
 mod tests;
 
 use self::kernels::*;
 use self::lattice::{Dirs, ELEVATION_SAMPLES, MAX_ROW_EXTENT, Path, Phantom};
 use self::pipeline::{Isa, Plan, RowPlan, ScanTable, Scratch, run_band, scan_convert};
+
+/// What a frame shows: an egg (its equation in the lattice's inner loop)
+/// or another object (the rows' spans).
+#[derive(Clone, Copy)]
+enum Region<'a> {
+    Egg(&'a Egg),
+    Body(&'a Body),
+}
+
+impl Region<'_> {
+    fn contains(&self, p: &Point3<f64>) -> bool {
+        match self {
+            Region::Egg(egg) => egg.contains(p),
+            Region::Body(body) => body.contains(p),
+        }
+    }
+}

@@ -14,7 +14,7 @@ use sonoservo_control::moments::{MomentServo, MomentServoOptions};
 use sonoservo_estimation::normals::{NormalEstimator, NormalOptions};
 use sonoservo_features::moments::Moments;
 use sonoservo_geometry::shape::{
-    HARMONIC_TERMS, Harmonic, Mesh, Shape, Superellipsoid, section_samples,
+    HARMONIC_TERMS, Harmonic, Mesh, Shape, Superellipsoid, Surface, section_samples,
 };
 use sonoservo_geometry::{Egg, pose::se3_exp};
 use sonoservo_interaction::moments::{MomentInteraction, moment_interaction_of_polygon};
@@ -151,6 +151,24 @@ pub enum Body {
     Shape(Shape),
     /// A mesh, cut exactly.
     Mesh(Mesh),
+}
+
+impl Body {
+    /// Whether `p` (object frame, m) is inside.
+    pub fn contains(&self, p: &nalgebra::Point3<f64>) -> bool {
+        match self {
+            Body::Shape(shape) => shape.contains(p),
+            Body::Mesh(mesh) => mesh.contains(p),
+        }
+    }
+
+    /// The radius of a ball about the object frame's origin that holds it.
+    pub fn bounding_radius(&self) -> f64 {
+        match self {
+            Body::Shape(shape) => shape.bounding_radius(),
+            Body::Mesh(mesh) => mesh.bounding_radius(),
+        }
+    }
 }
 
 /// The built-in lesion mesh (`tools/mesh/make_lesion.py`, metres).

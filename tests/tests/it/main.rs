@@ -12,6 +12,7 @@ mod alloc_interaction;
 mod alloc_node;
 mod alloc_servo;
 mod bmode;
+mod bmode_bodies;
 mod bmode_loop;
 mod bmode_motion;
 mod estimation;

@@ -21,11 +21,26 @@ pub(super) const ELEVATION_SAMPLES: usize = 3;
 /// trick holds (it needs < 2²²).
 pub(super) const MAX_ROW_EXTENT: f64 = 2_097_152.0;
 
+/// Most inside intervals per row and elevation sample of an object that is
+/// not an egg (a section crossed by a row more often is refused).
+pub(super) const MAX_SPANS: usize = 4;
+
+/// Where one row's samples of one elevation offset lie inside an object
+/// that is not an egg: intervals `[lo, hi)` of the row's column index
+/// (fractional), from the traced section of the offset plane.
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct Spans {
+    pub n: usize,
+    pub s: [(f32, f32); MAX_SPANS],
+}
+
 /// The phantom: seeded amplitudes on the lattice and the egg's
 /// echogenicity, in `f32`.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Phantom {
     seed: u32,
+    /// The region is the rows' [`Spans`], not the egg's equation.
+    spans: bool,
     /// Scattering amplitude inside the egg, relative to outside.
     inside: f32,
     /// Lattice spacing, m.
@@ -45,12 +60,29 @@ impl Phantom {
         Self {
             // Both halves of the seed count.
             seed: mix((seed ^ (seed >> 32)) as u32),
+            spans: false,
             inside: inside as f32,
             h: h as f32,
             weights: weights.map(|w| w as f32),
             inv2: [ia as f32, ib as f32, ic as f32],
             f0: (1.0 + d * d * ia) as f32,
             f1: (2.0 * d * ia) as f32,
+        }
+    }
+
+    /// The phantom of an object given by the rows' [`Spans`] (the same
+    /// lattice and amplitudes as for an egg).
+    pub(super) fn with_spans(seed: u64, inside: f64, h: f64, weights: [f64; 3]) -> Self {
+        Self {
+            seed: mix((seed ^ (seed >> 32)) as u32),
+            spans: true,
+            inside: inside as f32,
+            h: h as f32,
+            weights: weights.map(|w| w as f32),
+            // Unused: the spans say what is inside.
+            inv2: [0.0; 3],
+            f0: 0.0,
+            f1: 0.0,
         }
     }
 }
@@ -69,6 +101,8 @@ pub(super) struct Path {
     hi: [f32; 3],
     /// The object point of the path's coordinates 0, m.
     p0: [f32; 3],
+    /// Where the path is inside an object that is not an egg.
+    pub spans: Spans,
 }
 
 impl Path {
@@ -201,9 +235,20 @@ pub(super) fn scatter_row(
                 );
             }
             let mut echo = [w; LANES];
-            // The egg's test only where a sample is in its box: most
-            // chunks are far outside.
-            if in_box.iter().fold(0, |a, b| a | b) != 0 {
+            if ph.spans {
+                let wi = w * ph.inside;
+                for (i, e) in echo.iter_mut().enumerate() {
+                    let col = (c + i) as f32;
+                    let inside = p.spans.s[..p.spans.n]
+                        .iter()
+                        .fold(false, |a, &(lo, hi)| a | ((col >= lo) & (col < hi)));
+                    if inside {
+                        *e = wi;
+                    }
+                }
+            } else if in_box.iter().fold(0, |a, b| a | b) != 0 {
+                // The egg's test only where a sample is in its box: most
+                // chunks are far outside.
                 let wi = w * ph.inside;
                 for i in 0..LANES {
                     let x = p.p0[0] + qx[i] * ph.h;

@@ -98,3 +98,122 @@ fn every_cpu_gives_the_same_frame() {
         }
     }
 }
+
+mod bodies {
+    use super::*;
+    use nalgebra::Vector3;
+    use sonoservo_geometry::pose::pose_from_rpy;
+    use sonoservo_geometry::shape::{HARMONIC_TERMS, Harmonic, Surface};
+
+    fn view() -> Isometry3<f64> {
+        pose_from_rpy(
+            &Vector3::new(-0.004, -0.040, 0.002),
+            &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
+        )
+    }
+
+    fn small() -> BModeOptions {
+        BModeOptions {
+            rows: 200,
+            cols: 260,
+            x_range: (-0.026, 0.026),
+            y_range: (-0.02, -0.06),
+            ..BModeOptions::default()
+        }
+    }
+
+    /// The rows' spans render an egg as its equation does, but for the
+    /// samples within the traced polygon's chord error of the boundary:
+    /// measured 97 of 52 000 pixels differ with the 180 rays traced, 15
+    /// with 720 (the error falls as the chords shorten).
+    #[test]
+    fn spans_render_an_egg_as_its_equation_does() {
+        let egg = Egg::paper();
+        let s_m_o = pose_from_rpy(
+            &Vector3::new(-0.010, -0.040, 0.003),
+            &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
+        );
+        let opts = BModeOptions {
+            rows: 200,
+            cols: 260,
+            ..BModeOptions::default()
+        };
+        let mut a = BMode::new(opts).unwrap();
+        let mut fa = a.frame();
+        a.render(&egg, &s_m_o, &mut fa).unwrap();
+        let mut b = BMode::new(opts).unwrap();
+        let mut fb = b.frame();
+        let body = Body::Shape(Shape::Egg(egg));
+        b.render_region(Region::Body(&body), &s_m_o, &mut fb)
+            .unwrap();
+        let differ = fa.data.iter().zip(&fb.data).filter(|(x, y)| x != y).count();
+        println!("{differ} of {} pixels differ", fa.data.len());
+        assert!(differ * 200 < fa.data.len(), "{differ} pixels differ");
+        // The public entry takes the egg's own path.
+        let mut fc = b.frame();
+        b.render_body(&body, &s_m_o, &mut fc).unwrap();
+        assert_eq!(fa, fc);
+    }
+
+    /// A lesion that is not an egg: its section dark (the inside's
+    /// echogenicity), the rest as bright as the background.
+    #[test]
+    fn a_lesion_renders_dark_inside_its_section() {
+        let k: [f64; HARMONIC_TERMS] = std::array::from_fn(|i| 0.06 * (1.3 * i as f64).sin());
+        let lesion = Shape::Harmonic(Harmonic::new(0.011, k).unwrap());
+        let s_m_o = view();
+        let opts = small();
+        let mut bm = BMode::new(opts).unwrap();
+        let mut f = bm.frame();
+        bm.render_body(&Body::Shape(lesion.clone()), &s_m_o, &mut f)
+            .unwrap();
+        let map = PlaneMap::new(&s_m_o).unwrap();
+        // Inside (or outside) with a 1.5 mm margin: the PSF's reach.
+        let side = |p: Point2<f64>| {
+            let m = 0.0015;
+            let probes = [(0.0, 0.0), (m, 0.0), (-m, 0.0), (0.0, m), (0.0, -m)];
+            let ins = probes
+                .iter()
+                .filter(|(dx, dy)| {
+                    lesion.contains(&map.to_object(&Point2::new(p.x + dx, p.y + dy)))
+                })
+                .count();
+            (ins == probes.len(), ins == 0)
+        };
+        let (mut inside, mut outside) = ((0.0, 0usize), (0.0, 0usize));
+        for r in 0..opts.rows {
+            for c in 0..opts.cols {
+                let e = bm.envelope()[r * opts.cols + c] as f64;
+                match side(bm.pixel_point(r as f64, c as f64)) {
+                    (true, _) => inside = (inside.0 + e, inside.1 + 1),
+                    (_, true) => outside = (outside.0 + e, outside.1 + 1),
+                    _ => {}
+                }
+            }
+        }
+        assert!(inside.1 > 1000, "{} pixels inside", inside.1);
+        let ratio = (inside.0 / inside.1 as f64) / (outside.0 / outside.1 as f64);
+        println!(
+            "inside/outside envelope: {ratio:.3} ({} and {} pixels)",
+            inside.1, outside.1
+        );
+        let want = opts.inside_echogenicity;
+        assert!(
+            (ratio - want).abs() < 0.1 * want,
+            "ratio {ratio}, echogenicity {want}"
+        );
+    }
+
+    #[test]
+    fn convex_arrays_refuse_other_objects() {
+        let k = [0.0; HARMONIC_TERMS];
+        let body = Body::Shape(Shape::Harmonic(Harmonic::new(0.011, k).unwrap()));
+        let opts = BModeOptions {
+            convex: Some(ConvexArray::default()),
+            ..small()
+        };
+        let mut bm = BMode::new(opts).unwrap();
+        let mut f = bm.frame();
+        assert!(bm.render_body(&body, &view(), &mut f).is_err());
+    }
+}
