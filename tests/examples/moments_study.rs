@@ -265,6 +265,19 @@ fn main() {
             print(&name, &basin_of(cases, config));
         }
     }
+    // B-mode frames: 24 draws of each kind (about 20 whose start plane
+    // cuts), the contour tracked by 60 rays, exact normals.
+    for kind in [Kind::Harmonic, Kind::Superellipsoid, Kind::Mesh] {
+        for (name, config) in [
+            ("B-mode, default", Config::Bmode(d, 60)),
+            ("B-mode, invariants only", Config::Bmode(invariants, 60)),
+        ] {
+            let name = format!("{kind:?}, {name}");
+            if wanted(&name) {
+                print(&name, &basin(24, 2010, kind, config));
+            }
+        }
+    }
     for kind in [Kind::Superellipsoid, Kind::Mesh] {
         let runs = [
             ("default", Config::Exact(d)),

@@ -4,6 +4,7 @@
 
 pub mod ad;
 pub mod igtl;
+pub mod moments_bmode;
 pub mod moments_loop;
 pub mod nist;
 pub mod problems;

@@ -146,32 +146,58 @@ pub fn run_noisy(
     let m_star = Moments(m_star.map(|v| v / frames as f64));
     let desired = MomentInteraction::with_moment_matrix(&m_star, &at_desired.moment_matrix).ok()?;
     let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
-    let b_m_s_star = s_star_m_o.inverse();
+    let measure =
+        |b_m_s: &Isometry3<f64>| measure_noisy(shape, &b_m_s.inverse(), &mut noise).map(|(i, _)| i);
+    Some(close_loop(
+        &mut servo,
+        &s_star_m_o.inverse(),
+        d,
+        steps,
+        0,
+        measure,
+    ))
+}
+
+/// The servo's loop from the start `bMs* · D⁻¹`: each of `steps` periods
+/// measures at the probe's pose `bMs` and moves the probe by the servo's
+/// twist, or by [`sweep_twist`] in the first `sweep` periods.
+pub fn close_loop(
+    servo: &mut MomentServo,
+    b_m_s_star: &Isometry3<f64>,
+    d: &Isometry3<f64>,
+    steps: usize,
+    sweep: usize,
+    mut measure: impl FnMut(&Isometry3<f64>) -> Option<MomentInteraction>,
+) -> End {
     let mut b_m_s = b_m_s_star * d.inverse();
-    let mut reason = None;
-    let mut e_norm = f64::NAN;
-    for _ in 0..steps {
-        let measured = measure_noisy(shape, &b_m_s.inverse(), &mut noise).map(|(i, _)| i);
-        let cmd = servo.command_moments(measured.as_ref());
-        if let Some(r) = &cmd.stop {
-            reason = Some(r.to_string());
-        }
-        if let Some(e) = cmd.e_norm {
-            e_norm = e;
-        }
-        if servo.is_stopped() {
-            break;
-        }
-        b_m_s *= se3_exp(&(cmd.twist * PERIOD));
+    let (mut reason, mut e_norm) = (None, f64::NAN);
+    for step in 0..steps {
+        let measured = measure(&b_m_s);
+        let twist = if step < sweep {
+            sweep_twist(step)
+        } else {
+            let cmd = servo.command_moments(measured.as_ref());
+            if let Some(r) = &cmd.stop {
+                reason = Some(r.to_string());
+            }
+            if let Some(e) = cmd.e_norm {
+                e_norm = e;
+            }
+            if servo.is_stopped() {
+                break;
+            }
+            cmd.twist
+        };
+        b_m_s *= se3_exp(&(twist * PERIOD));
     }
     let err = b_m_s_star.inverse() * b_m_s;
-    Some(End {
+    End {
         translation: err.translation.vector.norm(),
         rotation: err.rotation.angle(),
         stopped: servo.is_stopped(),
         reason,
         e_norm,
-    })
+    }
 }
 
 /// Features and `L̂` as the model-free servo sees them (the estimator's
@@ -298,35 +324,10 @@ pub fn run_model_free(
     };
     let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
     let mut est = NormalEstimator::new(RAYS, how.normals).ok()?;
-    let mut b_m_s = b_m_s_star * d.inverse();
-    let (mut reason, mut e_norm) = (None, f64::NAN);
-    for step in 0..steps {
-        let measured = measure_model_free(shape, &b_m_s, &mut est, &mut noise);
-        let twist = if step < 30 {
-            sweep_twist(step)
-        } else {
-            let cmd = servo.command_moments(measured.as_ref().map(|(i, _)| i));
-            if let Some(r) = &cmd.stop {
-                reason = Some(r.to_string());
-            }
-            if let Some(e) = cmd.e_norm {
-                e_norm = e;
-            }
-            if servo.is_stopped() {
-                break;
-            }
-            cmd.twist
-        };
-        b_m_s *= se3_exp(&(twist * PERIOD));
-    }
-    let err = b_m_s_star.inverse() * b_m_s;
-    Some(End {
-        translation: err.translation.vector.norm(),
-        rotation: err.rotation.angle(),
-        stopped: servo.is_stopped(),
-        reason,
-        e_norm,
-    })
+    let measure = |b_m_s: &Isometry3<f64>| {
+        measure_model_free(shape, b_m_s, &mut est, &mut noise).map(|(i, _)| i)
+    };
+    Some(close_loop(&mut servo, &b_m_s_star, d, steps, 30, measure))
 }
 
 /// A start within `t` m and `r` rad of the desired pose.
@@ -367,6 +368,10 @@ pub enum Config {
     Noisy(MomentServoOptions, Noisy),
     /// The model-free run (implicit shapes only).
     ModelFree(ModelFree),
+    /// B-mode frames of the object (linear probe, the synthesiser's
+    /// defaults), the contour tracked with this many rays, `L_m` from the
+    /// true section's normals (`crate::moments_bmode`).
+    Bmode(MomentServoOptions, usize),
 }
 
 /// `runs` random objects of `kind`, views and starts within 2 cm / 20°
@@ -410,6 +415,7 @@ pub fn random_view_cases(samples: usize, seed: u64) -> Vec<(Body, Isometry3<f64>
 pub fn basin_of(cases: &[(Body, Isometry3<f64>, Isometry3<f64>)], config: Config) -> Tally {
     let mut t = Tally::default();
     let mut ends = Vec::new();
+    let mut bm = None;
     for (body, view, d) in cases {
         // Only starts whose image shows the object (as the egg sweeps).
         if measure(body, &(d * view)).is_none() {
@@ -423,6 +429,15 @@ pub fn basin_of(cases: &[(Body, Isometry3<f64>, Isometry3<f64>)], config: Config
                 run_model_free(shape, view, d, how, 780)
             }
             (Config::ModelFree(_), Body::Mesh(_)) => None,
+            (Config::Bmode(opts, rays), _) => {
+                if bm.is_none() {
+                    let defaults = sonoservo_sim::bmode::BModeOptions::default();
+                    bm = sonoservo_sim::bmode::BMode::new(defaults).ok();
+                }
+                bm.as_mut().and_then(|bm| {
+                    crate::moments_bmode::run_bmode(body, view, d, opts, 750, bm, rays)
+                })
+            }
         };
         let Some(end) = end else { continue };
         t.runs += 1;

@@ -384,7 +384,8 @@ pub fn moment_features_jacobian(
 mod tests {
     use super::*;
 
-    fn lumpy_polygon(n: usize) -> Vec<Point2<f64>> {
+    /// A smooth, lumpy contour of `n` points (also the noise module's).
+    pub(super) fn lumpy_polygon(n: usize) -> Vec<Point2<f64>> {
         (0..n)
             .map(|k| {
                 let t = std::f64::consts::TAU * k as f64 / n as f64;

@@ -102,15 +102,7 @@ mod tests {
     use super::super::Moments;
     use super::*;
 
-    fn lumpy(n: usize) -> Vec<Point2<f64>> {
-        (0..n)
-            .map(|k| {
-                let t = std::f64::consts::TAU * k as f64 / n as f64;
-                let r = 0.01 * (1.0 + 0.2 * (2.0 * t).cos() + 0.1 * (3.0 * t + 0.4).sin());
-                Point2::new(0.003 + r * t.cos(), 0.04 + r * t.sin())
-            })
-            .collect()
-    }
+    use super::super::tests::lumpy_polygon as lumpy;
 
     #[test]
     fn recentring_gives_the_moments_of_the_mapped_polygon() {

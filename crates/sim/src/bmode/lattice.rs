@@ -58,15 +58,11 @@ impl Phantom {
         let (ia, ib, ic) = (1.0 / (e.x * e.x), 1.0 / (e.y * e.y), 1.0 / (e.z * e.z));
         let d = egg.d();
         Self {
-            // Both halves of the seed count.
-            seed: mix((seed ^ (seed >> 32)) as u32),
             spans: false,
-            inside: inside as f32,
-            h: h as f32,
-            weights: weights.map(|w| w as f32),
             inv2: [ia as f32, ib as f32, ic as f32],
             f0: (1.0 + d * d * ia) as f32,
             f1: (2.0 * d * ia) as f32,
+            ..Self::with_spans(seed, inside, h, weights)
         }
     }
 
@@ -74,6 +70,7 @@ impl Phantom {
     /// lattice and amplitudes as for an egg).
     pub(super) fn with_spans(seed: u64, inside: f64, h: f64, weights: [f64; 3]) -> Self {
         Self {
+            // Both halves of the seed count.
             seed: mix((seed ^ (seed >> 32)) as u32),
             spans: true,
             inside: inside as f32,

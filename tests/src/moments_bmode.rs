@@ -1,0 +1,92 @@
+//! The moments servo closing the loop on B-mode frames of objects that
+//! are not eggs: each period the synthesiser renders the frame at the
+//! probe's pose (`BMode::render_body`), the contour is tracked in it (from
+//! a seed at the true section's centroid in the first frame, the
+//! operator's click), and the polygon of the points found gives the
+//! moments. The desired view is recorded the same way, tracked in its own
+//! frame until the contour settles. `L_m` comes from the true section's normals (the exact-normal
+//! configuration: what the image cannot give is taken from the truth, the
+//! rest is the image's). Used by
+//! `cargo run --release -p sonoservo-tests --example moments_study "B-mode"`.
+
+use nalgebra::{Isometry3, Point2};
+use sonoservo_control::moments::{MomentServo, MomentServoOptions};
+use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
+use sonoservo_features::moments::Moments;
+use sonoservo_interaction::moments::MomentInteraction;
+use sonoservo_sim::bmode::{BMode, Frame};
+use sonoservo_sim::moments::{Body, section_exact};
+
+use crate::moments_loop::{End, RAYS, close_loop};
+
+/// The frame at `sMo`, its contour tracked, and the section's moments
+/// with the true section's `L_m`; None when the plane misses the object
+/// or the track is lost.
+fn measure(
+    body: &Body,
+    s_m_o: &Isometry3<f64>,
+    bm: &mut BMode,
+    frame: &mut Frame,
+    tracker: &mut ContourTracker,
+) -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
+    let (truth, contour) = section_exact(body, s_m_o, RAYS)?;
+    bm.render_body(body, s_m_o, frame).ok()?;
+    let image = GrayImage::new(frame.cols, frame.rows, &frame.data).ok()?;
+    let n = contour.len() as f64;
+    let centre = Point2::from(
+        contour
+            .iter()
+            .map(|p| p.coords)
+            .sum::<nalgebra::Vector2<f64>>()
+            / n,
+    );
+    let points = tracker
+        .find(&image, &frame.mapping, || {
+            Ok::<_, sonoservo_features::FeatureError>(centre)
+        })
+        .ok()?
+        .to_vec();
+    let m = Moments::of_polygon(&points).ok()?;
+    let i = MomentInteraction::with_moment_matrix(&m, &truth.moment_matrix).ok()?;
+    Some((i, points))
+}
+
+/// The run on frames from `bm`: `s*` from the frame of the desired view
+/// (its speckle is the same whenever the probe is back there), then
+/// `steps` periods from the start `bMs* · D⁻¹`; `rays` contour rays.
+pub fn run_bmode(
+    body: &Body,
+    s_star_m_o: &Isometry3<f64>,
+    d: &Isometry3<f64>,
+    opts: MomentServoOptions,
+    steps: usize,
+    bm: &mut BMode,
+    rays: usize,
+) -> Option<End> {
+    let extract = ExtractOptions {
+        rays,
+        ..ExtractOptions::default()
+    };
+    let mut frame = bm.frame();
+    let mut tracker = ContourTracker::new(extract).ok()?;
+    // The desired frame searched from the seed, then tracked in that same
+    // frame until the contour settles: what tracking will find there.
+    let mut desired = measure(body, s_star_m_o, bm, &mut frame, &mut tracker)?;
+    for _ in 0..10 {
+        desired = measure(body, s_star_m_o, bm, &mut frame, &mut tracker)?;
+    }
+    let (desired, contour) = desired;
+    let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
+    let mut tracker = ContourTracker::new(extract).ok()?;
+    let measure = |b_m_s: &Isometry3<f64>| {
+        measure(body, &b_m_s.inverse(), bm, &mut frame, &mut tracker).map(|(i, _)| i)
+    };
+    Some(close_loop(
+        &mut servo,
+        &s_star_m_o.inverse(),
+        d,
+        steps,
+        0,
+        measure,
+    ))
+}
