@@ -278,6 +278,11 @@ fn main() {
             }
         }
     }
+    let name = "random-view eggs, B-mode (the first 24 samples)";
+    if wanted(name) {
+        let cases = cases.get_or_insert_with(|| random_view_cases(200, 1));
+        print(name, &basin_of(&cases[..24], Config::Bmode(d, 60)));
+    }
     for kind in [Kind::Superellipsoid, Kind::Mesh] {
         let runs = [
             ("default", Config::Exact(d)),
