@@ -60,7 +60,9 @@ pub struct MomentServoOptions {
     /// start. Default 1: measured on 52 random lesions
     /// (`docs/moments.md`).
     pub weighted_below: f64,
-    /// The interaction matrix of the weighted phase.
+    /// The interaction matrix of the weighted phase (of the moments' `L_m`).
+    /// Default `Mean`, as for the invariants (the desired one alone measured
+    /// the same on the study's lesions, `docs/moments.md`).
     pub weighted_interaction: InteractionChoice,
 }
 
@@ -125,9 +127,11 @@ impl MomentServoOptions {
 pub struct MomentCommand {
     /// The twist to send (probe frame, m/s and rad/s); zero on a stop.
     pub twist: Vector6<f64>,
-    /// `e = s − s*` of the step, when it ran (lengths in m).
+    /// `e = s − s*` of the step, when it ran (lengths in m); on the
+    /// weighted moments, `Qᵀr`, the part of the residual the law acts on.
     pub e: Option<Vector6<f64>>,
-    /// `‖e‖` with lengths in [`MomentServoOptions::feature_unit`].
+    /// `‖e‖` with lengths in [`MomentServoOptions::feature_unit`]; on the
+    /// weighted moments, `‖r‖`.
     pub e_norm: Option<f64>,
     /// Why the twist is not the law's (as for [`Servo`](crate::Servo)).
     pub stop: Option<StopReason>,
