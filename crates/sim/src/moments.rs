@@ -193,7 +193,8 @@ impl MomentsScenario {
             file: origin.to_string(),
             message,
         };
-        let mut s: Self = toml::from_str(text).map_err(|e| bad(e.message().to_string()))?;
+        let mut s: Self =
+            toml::from_str(text).map_err(|e| bad(crate::scenario::one_line(&e, text)))?;
         if s.title.is_empty() {
             s.title = s.name.clone();
         }
@@ -600,5 +601,12 @@ mod tests {
             .1
             .replace("name = ", "normals = \"estimated\"\nname = ");
         assert!(MomentsScenario::from_toml("x", &est_mesh).is_err());
+        // A parse error names its line, as the egg scenarios' do.
+        let text = good.replace("kind = \"harmonic\"", "kind = \"cube\"");
+        let line = 1 + text[..text.find("\"cube\"").unwrap()].matches('\n').count();
+        let e = MomentsScenario::from_toml("x", &text)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(&format!("line {line}")), "{e}");
     }
 }

@@ -174,7 +174,7 @@ impl Scenario {
 }
 
 /// A TOML error as one line: `line L, column C: message (at `the line`)`.
-fn one_line(e: &toml::de::Error, text: &str) -> String {
+pub(crate) fn one_line(e: &toml::de::Error, text: &str) -> String {
     let message = compact_numbers(&e.message().replace('\n', " "));
     match e.span() {
         Some(span) => {
