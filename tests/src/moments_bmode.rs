@@ -51,6 +51,18 @@ fn measure(
     Some((i, points))
 }
 
+/// The mean of a contour's vertices: the operator's click inside it.
+pub fn vertex_mean(points: &[Point2<f64>]) -> Point2<f64> {
+    let n = points.len() as f64;
+    Point2::from(
+        points
+            .iter()
+            .map(|p| p.coords)
+            .sum::<nalgebra::Vector2<f64>>()
+            / n,
+    )
+}
+
 /// The run on frames from `bm`: `s*` from the frame of the desired view
 /// (its speckle is the same whenever the probe is back there), then
 /// `steps` periods from the start `bMs* · D⁻¹`; `rays` contour rays.

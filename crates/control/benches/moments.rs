@@ -46,34 +46,32 @@ fn bench(c: &mut Criterion) {
     let desired = MomentInteraction::with_moment_matrix(&m, &i.moment_matrix).unwrap();
     let mut weighted =
         MomentServo::with_weights(&desired, &points, MomentServoOptions::default()).unwrap();
-    c.bench_function(
-        "moments servo step, 60 points (normals, features, L^, law)",
-        |b| {
+    // One step: the estimator's section, then the law that `law` runs.
+    let mut bench_step = |name: &str, law: &mut dyn FnMut(&MomentInteraction) -> Vector6<f64>| {
+        c.bench_function(name, |b| {
             b.iter(|| {
                 let i = est
                     .moment_interaction(black_box(&pose), black_box(&points))
                     .unwrap()
                     .unwrap();
-                let cmd = servo.command(Some((&i.features, &i.matrix)));
-                servo.reset();
-                cmd.twist
+                law(&i)
             })
+        });
+    };
+    bench_step(
+        "moments servo step, 60 points (normals, features, L^, law)",
+        &mut |i| {
+            let cmd = servo.command(Some((&i.features, &i.matrix)));
+            servo.reset();
+            cmd.twist
         },
     );
     // The weighted law once switched (the first command switches).
     weighted.command_moments(Some(&i));
     assert_eq!(weighted.phase(), WeightedPhase::Weighted);
-    c.bench_function(
+    bench_step(
         "moments servo step, 60 points, weighted moments (normals, moments, L^, law)",
-        |b| {
-            b.iter(|| {
-                let i = est
-                    .moment_interaction(black_box(&pose), black_box(&points))
-                    .unwrap()
-                    .unwrap();
-                weighted.command_moments(Some(&i)).twist
-            })
-        },
+        &mut |i| weighted.command_moments(Some(i)).twist,
     );
 }
 

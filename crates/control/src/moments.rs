@@ -284,11 +284,8 @@ impl MomentServo {
             InteractionChoice::Mean => (i.moment_matrix + w.lm_star) * 0.5,
         };
         let qr = w.map.whiten(&lm).qr();
-        let (u, qt_r) = (qr.r(), qr.q().transpose() * r);
-        let (u, qt_r) = (
-            Matrix6::from(u.fixed_view::<6, 6>(0, 0)),
-            Vector6::from(qt_r.fixed_rows::<6>(0)),
-        );
+        // Thin QR of a 10 × 6: R is 6 × 6 and Qᵀr has six rows.
+        let (u, qt_r): (Matrix6<f64>, Vector6<f64>) = (qr.r(), qr.q().transpose() * r);
         // The whole residual's norm is what the law decreases, and what is
         // zero only at the goal.
         self.step(Some((&qt_r, &u)), Some(norm))

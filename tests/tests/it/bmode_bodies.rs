@@ -72,14 +72,7 @@ fn the_extraction_finds_the_sections_of_rendered_bodies() {
         bm.render_body(body, &s_m_o, &mut frame).expect("rendered");
         let image = GrayImage::new(frame.cols, frame.rows, &frame.data).expect("image");
         let polygon = truth(body, &s_m_o);
-        let n = polygon.len() as f64;
-        let centre = Point2::from(
-            polygon
-                .iter()
-                .map(|p| p.coords)
-                .sum::<nalgebra::Vector2<f64>>()
-                / n,
-        );
+        let centre = sonoservo_tests::moments_bmode::vertex_mean(&polygon);
         let mut points = vec![Point2::origin(); opts.rays];
         let found = extract_contour(&image, &frame.mapping, &centre, &opts, &mut points)
             .expect("extraction");
