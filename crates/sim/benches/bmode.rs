@@ -36,11 +36,23 @@ fn bench(c: &mut Criterion) {
         use sonoservo_sim::moments::Body;
         let k: [f64; HARMONIC_TERMS] = std::array::from_fn(|i| 0.06 * (1.3 * i as f64).sin());
         let lesion = Body::Shape(Shape::Harmonic(Harmonic::new(0.011, k).unwrap()));
-        let mut b = BMode::new(BModeOptions::default()).unwrap();
-        let mut f = b.frame();
-        c.bench_function("B-mode frame 576x768, spherical-harmonic lesion", |bch| {
-            bch.iter(|| b.render_body(&lesion, black_box(&s_m_o), &mut f).unwrap())
-        });
+        for (name, convex) in [
+            ("B-mode frame 576x768, spherical-harmonic lesion", None),
+            (
+                "B-mode frame 576x768, convex array, spherical-harmonic lesion",
+                Some(sonoservo_sim::bmode::ConvexArray::default()),
+            ),
+        ] {
+            let mut b = BMode::new(BModeOptions {
+                convex,
+                ..BModeOptions::default()
+            })
+            .unwrap();
+            let mut f = b.frame();
+            c.bench_function(name, |bch| {
+                bch.iter(|| b.render_body(&lesion, black_box(&s_m_o), &mut f).unwrap())
+            });
+        }
     }
     // Section V.B on a synthesised frame, 20 rays: the paper's search of
     // whole rays, the same with the step refinement, and tracking (the

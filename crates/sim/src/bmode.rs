@@ -367,7 +367,8 @@ impl BMode {
     /// [`Self::render`] does, and the other shapes and meshes by the
     /// sections of the planes at the elevation samples (the same lattice,
     /// speckle and image formation; it allocates the traced sections).
-    /// Linear arrays only.
+    /// Either array: a linear array's rows cross the sections along lines,
+    /// a convex array's along arcs.
     pub fn render_body(
         &mut self,
         body: &Body,
@@ -390,11 +391,6 @@ impl BMode {
         if out.data.len() != self.envelope.len() {
             return Err(SimError::Invalid("frame buffer of the wrong size".into()));
         }
-        if matches!(region, Region::Body(_)) && self.opts.convex.is_some() {
-            return Err(SimError::Invalid(
-                "B-mode: convex arrays render eggs only (other objects: linear arrays)".into(),
-            ));
-        }
         if !self.opts.speckle {
             let expected = self.expected_intensity_of(&|p| region.contains(p), s_m_o)?;
             let dr = self.opts.dynamic_range_db as f32;
@@ -414,8 +410,9 @@ impl BMode {
         let n = map.normal();
         let (h, inv_h) = (o.scatterer_spacing, 1.0 / o.scatterer_spacing);
         let two_k = 4.0 * std::f64::consts::PI * o.centre_frequency / o.sound_speed;
-        let offsets: [Vector3<f64>; ELEVATION_SAMPLES] =
-            std::array::from_fn(|k| n * (elevation_offset(k) * o.elevation_sigma));
+        let elevation: [f64; ELEVATION_SAMPLES] =
+            std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
+        let offsets = elevation.map(|e| n * e);
         let weights = std::array::from_fn(elevation_weight);
         let (half, phantom) = match region {
             Region::Egg(egg) => (
@@ -438,6 +435,7 @@ impl BMode {
             }
             let origin = map.to_object(&Point2::new(0.0, c.radius)).coords;
             let d_rho = (o.y_range.1 - o.y_range.0).abs() / (rows - 1) as f64;
+            let d_theta = c.sector / (cols - 1) as f64;
             let axial_half = self.axial.len() / 2;
             for (r, rp) in self.plan.iter_mut().enumerate() {
                 let rho = c.radius + d_rho * r as f64;
@@ -451,6 +449,15 @@ impl BMode {
                 (rp.from, rp.to) = (margin - reach, margin + cols + reach);
                 let (s, cs) = (two_k * (rho - c.radius)).sin_cos();
                 rp.phase = (cs as f32, s as f32);
+            }
+            if let Region::Body(body) = region {
+                let layout = region::Rows::Convex {
+                    centre: Point2::new(0.0, c.radius),
+                    rho: (c.radius, d_rho),
+                    theta: (-0.5 * c.sector - margin as f64 * d_theta, d_theta),
+                    beams: wide,
+                };
+                region::fill_spans(body, s_m_o, elevation, &mut self.plan, layout)?;
             }
         } else {
             let dx = (o.x_range.1 - o.x_range.0) / (cols - 1) as f64;
@@ -470,10 +477,12 @@ impl BMode {
                 rp.phase = (cs as f32, s as f32);
             }
             if let Region::Body(body) = region {
-                let e = std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
                 let (y0, y1) = o.y_range;
-                let y = |r: usize| y0 + (y1 - y0) * r as f64 / (rows - 1) as f64;
-                region::fill_spans(body, s_m_o, e, &mut self.plan, y, (x0, dx))?;
+                let layout = region::Rows::Linear {
+                    y: (y0, (y1 - y0) / (rows - 1) as f64),
+                    x: (x0, dx),
+                };
+                region::fill_spans(body, s_m_o, elevation, &mut self.plan, layout)?;
             }
         }
         let gain = o.depth_gain_db as f32;

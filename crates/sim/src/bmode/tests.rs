@@ -125,7 +125,8 @@ mod bodies {
     /// The rows' spans render an egg as its equation does, but for the
     /// samples within the traced polygon's chord error of the boundary:
     /// measured 97 of 52 000 pixels differ with the 180 rays traced, 15
-    /// with 720 (the error falls as the chords shorten).
+    /// with 720 (the error falls as the chords shorten); on the convex
+    /// array, whose rows are arcs, 28 of 52 000.
     #[test]
     fn spans_render_an_egg_as_its_equation_does() {
         let egg = Egg::paper();
@@ -133,26 +134,50 @@ mod bodies {
             &Vector3::new(-0.010, -0.040, 0.003),
             &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
         );
-        let opts = BModeOptions {
-            rows: 200,
-            cols: 260,
-            ..BModeOptions::default()
-        };
-        let mut a = BMode::new(opts).unwrap();
-        let mut fa = a.frame();
-        a.render(&egg, &s_m_o, &mut fa).unwrap();
-        let mut b = BMode::new(opts).unwrap();
-        let mut fb = b.frame();
-        let body = Body::Shape(Shape::Egg(egg));
-        b.render_region(Region::Body(&body), &s_m_o, &mut fb)
+        for convex in [None, Some(ConvexArray::default())] {
+            let opts = BModeOptions {
+                rows: 200,
+                cols: 260,
+                convex,
+                ..BModeOptions::default()
+            };
+            let mut a = BMode::new(opts).unwrap();
+            let mut fa = a.frame();
+            a.render(&egg, &s_m_o, &mut fa).unwrap();
+            let mut b = BMode::new(opts).unwrap();
+            let mut fb = b.frame();
+            let body = Body::Shape(Shape::Egg(egg));
+            b.render_region(Region::Body(&body), &s_m_o, &mut fb)
+                .unwrap();
+            let differ = fa.data.iter().zip(&fb.data).filter(|(x, y)| x != y).count();
+            // The section is in the frame (a comparison of two frames
+            // without it would prove nothing): the same egg as echogenic
+            // as the background changes many pixels.
+            let mut c = BMode::new(BModeOptions {
+                inside_echogenicity: 1.0,
+                ..opts
+            })
             .unwrap();
-        let differ = fa.data.iter().zip(&fb.data).filter(|(x, y)| x != y).count();
-        println!("{differ} of {} pixels differ", fa.data.len());
-        assert!(differ * 200 < fa.data.len(), "{differ} pixels differ");
-        // The public entry takes the egg's own path.
-        let mut fc = b.frame();
-        b.render_body(&body, &s_m_o, &mut fc).unwrap();
-        assert_eq!(fa, fc);
+            let mut blank = c.frame();
+            c.render(&egg, &s_m_o, &mut blank).unwrap();
+            let shown = fa
+                .data
+                .iter()
+                .zip(&blank.data)
+                .filter(|(x, y)| x != y)
+                .count();
+            println!(
+                "convex {}: {differ} of {} pixels differ; the section changes {shown}",
+                convex.is_some(),
+                fa.data.len()
+            );
+            assert!(shown > 500, "the section changes {shown} pixels");
+            assert!(differ * 200 < fa.data.len(), "{differ} pixels differ");
+            // The public entry takes the egg's own path.
+            let mut fc = b.frame();
+            b.render_body(&body, &s_m_o, &mut fc).unwrap();
+            assert_eq!(fa, fc);
+        }
     }
 
     /// A lesion that is not an egg: its section dark (the inside's
@@ -204,16 +229,15 @@ mod bodies {
         );
     }
 
+    /// Speckle-free frames are the linear array's only, for eggs and other
+    /// objects alike.
     #[test]
-    fn convex_arrays_refuse_other_objects() {
-        let k = [0.0; HARMONIC_TERMS];
-        let body = Body::Shape(Shape::Harmonic(Harmonic::new(0.011, k).unwrap()));
+    fn convex_arrays_refuse_speckle_free_frames() {
         let opts = BModeOptions {
             convex: Some(ConvexArray::default()),
+            speckle: false,
             ..small()
         };
-        let mut bm = BMode::new(opts).unwrap();
-        let mut f = bm.frame();
-        assert!(bm.render_body(&body, &view(), &mut f).is_err());
+        assert!(BMode::new(opts).is_err());
     }
 }
