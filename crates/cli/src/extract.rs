@@ -15,7 +15,10 @@ use crate::args::list;
 
 /// A point deep inside the frame's hypoechoic target: the frame's 2 mm
 /// squares' means on a grid of 4-pixel steps (integral images), the dark
-/// ones (below half-way between the 10th and 90th percentiles), their
+/// ones (below Otsu's threshold of their histogram: a target of any size;
+/// half-way between the 10th and 90th percentiles put the threshold in the
+/// background's own spread when the target covered less than a tenth of
+/// the frame), their
 /// largest 4-connected region, and its cell farthest from the region's
 /// border. The darkest square alone is a random point of a uniformly dark
 /// target, often next to its edge, where the rays miss the far side.
@@ -68,8 +71,7 @@ pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64
         return centre;
     }
     sorted.sort_by(f64::total_cmp);
-    let pct = |p: f64| sorted[((sorted.len() - 1) as f64 * p) as usize];
-    let threshold = 0.5 * (pct(0.1) + pct(0.9));
+    let threshold = otsu(&sorted);
     let dark: Vec<bool> = mean.iter().map(|v| *v < threshold).collect();
     // The largest 4-connected dark region.
     let mut label = vec![0u32; gh * gw];
@@ -133,6 +135,28 @@ pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64
     }
     let k = (0..gh * gw).max_by_key(|k| dist[*k]).unwrap_or(0);
     map.to_metric(&Point2::new(cols[k % gw] as f64, rows[k / gw] as f64))
+}
+
+/// Otsu's threshold of sorted values: the split that maximises the
+/// between-class variance, `n₀·n₁·(μ₀ − μ₁)²`, over every split point.
+fn otsu(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    let total: f64 = sorted.iter().sum();
+    let (mut best, mut at, mut below) = (f64::NEG_INFINITY, sorted[0], 0.0);
+    for k in 1..n {
+        below += sorted[k - 1];
+        // Equal values stay on one side.
+        if sorted[k] == sorted[k - 1] {
+            continue;
+        }
+        let (n0, n1) = (k as f64, (n - k) as f64);
+        let d = below / n0 - (total - below) / n1;
+        let v = n0 * n1 * d * d;
+        if v > best {
+            (best, at) = (v, 0.5 * (sorted[k - 1] + sorted[k]));
+        }
+    }
+    at
 }
 
 /// The pixel mapping of `frame` (read from `path`): `--mapping` (mm per
@@ -389,5 +413,27 @@ mod tests {
             p.x,
             p.y
         );
+    }
+
+    /// Otsu's threshold splits two clusters whatever their sizes: a
+    /// minority of 5 % (a small target) as well as an even split.
+    #[test]
+    fn otsu_splits_a_small_cluster_from_a_large_one() {
+        for dark in [5usize, 50] {
+            let mut v: Vec<f64> = (0..100)
+                .map(|k| {
+                    let wobble = (k as f64 * 0.7).sin();
+                    if k < dark {
+                        60.0 + wobble
+                    } else {
+                        120.0 + 3.0 * wobble
+                    }
+                })
+                .collect();
+            v.sort_by(f64::total_cmp);
+            let t = otsu(&v);
+            assert!(t > 62.0 && t < 116.0, "{dark} %: threshold {t}");
+            assert_eq!(v.iter().filter(|x| **x < t).count(), dark);
+        }
     }
 }

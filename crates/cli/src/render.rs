@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use sonoservo_geometry::{Egg, pose::pose_from_rpy};
 use sonoservo_sim::bmode::{BMode, BModeOptions, pgm, png_bytes};
+use sonoservo_sim::moments::{Body, MomentsScenario};
 use sonoservo_sim::report::write_atomic;
 
 use crate::args::list;
@@ -13,7 +14,8 @@ use crate::{cm, deg, desired_pose};
 #[derive(Debug, clap::Args)]
 pub(crate) struct RenderArgs {
     /// The probe pose sMo: translation in cm, roll-pitch-yaw in degrees
-    /// (default: the paper's desired view -1,-4,0.3,-20,30,-40).
+    /// (default: the paper's desired view -1,-4,0.3,-20,30,-40, or the
+    /// --object scenario's desired view).
     #[arg(long, value_parser = list::<6>, value_name = "TX,TY,TZ,R,P,Y", allow_hyphen_values = true)]
     pose: Option<[f64; 6]>,
     /// Seed of the scatterer phantom.
@@ -23,6 +25,11 @@ pub(crate) struct RenderArgs {
     /// linear one.
     #[arg(long)]
     convex: bool,
+    /// Render the object of this moments scenario (a harmonic lesion, a
+    /// superellipsoid, a mesh or an egg: `scenarios/moments-*.toml`)
+    /// instead of the paper's egg.
+    #[arg(long, value_name = "SCENARIO.toml", conflicts_with = "sweep")]
+    object: Option<PathBuf>,
     /// The output file, .png or .pgm (with --sweep: a directory).
     #[arg(long, default_value = "frame.png", value_name = "FILE")]
     out: PathBuf,
@@ -42,13 +49,19 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
         pose,
         seed,
         convex,
+        object,
         out,
         sweep,
         step,
     } = args;
     let pose = pose.map(|v| pose_from_rpy(&cm([v[0], v[1], v[2]]), &deg([v[3], v[4], v[5]])));
     let convex = convex.then(sonoservo_sim::bmode::ConvexArray::default);
-    let s_m_o = pose.unwrap_or_else(desired_pose);
+    let object = object.map(|f| load_object(&f)).transpose()?;
+    let s_m_o = match (pose, &object) {
+        (Some(p), _) => p,
+        (None, Some((_, view))) => *view,
+        (None, None) => desired_pose(),
+    };
     let mut b = BMode::new(BModeOptions {
         seed,
         convex,
@@ -59,8 +72,11 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
     if let Some(n) = sweep {
         return render_sweep(&mut b, &s_m_o, usize::from(n), step * 1e-3, &out);
     }
-    b.render(&Egg::paper(), &s_m_o, &mut frame)
-        .map_err(|e| e.to_string())?;
+    match &object {
+        Some((body, _)) => b.render_body(body, &s_m_o, &mut frame),
+        None => b.render(&Egg::paper(), &s_m_o, &mut frame),
+    }
+    .map_err(|e| e.to_string())?;
     let bytes = match out.extension().and_then(|e| e.to_str()) {
         Some("pgm") => pgm(&frame),
         Some("png") => png_bytes(&frame).map_err(|e| e.to_string())?,
@@ -79,6 +95,20 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
         out.display()
     );
     Ok(())
+}
+
+/// A moments scenario's object and desired view.
+fn load_object(file: &std::path::Path) -> Result<(Body, nalgebra::Isometry3<f64>), String> {
+    let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let origin = file.display().to_string();
+    if !MomentsScenario::is_moments(&text) {
+        return Err(format!(
+            "{origin}: --object takes a moments scenario (method = \"moments\")"
+        ));
+    }
+    let sc = MomentsScenario::from_toml(&origin, &text).map_err(|e| e.to_string())?;
+    let body = sc.object(file.parent()).map_err(|e| e.to_string())?;
+    Ok((body, sc.desired_view()))
 }
 
 /// The paper's object pose `bMo` (SPEC.md: `oMb` translation −1, −1, −1

@@ -195,6 +195,46 @@ fn render_writes_a_png_frame() {
     let _ = std::fs::remove_file(&file);
 }
 
+/// `render --object`: a moments scenario's object at its desired view,
+/// on either array, and the extraction finds its section; an egg
+/// scenario is refused in one line.
+#[test]
+fn render_draws_a_moments_scenarios_object() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-object-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenarios = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/");
+    for name in ["moments-superellipsoid", "moments-mesh"] {
+        for convex in [false, true] {
+            let frame = dir.join(format!("{name}-{convex}.png"));
+            let scenario = format!("{scenarios}{name}.toml");
+            let mut args = vec!["render", "--object", &scenario, "--out"];
+            args.push(frame.to_str().unwrap());
+            if convex {
+                args.push("--convex");
+            }
+            let (ok, _, err) = run(&args);
+            assert!(ok, "{name}: {err}");
+            let overlay = dir.join("overlay.png");
+            let (ok, out, err) = run(&[
+                "extract",
+                frame.to_str().unwrap(),
+                "--json",
+                "--overlay",
+                overlay.to_str().unwrap(),
+            ]);
+            assert!(ok, "{name}: {err}");
+            let v: serde_json::Value = serde_json::from_str(&out).expect("valid JSON");
+            let found = v["found"].as_u64().unwrap();
+            assert!(found >= 18, "{name}, convex {convex}: {found} of 20 rays");
+        }
+    }
+    let egg = format!("{scenarios}task1-esm.toml");
+    let (ok, _, err) = run(&["render", "--object", &egg]);
+    assert!(!ok && err.trim_end().lines().count() == 1, "{err}");
+    assert!(err.contains("moments scenario"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn extract_finds_the_contour_in_a_rendered_frame() {
     let dir = std::env::temp_dir().join(format!("sonoservo-extract-{}", std::process::id()));
@@ -340,6 +380,14 @@ fn bad_input_is_one_clear_line_and_a_failure() {
         &["sweep", "--bogus"],
         &["render", "--out", "frame.jpg"],
         &["render", "--pose", "1,2,3"],
+        &["render", "--object", "/nonexistent/scenario.toml"],
+        &[
+            "render",
+            "--object",
+            "scenarios/moments-mesh.toml",
+            "--sweep",
+            "3",
+        ],
         &["extract"],
         &["extract", "/nonexistent/frame.png"],
         &["extract", "a.png", "b.png"],

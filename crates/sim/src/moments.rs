@@ -175,6 +175,11 @@ impl Body {
 pub const BUILTIN_LESION: &str = include_str!("../data/lesion.obj");
 
 impl MomentsScenario {
+    /// The desired view `sMo*`, in metres and radians.
+    pub fn desired_view(&self) -> Isometry3<f64> {
+        self.desired.to_isometry(&self.units)
+    }
+
     /// Whether TOML text is a moments scenario (`method = "moments"`).
     pub fn is_moments(text: &str) -> bool {
         toml::from_str::<toml::Table>(text)
@@ -220,7 +225,9 @@ impl MomentsScenario {
         Ok(s)
     }
 
-    fn body(&self, folder: Option<&std::path::Path>) -> Result<Body, SimError> {
+    /// The object, in metres; `folder` is where a mesh's OBJ path is
+    /// relative to.
+    pub fn object(&self, folder: Option<&std::path::Path>) -> Result<Body, SimError> {
         let k = self.units.length.metres();
         let geo = |e: sonoservo_geometry::GeometryError| {
             SimError::Invalid(format!("{}: shape: {e}", self.name))
@@ -373,7 +380,7 @@ pub fn run_moments(
     sc: &MomentsScenario,
     folder: Option<&std::path::Path>,
 ) -> Result<MomentsRun, SimError> {
-    let body = sc.body(folder)?;
+    let body = sc.object(folder)?;
     let u = sc.units;
     let s_star_m_o = sc.desired.to_isometry(&u);
     let d = sc.displacement.to_isometry(&u);
