@@ -50,6 +50,12 @@ pub(crate) struct SweepArgs {
     /// --iterations.
     #[arg(long, value_name = "FILE.toml", requires = "random_views")]
     study: Option<PathBuf>,
+    /// A moments scenario (`method = "moments"`, e.g.
+    /// scenarios/moments-harmonic.toml) run from every start instead of the
+    /// egg configurations; its own steps unless --iterations (results in
+    /// DIR/sweep-moments).
+    #[arg(long, value_name = "FILE.toml", conflicts_with_all = ["random_views", "measurement"])]
+    moments: Option<PathBuf>,
     /// Run only shard K of N (samples K-1, K-1+N, ...): a batch array job's
     /// part; `sonoservo sweep merge` makes the study's outputs from all N.
     #[arg(long, value_name = "K/N")]
@@ -127,7 +133,8 @@ pub(crate) enum SweepCommand {
         /// The shards' output directories.
         #[arg(required = true)]
         dirs: Vec<PathBuf>,
-        /// Where the merged outputs go (DIR/sweep or DIR/sweep-views).
+        /// Where the merged outputs go (DIR/sweep, DIR/sweep-views or
+        /// DIR/sweep-moments).
         #[arg(long, default_value = "out")]
         out: PathBuf,
     },
@@ -212,8 +219,11 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
         seed: args.seed,
     };
     let out = args.out;
-    let (configs, iterations) = chosen(args.measurement, args.iterations, configs)?;
     let shard = args.shard.unwrap_or(Shard::ALL);
+    if let Some(file) = &args.moments {
+        return moments(file, &spec, args.iterations, shard, &out);
+    }
+    let (configs, iterations) = chosen(args.measurement, args.iterations, configs)?;
     let dir = out.join("sweep");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let starts: Vec<_> = starts(&spec)
@@ -232,6 +242,50 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
     let manifest = Manifest {
         kind: "starts".into(),
         study: serde_json::json!({ "spec": spec, "iterations": iterations }),
+        samples: spec.starts,
+        shard,
+        configs: tables.iter().map(|(n, _)| n.clone()).collect(),
+    };
+    finish(&dir, &manifest, &tables)
+}
+
+/// `sweep --moments FILE`: the scenario from this shard's starts.
+fn moments(
+    file: &std::path::Path,
+    spec: &SweepSpec,
+    iterations: Option<usize>,
+    shard: Shard,
+    out: &std::path::Path,
+) -> Result<(), String> {
+    use sonoservo_sim::moments::{MomentsScenario, sweep::sweep_moments};
+    let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
+    let origin = file.display().to_string();
+    if !MomentsScenario::is_moments(&text) {
+        return Err(format!(
+            "{origin}: --moments takes a moments scenario (method = \"moments\")"
+        ));
+    }
+    let mut sc = MomentsScenario::from_toml(&origin, &text).map_err(|e| e.to_string())?;
+    if let Some(n) = iterations {
+        sc.control.iterations = n;
+    }
+    let body = sc.object(file.parent()).map_err(|e| e.to_string())?;
+    let dir = out.join("sweep-moments");
+    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let starts: Vec<_> = starts(spec)
+        .into_iter()
+        .filter(|s| shard.contains(s.index))
+        .collect();
+    let t = std::time::Instant::now();
+    let progress = Progress::new(&sc.name, starts.len() as u64, u64::MAX);
+    let results =
+        sweep_moments(&sc, &body, &starts, &|_| progress.inc()).map_err(|e| e.to_string())?;
+    progress.finish(&format!("{:.1} s", t.elapsed().as_secs_f64()));
+    let tables = vec![written(&dir, sc.name.clone(), &csv(&results))?];
+    let manifest = Manifest {
+        kind: "moments".into(),
+        // The whole scenario: shards of different scenarios do not merge.
+        study: serde_json::json!({ "spec": spec, "iterations": sc.control.iterations, "scenario": sc }),
         samples: spec.starts,
         shard,
         configs: tables.iter().map(|(n, _)| n.clone()).collect(),
@@ -304,7 +358,14 @@ pub(crate) fn finish(
         let bins = t.rate_by_size(spec.max_translation, spec.max_rotation, 5);
         series.push(percent_series(name.clone(), &bins));
     }
-    table.push_str("\nsuccess = arrived / starts whose initial plane meets the egg (within 0.05 cm and 0.5 deg)\n");
+    let (object, tolerance) = match manifest.kind.as_str() {
+        "moments" => ("object", "the scenario's arrival tolerance"),
+        _ => ("egg", "0.05 cm and 0.5 deg"),
+    };
+    let _ = writeln!(
+        table,
+        "\nsuccess = arrived / starts whose initial plane meets the {object} (within {tolerance})"
+    );
     write_outputs(
         dir,
         [
@@ -323,7 +384,7 @@ fn merge(dirs: &[PathBuf], out: &std::path::Path) -> Result<(), String> {
     let inner: Vec<PathBuf> = dirs
         .iter()
         .map(|d| {
-            ["", "sweep-views", "sweep"]
+            ["", "sweep-views", "sweep-moments", "sweep"]
                 .iter()
                 .map(|s| d.join(s))
                 .find(|p| p.join("shard.json").is_file())
@@ -333,10 +394,10 @@ fn merge(dirs: &[PathBuf], out: &std::path::Path) -> Result<(), String> {
     let refs: Vec<&std::path::Path> = inner.iter().map(PathBuf::as_path).collect();
     let (manifest, tables) =
         sonoservo_sim::sweep::shard::merge(&refs).map_err(|e| e.to_string())?;
-    let dir = out.join(if manifest.kind == "random-views" {
-        "sweep-views"
-    } else {
-        "sweep"
+    let dir = out.join(match manifest.kind.as_str() {
+        "random-views" => "sweep-views",
+        "moments" => "sweep-moments",
+        _ => "sweep",
     });
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     for (name, t) in &tables {

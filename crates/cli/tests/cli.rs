@@ -378,6 +378,7 @@ fn bad_input_is_one_clear_line_and_a_failure() {
         &["run", "--frobnicate"],
         &["sweep", "--starts", "-3"],
         &["sweep", "--bogus"],
+        &["sweep", "--moments", "/nonexistent/scenario.toml"],
         &["render", "--out", "frame.jpg"],
         &["render", "--pose", "1,2,3"],
         &["render", "--object", "/nonexistent/scenario.toml"],

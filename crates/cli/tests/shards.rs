@@ -1,7 +1,7 @@
 //! `sonoservo sweep --shard K/N` and `sonoservo sweep merge`: four shards
 //! merged are the unsharded sweep, file for file (CSVs row for row, the
 //! table, the plot), for both sweeps; a merge of the wrong shards is one
-//! clear error.
+//! clear error; the same for a moments scenario's sweep.
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use std::path::{Path, PathBuf};
@@ -24,13 +24,14 @@ fn temp(name: &str) -> PathBuf {
     d
 }
 
-fn same_files(a: &Path, b: &Path) {
+/// `a` and `b` hold the same files, at least `files` of them.
+fn same_files(a: &Path, b: &Path, files: usize) {
     let mut names: Vec<_> = std::fs::read_dir(a)
         .unwrap()
         .map(|e| e.unwrap().file_name())
         .collect();
     names.sort();
-    assert!(names.len() > 3, "{names:?}");
+    assert!(names.len() >= files, "{names:?}");
     for n in names {
         let (x, y) = (
             std::fs::read(a.join(&n)).unwrap(),
@@ -40,7 +41,9 @@ fn same_files(a: &Path, b: &Path) {
     }
 }
 
-fn shards_merge_to_the_whole(study: &[&str], folder: &str) {
+/// `files`: the whole study's outputs (a CSV per configuration, the table
+/// and the plot).
+fn shards_merge_to_the_whole(study: &[&str], folder: &str, files: usize) {
     let whole = temp(&format!("{folder}-whole"));
     let (ok, err) = sonoservo(&[study, &["--out", whole.to_str().unwrap()]].concat());
     assert!(ok, "{err}");
@@ -61,7 +64,7 @@ fn shards_merge_to_the_whole(study: &[&str], folder: &str) {
     args.extend(["--out", merged.to_str().unwrap()]);
     let (ok, err) = sonoservo(&args);
     assert!(ok, "{err}");
-    same_files(&whole.join(folder), &merged.join(folder));
+    same_files(&whole.join(folder), &merged.join(folder), files);
     // Three of the four, or one twice: refused.
     let mut missing = vec![
         "sweep",
@@ -87,7 +90,11 @@ fn shards_merge_to_the_whole(study: &[&str], folder: &str) {
 
 #[test]
 fn four_shards_of_the_start_sweep_merge_to_the_whole() {
-    shards_merge_to_the_whole(&["sweep", "--starts", "10", "--iterations", "60"], "sweep");
+    shards_merge_to_the_whole(
+        &["sweep", "--starts", "10", "--iterations", "60"],
+        "sweep",
+        4,
+    );
 }
 
 #[test]
@@ -102,7 +109,61 @@ fn four_shards_of_the_random_view_sweep_merge_to_the_whole() {
             "60",
         ],
         "sweep-views",
+        4,
     );
+}
+
+#[test]
+fn four_shards_of_a_moments_sweep_merge_to_the_whole() {
+    let scenario = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/moments-harmonic.toml"
+    );
+    shards_merge_to_the_whole(
+        &[
+            "sweep",
+            "--moments",
+            scenario,
+            "--starts",
+            "8",
+            "--iterations",
+            "40",
+        ],
+        "sweep-moments",
+        3,
+    );
+}
+
+/// Shards of two different moments scenarios are not one study.
+#[test]
+fn shards_of_different_moments_scenarios_do_not_merge() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/");
+    let mut outs = Vec::new();
+    for (k, name) in [(1, "moments-harmonic"), (2, "moments-superellipsoid")] {
+        let d = temp(&format!("mixed-{k}"));
+        let (ok, err) = sonoservo(&[
+            "sweep",
+            "--moments",
+            &format!("{dir}{name}.toml"),
+            "--starts",
+            "2",
+            "--iterations",
+            "5",
+            "--shard",
+            &format!("{k}/2"),
+            "--out",
+            d.to_str().unwrap(),
+        ]);
+        assert!(ok, "{err}");
+        outs.push(d);
+    }
+    let (ok, err) = sonoservo(&[
+        "sweep",
+        "merge",
+        outs[0].to_str().unwrap(),
+        outs[1].to_str().unwrap(),
+    ]);
+    assert!(!ok && err.lines().count() == 1, "{err}");
 }
 
 #[test]

@@ -20,6 +20,8 @@ use sonoservo_geometry::{Egg, pose::se3_exp};
 use sonoservo_interaction::moments::{MomentInteraction, moment_interaction_of_polygon};
 
 use crate::SimError;
+
+pub mod sweep;
 use crate::runner::{Outcome, Summary};
 use crate::scenario::spec::{PoseSpec, Units};
 
@@ -381,17 +383,27 @@ pub fn run_moments(
     folder: Option<&std::path::Path>,
 ) -> Result<MomentsRun, SimError> {
     let body = sc.object(folder)?;
+    run_moments_from(sc, &body, &sc.displacement.to_isometry(&sc.units))
+}
+
+/// Runs a moments scenario on `body` (its object, [`MomentsScenario::object`])
+/// from the start `d` (the desired probe pose in the start's frame) in
+/// place of its own.
+pub fn run_moments_from(
+    sc: &MomentsScenario,
+    body: &Body,
+    d: &Isometry3<f64>,
+) -> Result<MomentsRun, SimError> {
     let u = sc.units;
     let s_star_m_o = sc.desired.to_isometry(&u);
-    let d = sc.displacement.to_isometry(&u);
     let c = sc.control;
     let rays = c.rays;
     let fail = |why: &str| SimError::Invalid(format!("{}: {why}", sc.name));
     let b_m_s_star = s_star_m_o.inverse();
     let mut est =
         NormalEstimator::new(rays, NormalOptions::default()).map_err(|e| fail(&e.to_string()))?;
-    let (desired, contour) = match (sc.normals, &body) {
-        (NormalsSource::Exact, _) => section_exact(&body, &s_star_m_o, rays)
+    let (desired, contour) = match (sc.normals, body) {
+        (NormalsSource::Exact, _) => section_exact(body, &s_star_m_o, rays)
             .ok_or_else(|| fail("the desired view does not cut the object"))?,
         (NormalsSource::Estimated, Body::Shape(shape)) => {
             let mut at = b_m_s_star;
@@ -422,11 +434,11 @@ pub fn run_moments(
     let mut weighted = false;
     for step in 0..c.iterations + sweep {
         let s_m_o = b_m_s.inverse();
-        let measured = match (&body, sc.normals) {
+        let measured = match (body, sc.normals) {
             (Body::Shape(shape), NormalsSource::Estimated) => {
                 measure_estimated(shape, &b_m_s, &mut est, rays)
             }
-            _ => section_exact(&body, &s_m_o, rays),
+            _ => section_exact(body, &s_m_o, rays),
         };
         let (twist, e_norm) = if step < sweep {
             (sweep_twist(step, c.period), f64::NAN)
