@@ -4,21 +4,22 @@
 //! on superellipsoids and the lesion mesh. Prints one line per
 //! configuration; `docs/moments.md` holds the tables.
 //!
-//! `cargo run --release -p sonoservo-tests --example moments_study [FILTER]`
+//! `cargo run --release -p sonoservo-tests --example moments_study [FILTER [SEED]]`
 //! (FILTER: run only the configurations whose name contains it, or one of
-//! its `|`-separated parts).
+//! its `|`-separated parts; SEED: the draws' seed, default 2010).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use sonoservo_control::InteractionChoice;
 use sonoservo_control::moments::MomentServoOptions;
 use sonoservo_estimation::normals::NormalOptions;
 use sonoservo_tests::moments_loop::{
-    Config, Kind, ModelFree, Noisy, Tally, basin, basin_of, model_free, random_view_cases,
+    Config, DesiredSweep, Kind, ModelFree, Noisy, Tally, basin, basin_of, model_free,
+    random_view_cases,
 };
 
 fn print(name: &str, t: &Tally) {
     println!(
-        "{name}: {}/{} within 0.05 cm and 0.5°, {}/{} within 0.1 cm and 1°; stops: {} section lost, {} velocity peaks, {} other; {} matched the features at another pose; median end {:.3} mm {:.2}° ({} starts whose plane missed the object not run)",
+        "{name}: {}/{} within 0.05 cm and 0.5°, {}/{} within 0.1 cm and 1°; stops: {} section lost, {} velocity peaks, {} other; {} matched the features at another pose; {} misses ended on the invariants; median end {:.3} mm {:.2}° ({} starts whose plane missed the object not run)",
         t.arrived,
         t.runs,
         t.near,
@@ -27,6 +28,7 @@ fn print(name: &str, t: &Tally) {
         t.peaks,
         t.other,
         t.elsewhere,
+        t.missed_on_invariants,
         t.median.0,
         t.median.1,
         t.missed
@@ -35,6 +37,11 @@ fn print(name: &str, t: &Tally) {
 
 fn main() {
     let only: Option<String> = std::env::args().nth(1);
+    // The draws' seed: 2010 unless a second argument gives another.
+    let seed: u64 = std::env::args()
+        .nth(2)
+        .map_or(Ok(2010), |s| s.parse())
+        .expect("SEED: an integer");
     let with = |interaction| MomentServoOptions {
         interaction,
         ..MomentServoOptions::default()
@@ -139,6 +146,37 @@ fn main() {
         ("contours ±0.1 mm, s* of 25 frames", noisy(d, 25)),
         ("contours ±0.1 mm, s* of 100 frames", noisy(d, 100)),
         (
+            "contours ±0.1 mm, s* of 25 frames, weighted_below 0.3",
+            noisy(
+                MomentServoOptions {
+                    weighted_below: 0.3,
+                    ..d
+                },
+                25,
+            ),
+        ),
+        (
+            "contours ±0.1 mm, s* of 25 frames, weighted_below 0.3, weighted phase on L^",
+            noisy(
+                MomentServoOptions {
+                    weighted_below: 0.3,
+                    weighted_interaction: InteractionChoice::Current,
+                    ..d
+                },
+                25,
+            ),
+        ),
+        (
+            "contours ±0.1 mm, s* of 25 frames, weighted_below 0.1",
+            noisy(
+                MomentServoOptions {
+                    weighted_below: 0.1,
+                    ..d
+                },
+                25,
+            ),
+        ),
+        (
             "contours ±0.1 mm, s* of 25 frames, invariants only",
             noisy(invariants, 25),
         ),
@@ -192,6 +230,81 @@ fn main() {
             }),
         ),
         (
+            "model-free, contours ±0.1 mm, s* of 25 frames, weighted phase on L*",
+            free(
+                MomentServoOptions {
+                    weighted_interaction: InteractionChoice::Desired,
+                    ..d
+                },
+                1e-4,
+                25,
+                NormalOptions::default(),
+            ),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames, desired sweep 4x slower, 24 keyframes",
+            Config::ModelFree(ModelFree {
+                desired_frames: 25,
+                servo: d,
+                desired_sweep: DesiredSweep {
+                    slowdown: 4,
+                    normals: NormalOptions {
+                        keyframes: 24,
+                        min_step: 5e-5,
+                        ..NormalOptions::default()
+                    },
+                },
+                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
+            }),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames, weighted_below 0.3",
+            free(
+                MomentServoOptions {
+                    weighted_below: 0.3,
+                    ..d
+                },
+                1e-4,
+                25,
+                NormalOptions::default(),
+            ),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames, desired sweep 4x slower, 24 keyframes, weighted_below 0.3",
+            Config::ModelFree(ModelFree {
+                desired_frames: 25,
+                servo: MomentServoOptions {
+                    weighted_below: 0.3,
+                    ..d
+                },
+                desired_sweep: DesiredSweep {
+                    slowdown: 4,
+                    normals: NormalOptions {
+                        keyframes: 24,
+                        min_step: 5e-5,
+                        ..NormalOptions::default()
+                    },
+                },
+                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
+            }),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames, desired sweep 16x slower, 96 keyframes",
+            Config::ModelFree(ModelFree {
+                desired_frames: 25,
+                servo: d,
+                desired_sweep: DesiredSweep {
+                    slowdown: 16,
+                    normals: NormalOptions {
+                        keyframes: 96,
+                        min_step: 1.25e-5,
+                        ..NormalOptions::default()
+                    },
+                },
+                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
+            }),
+        ),
+        (
             "model-free, contours ±0.1 mm, s* of 25 frames, normals unsmoothed, quadratic",
             free(d, 1e-4, 25, precise),
         ),
@@ -239,7 +352,7 @@ fn main() {
     for (name, config) in configs {
         let name = format!("lesions, {name}");
         if wanted(&name) {
-            print(&name, &basin(60, 2010, Kind::Harmonic, config));
+            print(&name, &basin(60, seed, Kind::Harmonic, config));
         }
     }
     // The random-view sweep's eggs, views and starts (200, seed 1), on
@@ -274,7 +387,7 @@ fn main() {
         ] {
             let name = format!("{kind:?}, {name}");
             if wanted(&name) {
-                print(&name, &basin(24, 2010, kind, config));
+                print(&name, &basin(24, seed, kind, config));
             }
         }
     }
@@ -296,7 +409,7 @@ fn main() {
         for (name, config) in runs {
             let name = format!("{kind:?}, {name}");
             if wanted(&name) {
-                print(&name, &basin(60, 2010, kind, config));
+                print(&name, &basin(60, seed, kind, config));
             }
         }
     }

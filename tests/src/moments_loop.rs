@@ -75,6 +75,8 @@ pub struct End {
     pub reason: Option<String>,
     /// The last `‖e‖` (lengths in cm).
     pub e_norm: f64,
+    /// Whether the law ended on the weighted moments.
+    pub weighted: bool,
 }
 
 /// The object at the base's origin (`bMo = I`); the probe starts at
@@ -197,6 +199,7 @@ pub fn close_loop(
         stopped: servo.is_stopped(),
         reason,
         e_norm,
+        weighted: servo.phase() == sonoservo_control::moments::WeightedPhase::Weighted,
     }
 }
 
@@ -248,6 +251,17 @@ pub struct ModelFree {
     pub normals: NormalOptions,
     /// The servo's other options.
     pub servo: MomentServoOptions,
+    /// The recording of the desired view: its sweep `slowdown` times
+    /// slower (as long, `slowdown` times the frames), its normals
+    /// estimated with `normals` (a recording need not run in real time).
+    pub desired_sweep: DesiredSweep,
+}
+
+/// How the desired view's sweep is recorded.
+#[derive(Debug, Clone, Copy)]
+pub struct DesiredSweep {
+    pub slowdown: usize,
+    pub normals: NormalOptions,
 }
 
 pub fn model_free(choice: InteractionChoice, noise: f64, normals: NormalOptions) -> ModelFree {
@@ -258,6 +272,10 @@ pub fn model_free(choice: InteractionChoice, noise: f64, normals: NormalOptions)
         noise,
         normals,
         servo: MomentServoOptions::default(),
+        desired_sweep: DesiredSweep {
+            slowdown: 1,
+            normals,
+        },
     }
 }
 
@@ -286,16 +304,17 @@ pub fn run_model_free(
         rng: Rng::new(99),
     };
     let b_m_s_star = s_star_m_o.inverse();
-    let mut est = NormalEstimator::new(RAYS, how.normals).ok()?;
+    let mut est = NormalEstimator::new(RAYS, how.desired_sweep.normals).ok()?;
+    let slow = how.desired_sweep.slowdown.max(1);
     let mut at = b_m_s_star;
     // L*: the mean of the estimates at the desired view after each sweep.
     let mut lm_acc = sonoservo_interaction::moments::MomentInteractionMatrix::zeros();
     let mut got = 0;
     let mut last = None;
     for _ in 0..how.desired_sweeps.max(1) {
-        for step in 0..30 {
+        for step in 0..30 * slow {
             measure_model_free(shape, &at, &mut est, &mut noise);
-            at *= se3_exp(&(sweep_twist(step) * PERIOD));
+            at *= se3_exp(&(sweep_twist(step / slow) * (PERIOD / slow as f64)));
         }
         if let Some((i, c)) = measure_model_free(shape, &b_m_s_star, &mut est, &mut noise) {
             lm_acc += i.moment_matrix;
@@ -357,6 +376,9 @@ pub struct Tally {
     pub elsewhere: usize,
     /// Median end (mm, degrees).
     pub median: (f64, f64),
+    /// Runs that did not arrive and ended on the invariants (never
+    /// switched to the weighted moments, or left them).
+    pub missed_on_invariants: usize,
 }
 
 /// How the runs of a basin measure.
@@ -445,6 +467,7 @@ pub fn basin_of(cases: &[(Body, Isometry3<f64>, Isometry3<f64>)], config: Config
         t.arrived += usize::from(arrived);
         t.near += usize::from(end.translation < 0.001 && end.rotation < 1f64.to_radians());
         t.elsewhere += usize::from(!arrived && !end.stopped && end.e_norm < 1e-6);
+        t.missed_on_invariants += usize::from(!arrived && !end.weighted);
         if end.stopped {
             match end.reason.as_deref() {
                 Some(r) if r.starts_with("no measurement") => t.lost += 1,
