@@ -229,7 +229,9 @@ impl Mesh {
             let (from, to, q) = if forward { (e0, e1, q0) } else { (e1, e0, q1) };
             next.insert(from, (to, q, normal));
         }
-        let Some(&start) = next.keys().next() else {
+        // The least edge, not the map's first: a hash map's order changes
+        // from one map to the next, and the polygon must not.
+        let Some(&start) = next.keys().min() else {
             return Err(GeometryError::PlaneMissesObject {
                 depth: 0.0,
                 min: 0.0,
@@ -342,5 +344,21 @@ mod tests {
             cube.section(&Isometry3::translation(0.0, 0.0, 3.0)),
             Err(GeometryError::PlaneMissesObject { .. })
         ));
+    }
+
+    /// The same plane gives the same polygon, vertex for vertex from the
+    /// same first one, however many times it is cut (each cut's map of
+    /// edges has its own order): noise drawn per vertex, and every result
+    /// built on it, must repeat.
+    #[test]
+    fn a_section_is_the_same_polygon_every_time() {
+        let quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n\
+                    f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n";
+        let cube = Mesh::from_obj(quad).unwrap();
+        let pose = Isometry3::translation(0.0, 0.0, -0.5);
+        let first = cube.section(&pose).unwrap().points;
+        for _ in 0..20 {
+            assert_eq!(cube.section(&pose).unwrap().points, first);
+        }
     }
 }
