@@ -64,6 +64,15 @@ pub struct MomentServoOptions {
     /// Default `Mean`, as for the invariants (the desired one alone measured
     /// the same on the study's lesions, `docs/moments.md`).
     pub weighted_interaction: InteractionChoice,
+    /// Frames in a row after which a weighted residual that the law
+    /// cannot move (`‖Qᵀr‖ < 0.1·‖r‖`: the part of `r` in the matrix's
+    /// column space) sends the law back to the invariants, until
+    /// [`MomentServo::reset`]: a false equilibrium of an interaction
+    /// matrix that does not hold (a coarse contour of a sharp section).
+    /// At the goal, contour noise leaves `‖Qᵀr‖ ≈ 0.77·‖r‖` (six of ten
+    /// directions) and an exact contour `r` in the column space. 0: never.
+    /// Default 25 (1 s at 25 Hz; `docs/moments.md`).
+    pub stall_frames: usize,
 }
 
 impl Default for MomentServoOptions {
@@ -78,6 +87,7 @@ impl Default for MomentServoOptions {
             damping: 0.05,
             weighted_below: 1.0,
             weighted_interaction: InteractionChoice::Mean,
+            stall_frames: 25,
         }
     }
 }
@@ -148,6 +158,8 @@ pub struct MomentServo {
     phase: WeightedPhase,
     /// The least `‖r‖` since the switch to the weighted moments.
     r_min: f64,
+    /// Weighted frames in a row whose residual the law could not move.
+    stalled: usize,
     opts: MomentServoOptions,
     last_twist: Vector6<f64>,
     last_e: Option<f64>,
@@ -176,6 +188,7 @@ impl MomentServo {
             weights: None,
             phase: WeightedPhase::Invariants,
             r_min: f64::INFINITY,
+            stalled: 0,
             opts,
             last_twist: Vector6::zeros(),
             last_e: None,
@@ -229,6 +242,7 @@ impl MomentServo {
         self.stopped = false;
         self.phase = WeightedPhase::Invariants;
         self.r_min = f64::INFINITY;
+        self.stalled = 0;
         self.held = 0;
         self.last_twist = Vector6::zeros();
         self.last_e = None;
@@ -286,6 +300,17 @@ impl MomentServo {
         let qr = w.map.whiten(&lm).qr();
         // Thin QR of a 10 × 6: R is 6 × 6 and Qᵀr has six rows.
         let (u, qt_r): (Matrix6<f64>, Vector6<f64>) = (qr.r(), qr.q().transpose() * r);
+        self.stalled = if qt_r.norm() < MIN_EXPLAINED * norm {
+            self.stalled + 1
+        } else {
+            0
+        };
+        if self.opts.stall_frames > 0 && self.stalled >= self.opts.stall_frames {
+            self.phase = WeightedPhase::Abandoned;
+            self.last_e = None;
+            self.growth = 0;
+            return self.step(Some((&i.features, &i.matrix)), None);
+        }
         // The whole residual's norm is what the law decreases, and what is
         // zero only at the goal.
         self.step(Some((&qt_r, &u)), Some(norm))
@@ -452,6 +477,10 @@ impl MomentServo {
     }
 }
 
+/// The least part of the weighted residual, `‖Qᵀr‖/‖r‖`, that the law
+/// must be able to move for [`MomentServoOptions::stall_frames`].
+const MIN_EXPLAINED: f64 = 0.1;
+
 /// Which features a [`MomentServo`] runs on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -461,8 +490,9 @@ pub enum WeightedPhase {
     /// The weighted moments.
     Weighted,
     /// The invariants again, the weighted residual having grown back
-    /// (to twice its least value and above half the switch threshold);
-    /// until [`MomentServo::reset`].
+    /// (to twice its least value and above half the switch threshold) or
+    /// stalled ([`MomentServoOptions::stall_frames`]); until
+    /// [`MomentServo::reset`].
     Abandoned,
 }
 

@@ -161,3 +161,43 @@ fn normals_from_a_short_sweep_match_the_surface() {
         }
     }
 }
+
+/// The built-in superellipsoid (exponents 0.6, 0.8, 60 rays) from a start
+/// of its sweep (seed 1, start 4) where the weighted law settles at a
+/// false equilibrium, `‖r‖` 0.2, 4.0 mm and 5.3° from the goal, when the
+/// stall test is off; with it (the default) the law returns to the
+/// invariants and arrives.
+#[test]
+fn a_stalled_weighted_law_returns_to_the_invariants() {
+    use nalgebra::{Isometry3, Translation3};
+    use sonoservo_geometry::pose::pose_from_rpy;
+    use sonoservo_sim::moments::{MomentsScenario, builtin, run_moments_from};
+    let text = builtin()
+        .into_iter()
+        .find(|(n, _)| *n == "moments-superellipsoid.toml")
+        .expect("built in")
+        .1;
+    let mut sc = MomentsScenario::from_toml("superellipsoid", text).expect("valid");
+    let body = sc.object(None).expect("the shape");
+    let d: Isometry3<f64> = pose_from_rpy(
+        &Translation3::new(4.332_458e-3, 5.819_433e-3, 3.688_719e-3).vector,
+        &nalgebra::Vector3::new(-4.192_557e-2, 1.499_356e-2, 1.861_999e-2),
+    );
+    let end = |sc: &MomentsScenario| {
+        let run = run_moments_from(sc, &body, &d).expect("runs");
+        let last = run.records.last().expect("steps").pose_error;
+        (last[0], last[1].to_degrees())
+    };
+    let with = end(&sc);
+    sc.control.servo.stall_frames = 0;
+    let without = end(&sc);
+    println!(
+        "with the stall test {:.3} mm {:.2}°, without {:.3} mm {:.2}°",
+        with.0 * 1e3,
+        with.1,
+        without.0 * 1e3,
+        without.1
+    );
+    assert!(with.0 < 0.0005 && with.1 < 0.5, "{with:?}");
+    assert!(without.0 > 0.002, "{without:?}");
+}
