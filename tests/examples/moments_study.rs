@@ -86,6 +86,24 @@ fn main() {
             ..model_free(InteractionChoice::Mean, noise, normals)
         })
     };
+    // Model-free on ±0.1 mm contours, s* of 25 frames, the desired view
+    // recorded with its sweep `slowdown` times slower and the estimator
+    // keeping `keyframes` points `min_step` apart for the recording.
+    let slow_recording = |servo, slowdown, keyframes, min_step| {
+        Config::ModelFree(ModelFree {
+            desired_frames: 25,
+            servo,
+            desired_sweep: DesiredSweep {
+                slowdown,
+                normals: NormalOptions {
+                    keyframes,
+                    min_step,
+                    ..NormalOptions::default()
+                },
+            },
+            ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
+        })
+    };
     let d = MomentServoOptions::default();
     let configs = [
         (
@@ -243,19 +261,7 @@ fn main() {
         ),
         (
             "model-free, contours ±0.1 mm, s* of 25 frames, desired sweep 4x slower, 24 keyframes",
-            Config::ModelFree(ModelFree {
-                desired_frames: 25,
-                servo: d,
-                desired_sweep: DesiredSweep {
-                    slowdown: 4,
-                    normals: NormalOptions {
-                        keyframes: 24,
-                        min_step: 5e-5,
-                        ..NormalOptions::default()
-                    },
-                },
-                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
-            }),
+            slow_recording(d, 4, 24, 5e-5),
         ),
         (
             "model-free, contours ±0.1 mm, s* of 25 frames, weighted_below 0.3",
@@ -271,38 +277,19 @@ fn main() {
         ),
         (
             "model-free, contours ±0.1 mm, s* of 25 frames, desired sweep 4x slower, 24 keyframes, weighted_below 0.3",
-            Config::ModelFree(ModelFree {
-                desired_frames: 25,
-                servo: MomentServoOptions {
+            slow_recording(
+                MomentServoOptions {
                     weighted_below: 0.3,
                     ..d
                 },
-                desired_sweep: DesiredSweep {
-                    slowdown: 4,
-                    normals: NormalOptions {
-                        keyframes: 24,
-                        min_step: 5e-5,
-                        ..NormalOptions::default()
-                    },
-                },
-                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
-            }),
+                4,
+                24,
+                5e-5,
+            ),
         ),
         (
             "model-free, contours ±0.1 mm, s* of 25 frames, desired sweep 16x slower, 96 keyframes",
-            Config::ModelFree(ModelFree {
-                desired_frames: 25,
-                servo: d,
-                desired_sweep: DesiredSweep {
-                    slowdown: 16,
-                    normals: NormalOptions {
-                        keyframes: 96,
-                        min_step: 1.25e-5,
-                        ..NormalOptions::default()
-                    },
-                },
-                ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
-            }),
+            slow_recording(d, 16, 96, 1.25e-5),
         ),
         (
             "model-free, contours ±0.1 mm, s* of 25 frames, normals unsmoothed, quadratic",

@@ -195,6 +195,19 @@ fn render_writes_a_png_frame() {
     let _ = std::fs::remove_file(&file);
 }
 
+/// `extract FRAME --json --overlay OVERLAY`, which must succeed: its JSON.
+fn extract_json(frame: &std::path::Path, overlay: &std::path::Path) -> serde_json::Value {
+    let (ok, out, err) = run(&[
+        "extract",
+        frame.to_str().unwrap(),
+        "--json",
+        "--overlay",
+        overlay.to_str().unwrap(),
+    ]);
+    assert!(ok, "{}: {err}", frame.display());
+    serde_json::from_str(&out).expect("valid JSON")
+}
+
 /// `render --object`: a moments scenario's object at its desired view,
 /// on either array, and the extraction finds its section; an egg
 /// scenario is refused in one line.
@@ -214,16 +227,7 @@ fn render_draws_a_moments_scenarios_object() {
             }
             let (ok, _, err) = run(&args);
             assert!(ok, "{name}: {err}");
-            let overlay = dir.join("overlay.png");
-            let (ok, out, err) = run(&[
-                "extract",
-                frame.to_str().unwrap(),
-                "--json",
-                "--overlay",
-                overlay.to_str().unwrap(),
-            ]);
-            assert!(ok, "{name}: {err}");
-            let v: serde_json::Value = serde_json::from_str(&out).expect("valid JSON");
+            let v = extract_json(&frame, &dir.join("overlay.png"));
             let found = v["found"].as_u64().unwrap();
             assert!(found >= 18, "{name}, convex {convex}: {found} of 20 rays");
         }
@@ -244,15 +248,7 @@ fn extract_finds_the_contour_in_a_rendered_frame() {
         let overlay = dir.join(format!("overlay-{ext}.png"));
         let (ok, _, err) = run(&["render", "--out", frame.to_str().unwrap()]);
         assert!(ok, "{err}");
-        let (ok, out, err) = run(&[
-            "extract",
-            frame.to_str().unwrap(),
-            "--json",
-            "--overlay",
-            overlay.to_str().unwrap(),
-        ]);
-        assert!(ok, "{err}");
-        let v: serde_json::Value = serde_json::from_str(&out).expect("valid JSON");
+        let v = extract_json(&frame, &overlay);
         // The desired view: the section's points are 1.5-3 cm from the seed.
         let found = v["found"].as_u64().unwrap();
         assert!(found >= 16, "{found} of 20 rays");

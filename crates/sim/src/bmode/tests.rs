@@ -60,24 +60,32 @@ mod floor {
     }
 }
 
+/// A view of the paper's egg that cuts it near its middle.
+fn egg_view() -> Isometry3<f64> {
+    sonoservo_geometry::pose::pose_from_rpy(
+        &nalgebra::Vector3::new(-0.010, -0.040, 0.003),
+        &nalgebra::Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
+    )
+}
+
+/// Small frames (200 × 260) over the default field, on either array.
+fn frames_200x260(convex: Option<ConvexArray>) -> BModeOptions {
+    BModeOptions {
+        rows: 200,
+        cols: 260,
+        convex,
+        ..BModeOptions::default()
+    }
+}
+
 /// The CPU's widest build of the kernels and the baseline one give the same bytes
 /// (no operation is fused or reordered between them), linear and convex.
 #[test]
 fn every_cpu_gives_the_same_frame() {
-    use nalgebra::Vector3;
-    use sonoservo_geometry::pose::pose_from_rpy;
     let egg = Egg::paper();
-    let s_m_o = pose_from_rpy(
-        &Vector3::new(-0.010, -0.040, 0.003),
-        &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
-    );
+    let s_m_o = egg_view();
     for convex in [None, Some(ConvexArray::default())] {
-        let opts = BModeOptions {
-            rows: 200,
-            cols: 260,
-            convex,
-            ..BModeOptions::default()
-        };
+        let opts = frames_200x260(convex);
         let mut portable = BMode::new(opts).unwrap();
         portable.isa = pipeline::Isa::Baseline;
         let mut b = portable.frame();
@@ -130,17 +138,9 @@ mod bodies {
     #[test]
     fn spans_render_an_egg_as_its_equation_does() {
         let egg = Egg::paper();
-        let s_m_o = pose_from_rpy(
-            &Vector3::new(-0.010, -0.040, 0.003),
-            &Vector3::new(-20f64, 30.0, -40.0).map(f64::to_radians),
-        );
+        let s_m_o = egg_view();
         for convex in [None, Some(ConvexArray::default())] {
-            let opts = BModeOptions {
-                rows: 200,
-                cols: 260,
-                convex,
-                ..BModeOptions::default()
-            };
+            let opts = frames_200x260(convex);
             let mut a = BMode::new(opts).unwrap();
             let mut fa = a.frame();
             a.render(&egg, &s_m_o, &mut fa).unwrap();
