@@ -113,11 +113,17 @@ impl Class {
         if !run.tally.admitted_by(&limits, 1e-9) {
             return Class::LimitViolation;
         }
-        match &run.outcome {
+        Class::of_outcome(&run.outcome, "section lost")
+    }
+
+    /// The class of a run's end within the limits; `lost` is what its
+    /// failure says when the section was lost.
+    pub(crate) fn of_outcome(outcome: &Outcome, lost: &str) -> Class {
+        match outcome {
             Outcome::Converged => Class::Converged,
             Outcome::Settled => Class::Settled,
             Outcome::FalseConvergence => Class::FalseConvergence,
-            Outcome::Failed(why) if why.contains("section lost") => Class::SectionLost,
+            Outcome::Failed(why) if why.contains(lost) => Class::SectionLost,
             Outcome::Failed(why) if why.contains("velocity peak") || why.contains("diverging") => {
                 Class::SafeStop
             }

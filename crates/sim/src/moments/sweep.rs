@@ -6,7 +6,6 @@ use rayon::prelude::*;
 
 use super::{Body, MomentsRun, MomentsScenario, run_moments_from, section_exact};
 use crate::SimError;
-use crate::runner::Outcome;
 use crate::sweep::{Class, Start, StartResult};
 
 /// The class of a finished moments run: a twist above the servo's limits
@@ -27,18 +26,8 @@ pub fn class_of(run: &MomentsRun) -> Class {
     if !limits.admits_peaks([lc, ac, ln, an], 1e-9) {
         return Class::LimitViolation;
     }
-    match &run.outcome {
-        Outcome::Converged => Class::Converged,
-        Outcome::Settled => Class::Settled,
-        Outcome::FalseConvergence => Class::FalseConvergence,
-        // The servo's error when a frame gives no section.
-        Outcome::Failed(why) if why.contains("no measurement") => Class::SectionLost,
-        Outcome::Failed(why) if why.contains("velocity peak") || why.contains("diverging") => {
-            Class::SafeStop
-        }
-        Outcome::Failed(_) => Class::Failed,
-        _ => Class::NotArrived,
-    }
+    // The servo's error when a frame gives no section.
+    Class::of_outcome(&run.outcome, "no measurement")
 }
 
 /// Runs `sc` on `body` (its object) from every start, in parallel, calling
