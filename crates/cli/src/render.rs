@@ -99,14 +99,7 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
 
 /// A moments scenario's object and desired view.
 fn load_object(file: &std::path::Path) -> Result<(Body, nalgebra::Isometry3<f64>), String> {
-    let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
-    let origin = file.display().to_string();
-    if !MomentsScenario::is_moments(&text) {
-        return Err(format!(
-            "{origin}: --object takes a moments scenario (method = \"moments\")"
-        ));
-    }
-    let sc = MomentsScenario::from_toml(&origin, &text).map_err(|e| e.to_string())?;
+    let sc = MomentsScenario::load(file).map_err(|e| format!("--object: {e}"))?;
     let body = sc.object(file.parent()).map_err(|e| e.to_string())?;
     Ok((body, sc.desired_view()))
 }

@@ -258,14 +258,7 @@ fn moments(
     out: &std::path::Path,
 ) -> Result<(), String> {
     use sonoservo_sim::moments::{MomentsScenario, sweep::sweep_moments};
-    let text = std::fs::read_to_string(file).map_err(|e| format!("{}: {e}", file.display()))?;
-    let origin = file.display().to_string();
-    if !MomentsScenario::is_moments(&text) {
-        return Err(format!(
-            "{origin}: --moments takes a moments scenario (method = \"moments\")"
-        ));
-    }
-    let mut sc = MomentsScenario::from_toml(&origin, &text).map_err(|e| e.to_string())?;
+    let mut sc = MomentsScenario::load(file).map_err(|e| format!("--moments: {e}"))?;
     if let Some(n) = iterations {
         sc.control.iterations = n;
     }

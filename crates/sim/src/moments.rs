@@ -182,6 +182,23 @@ impl MomentsScenario {
         self.desired.to_isometry(&self.units)
     }
 
+    /// Reads a moments scenario file: an error if it is not one (an egg
+    /// scenario, say) or is invalid.
+    pub fn load(path: &std::path::Path) -> Result<Self, SimError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+            path: origin.clone(),
+            message: e.to_string(),
+        })?;
+        if !Self::is_moments(&text) {
+            return Err(SimError::Scenario {
+                file: origin,
+                message: "not a moments scenario (method = \"moments\")".into(),
+            });
+        }
+        Self::from_toml(&origin, &text)
+    }
+
     /// Whether TOML text is a moments scenario (`method = "moments"`).
     pub fn is_moments(text: &str) -> bool {
         toml::from_str::<toml::Table>(text)
