@@ -86,12 +86,13 @@ fn main() {
             ..model_free(InteractionChoice::Mean, noise, normals)
         })
     };
-    // Model-free on ±0.1 mm contours, s* of 25 frames, the desired view
-    // recorded with its sweep `slowdown` times slower and the estimator
-    // keeping `keyframes` points `min_step` apart for the recording.
-    let slow_recording = |servo, slowdown, keyframes, min_step| {
+    // Model-free on contours with `noise` (s* of 25 frames if any), the
+    // desired view recorded with its sweep `slowdown` times slower and the
+    // estimator keeping `keyframes` points `min_step` apart for the
+    // recording.
+    let slow_recording_of = |servo, noise: f64, slowdown, keyframes, min_step| {
         Config::ModelFree(ModelFree {
-            desired_frames: 25,
+            desired_frames: if noise > 0.0 { 25 } else { 1 },
             servo,
             desired_sweep: DesiredSweep {
                 slowdown,
@@ -101,8 +102,11 @@ fn main() {
                     ..NormalOptions::default()
                 },
             },
-            ..model_free(InteractionChoice::Mean, 1e-4, NormalOptions::default())
+            ..model_free(InteractionChoice::Mean, noise, NormalOptions::default())
         })
+    };
+    let slow_recording = |servo, slowdown, keyframes, min_step| {
+        slow_recording_of(servo, 1e-4, slowdown, keyframes, min_step)
     };
     let d = MomentServoOptions::default();
     let configs = [
@@ -264,6 +268,10 @@ fn main() {
             slow_recording(d, 4, 24, 5e-5),
         ),
         (
+            "model-free, desired sweep 4x slower, 24 keyframes",
+            slow_recording_of(d, 0.0, 4, 24, 5e-5),
+        ),
+        (
             "model-free, contours ±0.1 mm, s* of 25 frames, weighted_below 0.3",
             free(
                 MomentServoOptions {
@@ -391,6 +399,18 @@ fn main() {
             (
                 "contours ±0.1 mm, s* of 25 frames, invariants only",
                 noisy(invariants, 25),
+            ),
+            (
+                "model-free (estimated normals)",
+                free(d, 0.0, 1, NormalOptions::default()),
+            ),
+            (
+                "model-free, contours ±0.1 mm, s* of 25 frames",
+                free(d, 1e-4, 25, NormalOptions::default()),
+            ),
+            (
+                "model-free, ±0.1 mm, 25 frames, the desired view's sweep 4x slower, 24 keyframes",
+                slow_recording(d, 4, 24, 5e-5),
             ),
         ];
         for (name, config) in runs {

@@ -11,9 +11,9 @@ use sonoservo_control::moments::{MomentServo, MomentServoOptions};
 use sonoservo_estimation::normals::{NormalEstimator, NormalOptions};
 use sonoservo_features::moments::Moments;
 use sonoservo_geometry::pose::{rotation_from_theta_u, se3_exp};
-use sonoservo_geometry::shape::{Mesh, Shape, section_samples};
+use sonoservo_geometry::shape::{Mesh, Shape};
 use sonoservo_interaction::moments::MomentInteraction;
-use sonoservo_sim::moments::{Body, measure_exact, section_exact};
+use sonoservo_sim::moments::{Body, measure_exact, ray_contour, section_exact};
 
 pub const RAYS: usize = 60;
 pub const PERIOD: f64 = 0.04;
@@ -207,13 +207,13 @@ pub fn close_loop(
 /// `moment_interaction` on the traced contour plus `noise`); None while
 /// some ray has no normal.
 pub fn measure_model_free(
-    shape: &Shape,
+    body: &Body,
     b_m_s: &Isometry3<f64>,
     est: &mut NormalEstimator,
     noise: &mut Noise,
 ) -> Option<(MomentInteraction, Vec<nalgebra::Point2<f64>>)> {
-    let cut = section_samples(shape, &b_m_s.inverse(), RAYS).ok()?;
-    let points: Vec<_> = cut.samples.iter().map(|s| s.point + noise.draw()).collect();
+    let contour = ray_contour(body, &b_m_s.inverse(), RAYS)?;
+    let points: Vec<_> = contour.iter().map(|p| p + noise.draw()).collect();
     let i = est.moment_interaction(b_m_s, &points).ok()??;
     Some((i, points))
 }
@@ -293,7 +293,7 @@ pub fn sweep_twist(step: usize) -> Vector6<f64> {
 /// estimator sees the surface, then the servo runs with `L̂` from the
 /// estimated normals.
 pub fn run_model_free(
-    shape: &Shape,
+    body: &Body,
     s_star_m_o: &Isometry3<f64>,
     d: &Isometry3<f64>,
     how: ModelFree,
@@ -313,10 +313,10 @@ pub fn run_model_free(
     let mut last = None;
     for _ in 0..how.desired_sweeps.max(1) {
         for step in 0..30 * slow {
-            measure_model_free(shape, &at, &mut est, &mut noise);
+            measure_model_free(body, &at, &mut est, &mut noise);
             at *= se3_exp(&(sweep_twist(step / slow) * (PERIOD / slow as f64)));
         }
-        if let Some((i, c)) = measure_model_free(shape, &b_m_s_star, &mut est, &mut noise) {
+        if let Some((i, c)) = measure_model_free(body, &b_m_s_star, &mut est, &mut noise) {
             lm_acc += i.moment_matrix;
             got += 1;
             last = Some((i, c));
@@ -325,11 +325,11 @@ pub fn run_model_free(
     let (mut at_desired, contour) = last?;
     at_desired.moment_matrix = lm_acc / got as f64;
     // m*: the mean over `desired_frames` frames of the desired view.
-    let cut = section_samples(shape, s_star_m_o, RAYS).ok()?;
+    let traced = ray_contour(body, s_star_m_o, RAYS)?;
     let mut m_star = [0.0; sonoservo_features::moments::N_MOMENTS];
     let frames = how.desired_frames.max(1);
     for _ in 0..frames {
-        let points: Vec<_> = cut.samples.iter().map(|s| s.point + noise.draw()).collect();
+        let points: Vec<_> = traced.iter().map(|p| p + noise.draw()).collect();
         let m = Moments::of_polygon(&points).ok()?;
         for (a, v) in m_star.iter_mut().zip(m.0) {
             *a += v / frames as f64;
@@ -344,7 +344,7 @@ pub fn run_model_free(
     let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
     let mut est = NormalEstimator::new(RAYS, how.normals).ok()?;
     let measure = |b_m_s: &Isometry3<f64>| {
-        measure_model_free(shape, b_m_s, &mut est, &mut noise).map(|(i, _)| i)
+        measure_model_free(body, b_m_s, &mut est, &mut noise).map(|(i, _)| i)
     };
     Some(close_loop(&mut servo, &b_m_s_star, d, steps, 30, measure))
 }
@@ -388,7 +388,7 @@ pub enum Config {
     Exact(MomentServoOptions),
     /// Exact normals, noisy contours.
     Noisy(MomentServoOptions, Noisy),
-    /// The model-free run (implicit shapes only).
+    /// The model-free run.
     ModelFree(ModelFree),
     /// B-mode frames of the object (linear probe, the synthesiser's
     /// defaults), the contour tracked with this many rays, `L_m` from the
@@ -447,10 +447,7 @@ pub fn basin_of(cases: &[(Body, Isometry3<f64>, Isometry3<f64>)], config: Config
         let end = match (config, body) {
             (Config::Exact(opts), _) => run(body, view, d, opts, 750),
             (Config::Noisy(opts, how), _) => run_noisy(body, view, d, opts, how, 750),
-            (Config::ModelFree(how), Body::Shape(shape)) => {
-                run_model_free(shape, view, d, how, 780)
-            }
-            (Config::ModelFree(_), Body::Mesh(_)) => None,
+            (Config::ModelFree(how), _) => run_model_free(body, view, d, how, 780),
             (Config::Bmode(opts, rays), _) => {
                 if bm.is_none() {
                     let defaults = sonoservo_sim::bmode::BModeOptions::default();

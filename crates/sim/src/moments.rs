@@ -77,7 +77,8 @@ pub enum NormalsSource {
     Exact,
     /// Estimated on line (`sonoservo_estimation::normals`): the desired
     /// view recorded with a 1.5 mm sweep through it, and the same sweep
-    /// made at the start before the servo runs. Implicit shapes only.
+    /// made at the start before the servo runs. The contour is traced by
+    /// rays, on a mesh too.
     Estimated,
 }
 
@@ -89,7 +90,8 @@ pub struct MomentsControl {
     pub period: f64,
     /// Steps.
     pub iterations: usize,
-    /// Rays tracing the section (implicit shapes).
+    /// Rays tracing the section (implicit shapes, and a mesh's section
+    /// when its normals are estimated).
     pub rays: usize,
     /// The servo's options (defaults: the safe ones of
     /// [`MomentServoOptions::default`]).
@@ -236,11 +238,6 @@ impl MomentsScenario {
         {
             return Err(bad("arrival: both tolerances must be positive".into()));
         }
-        if matches!(s.shape, ShapeSpec::Mesh { .. }) && s.normals == NormalsSource::Estimated {
-            return Err(bad(
-                "normals = \"estimated\" needs an implicit shape (rays trace it); a mesh takes \"exact\"".into(),
-            ));
-        }
         Ok(s)
     }
 
@@ -364,17 +361,28 @@ pub fn section_exact(
     }
 }
 
+/// The section's contour as a ray-based extraction gives it: `rays` rays
+/// at equal angles from its centroid, on an implicit shape or on a mesh's
+/// section polygon. None if the plane does not cut the object (or the
+/// section is not star-shaped about its centroid).
+pub fn ray_contour(body: &Body, s_m_o: &Isometry3<f64>, rays: usize) -> Option<Vec<Point2<f64>>> {
+    let cut = match body {
+        Body::Shape(shape) => section_samples(shape, s_m_o, rays).ok()?,
+        Body::Mesh(mesh) => mesh.section(s_m_o).ok()?.rays(rays).ok()?,
+    };
+    Some(cut.samples.iter().map(|s| s.point).collect())
+}
+
 /// The section as the model-free servo takes it (moments from the
 /// contour's polygon, `L̂` from the normals estimated), after the
-/// estimator took the frame, and the contour.
+/// estimator took the frame, and the contour ([`ray_contour`]).
 fn measure_estimated(
-    shape: &Shape,
+    body: &Body,
     b_m_s: &Isometry3<f64>,
     est: &mut NormalEstimator,
     rays: usize,
 ) -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
-    let cut = section_samples(shape, &b_m_s.inverse(), rays).ok()?;
-    let points: Vec<Point2<f64>> = cut.samples.iter().map(|s| s.point).collect();
+    let points = ray_contour(body, &b_m_s.inverse(), rays)?;
     let i = est.moment_interaction(b_m_s, &points).ok()??;
     Some((i, points))
 }
@@ -422,19 +430,16 @@ pub fn run_moments_from(
     let (desired, contour) = match (sc.normals, body) {
         (NormalsSource::Exact, _) => section_exact(body, &s_star_m_o, rays)
             .ok_or_else(|| fail("the desired view does not cut the object"))?,
-        (NormalsSource::Estimated, Body::Shape(shape)) => {
+        (NormalsSource::Estimated, _) => {
             let mut at = b_m_s_star;
             for step in 0..SWEEP_FRAMES {
-                measure_estimated(shape, &at, &mut est, rays);
+                measure_estimated(body, &at, &mut est, rays);
                 at *= se3_exp(&(sweep_twist(step, c.period) * c.period));
             }
-            let desired = measure_estimated(shape, &b_m_s_star, &mut est, rays)
+            let desired = measure_estimated(body, &b_m_s_star, &mut est, rays)
                 .ok_or_else(|| fail("the sweep at the desired view gave no normals"))?;
             est.reset();
             desired
-        }
-        (NormalsSource::Estimated, Body::Mesh(_)) => {
-            return Err(fail("estimated normals need an implicit shape"));
         }
     };
     let s_star = desired.features;
@@ -451,11 +456,9 @@ pub fn run_moments_from(
     let mut weighted = false;
     for step in 0..c.iterations + sweep {
         let s_m_o = b_m_s.inverse();
-        let measured = match (body, sc.normals) {
-            (Body::Shape(shape), NormalsSource::Estimated) => {
-                measure_estimated(shape, &b_m_s, &mut est, rays)
-            }
-            _ => section_exact(body, &s_m_o, rays),
+        let measured = match sc.normals {
+            NormalsSource::Estimated => measure_estimated(body, &b_m_s, &mut est, rays),
+            NormalsSource::Exact => section_exact(body, &s_m_o, rays),
         };
         let (twist, e_norm) = if step < sweep {
             (sweep_twist(step, c.period), f64::NAN)
@@ -586,6 +589,10 @@ pub fn builtin() -> Vec<(&'static str, &'static str)> {
             "moments-mesh.toml",
             include_str!("../scenarios/moments-mesh.toml"),
         ),
+        (
+            "moments-mesh-estimated.toml",
+            include_str!("../scenarios/moments-mesh-estimated.toml"),
+        ),
     ]
 }
 
@@ -633,10 +640,6 @@ mod tests {
                 .and_then(|s| run_moments(&s, None).map(|_| ()));
             assert!(r.is_err(), "{from} -> {to}");
         }
-        let est_mesh = builtin()[3]
-            .1
-            .replace("name = ", "normals = \"estimated\"\nname = ");
-        assert!(MomentsScenario::from_toml("x", &est_mesh).is_err());
         // A parse error names its line, as the egg scenarios' do.
         let text = good.replace("kind = \"harmonic\"", "kind = \"cube\"");
         let line = 1 + text[..text.find("\"cube\"").unwrap()].matches('\n').count();

@@ -6,8 +6,9 @@ use std::collections::HashMap;
 
 use nalgebra::{Isometry3, Point2, Point3, Vector3};
 
+use super::{SectionSample, SectionSamples};
 use crate::error::GeometryError;
-use crate::section::check_pose;
+use crate::section::{MIN_RAYS, check_pose};
 
 /// A closed, consistently oriented triangle mesh (object frame, m), its
 /// faces turned outward.
@@ -277,6 +278,90 @@ impl Mesh {
     }
 }
 
+impl MeshSection {
+    /// The polygon traced by `n` rays at equal angles from its centroid, as
+    /// [`section_samples`](super::section_samples) traces an implicit
+    /// shape: each sample the ray's crossing, the normal of the face that
+    /// edge lies on, and `dp/dθ·2π/n` along the edge. What a ray-based
+    /// contour (the extraction's, the normal estimator's) sees of a mesh.
+    ///
+    /// Errors: fewer than [`MIN_RAYS`] rays, a centroid outside the polygon,
+    /// or a ray that crosses it more than once (not star-shaped about its
+    /// centroid).
+    pub fn rays(&self, n: usize) -> Result<SectionSamples, GeometryError> {
+        if n < MIN_RAYS {
+            return Err(GeometryError::TooFewRays {
+                got: n,
+                min: MIN_RAYS,
+            });
+        }
+        let centre = self.centroid();
+        let dtheta = std::f64::consts::TAU / n as f64;
+        let m = self.points.len();
+        let mut samples = Vec::with_capacity(n);
+        for k in 0..n {
+            let theta = dtheta * k as f64;
+            let e = nalgebra::Vector2::new(theta.cos(), theta.sin());
+            // Crossings c + r·e = a + s·(b − a), r > 0, s in [0, 1).
+            let mut hit = None;
+            let mut crossings = 0;
+            for i in 0..m {
+                let (a, b) = (self.points[i], self.points[(i + 1) % m]);
+                let t = b - a;
+                let det = e.x * (-t.y) + t.x * e.y;
+                if det == 0.0 {
+                    continue;
+                }
+                let w = a - centre;
+                let r = (w.x * (-t.y) + t.x * w.y) / det;
+                let s = (e.x * w.y - e.y * w.x) / det;
+                if r > 0.0 && (0.0..1.0).contains(&s) {
+                    crossings += 1;
+                    hit = Some((i, r, t));
+                }
+            }
+            let not_star = GeometryError::SectionNotStarShaped {
+                index: k,
+                angle: theta,
+            };
+            let (Some((i, r, t)), 1) = (hit, crossings) else {
+                return Err(if crossings == 0 {
+                    GeometryError::OriginOutsideSection {
+                        x: centre.x,
+                        y: centre.y,
+                    }
+                } else {
+                    not_star
+                });
+            };
+            // dθ = (p − c) × dp / r², and dp runs along the edge.
+            let across = e.x * t.y - e.y * t.x;
+            if !(across > 0.0) {
+                return Err(not_star);
+            }
+            samples.push(SectionSample {
+                point: centre + e * r,
+                normal: self.normals[i],
+                tangent: t * (r / across * dtheta),
+            });
+        }
+        Ok(SectionSamples { centre, samples })
+    }
+
+    /// The polygon's area centroid.
+    fn centroid(&self) -> Point2<f64> {
+        let m = self.points.len();
+        let (mut a2, mut c) = (0.0, nalgebra::Vector2::zeros());
+        for i in 0..m {
+            let (p, q) = (self.points[i].coords, self.points[(i + 1) % m].coords);
+            let cross = p.x * q.y - q.x * p.y;
+            a2 += cross;
+            c += (p + q) * cross;
+        }
+        Point2::from(c / (3.0 * a2))
+    }
+}
+
 fn signed_volume(v: &[Point3<f64>], t: &[[usize; 3]]) -> f64 {
     t.iter()
         .map(|f| v[f[0]].coords.dot(&v[f[1]].coords.cross(&v[f[2]].coords)))
@@ -360,5 +445,33 @@ mod tests {
         for _ in 0..20 {
             assert_eq!(cube.section(&pose).unwrap().points, first);
         }
+    }
+
+    /// Rays on the cube's unit-square section: every point on the square,
+    /// with its side's normal, and the tangents' trapezoid rule giving the
+    /// area (its corners cost it second-order accuracy only).
+    #[test]
+    fn rays_trace_a_section_polygon() {
+        let quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n\
+                    f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n";
+        let cube = Mesh::from_obj(quad).unwrap();
+        let pose = Isometry3::translation(-0.25, 0.0, -0.5);
+        let cut = cube.section(&pose).unwrap();
+        let traced = cut.rays(720).unwrap();
+        assert!((traced.centre - Point2::new(0.25, 0.5)).norm() < 1e-12);
+        let mut area = 0.0;
+        for s in &traced.samples {
+            let (x, y) = (s.point.x, s.point.y);
+            let to_side = [x + 0.25, 0.75 - x, y, 1.0 - y];
+            let side = (0..4)
+                .min_by(|&a, &b| to_side[a].total_cmp(&to_side[b]))
+                .unwrap();
+            assert!(to_side[side].abs() < 1e-12, "{:?}", s.point);
+            let outward = [-Vector3::x(), Vector3::x(), -Vector3::y(), Vector3::y()][side];
+            assert!((s.normal - outward).norm() < 1e-12);
+            area += (x * s.tangent.y - y * s.tangent.x) / 2.0;
+        }
+        assert!((area - 1.0).abs() < 1e-4, "{area}");
+        assert!(matches!(cut.rays(3), Err(GeometryError::TooFewRays { .. })));
     }
 }
