@@ -85,6 +85,29 @@ const fn binomial(n: usize, k: usize) -> f64 {
     r
 }
 
+/// `C(k+l, l)·C(p−k+q−l, q−l)` for each moment `(p, q)` of
+/// [`MOMENT_ORDERS`] and each `k ≤ p`, `l ≤ q`: the polygon formula's
+/// weights, tabled at compile time (computed in the loop they were half
+/// of a model-free servo step).
+const POLYGON_WEIGHTS: [[[f64; 4]; 4]; N_MOMENTS] = {
+    let mut w = [[[0.0; 4]; 4]; N_MOMENTS];
+    let mut r = 0;
+    while r < N_MOMENTS {
+        let (p, q) = MOMENT_ORDERS[r];
+        let mut k = 0;
+        while k <= p {
+            let mut l = 0;
+            while l <= q {
+                w[r][k][l] = binomial(k + l, l) * binomial(p - k + q - l, q - l);
+                l += 1;
+            }
+            k += 1;
+        }
+        r += 1;
+    }
+    w
+};
+
 impl Moments {
     /// `m_ij` (0 beyond order 3).
     pub fn get(&self, i: usize, j: usize) -> f64 {
@@ -127,16 +150,11 @@ impl Moments {
             let px = |p: &Point2<f64>| [1.0, p.x, p.x * p.x, p.x * p.x * p.x];
             let py = |p: &Point2<f64>| [1.0, p.y, p.y * p.y, p.y * p.y * p.y];
             let (x0, x1, y0, y1) = (px(a), px(b), py(a), py(b));
-            for (slot, &(p, q)) in m.iter_mut().zip(&MOMENT_ORDERS) {
+            for ((slot, &(p, q)), w) in m.iter_mut().zip(&MOMENT_ORDERS).zip(&POLYGON_WEIGHTS) {
                 let mut s = 0.0;
                 for k in 0..=p {
                     for l in 0..=q {
-                        s += binomial(k + l, l)
-                            * binomial(p - k + q - l, q - l)
-                            * x0[k]
-                            * x1[p - k]
-                            * y0[l]
-                            * y1[q - l];
+                        s += w[k][l] * x0[k] * x1[p - k] * y0[l] * y1[q - l];
                     }
                 }
                 *slot += cross * s;
