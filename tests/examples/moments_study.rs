@@ -109,6 +109,11 @@ fn main() {
         slow_recording_of(servo, 1e-4, slowdown, keyframes, min_step)
     };
     let d = MomentServoOptions::default();
+    // A lower constant gain: the servo's fixed point averages more frames.
+    let gain = |lambda| MomentServoOptions {
+        gain: sonoservo_control::Gain::Constant { lambda },
+        ..d
+    };
     let configs = [
         (
             "default (invariants, then weighted moments)",
@@ -167,6 +172,18 @@ fn main() {
         ("contours ±0.1 mm, s* of 1 frame", noisy(d, 1)),
         ("contours ±0.1 mm, s* of 25 frames", noisy(d, 25)),
         ("contours ±0.1 mm, s* of 100 frames", noisy(d, 100)),
+        (
+            "contours ±0.1 mm, s* of 25 frames, gain 0.32",
+            noisy(gain(0.32), 25),
+        ),
+        (
+            "contours ±0.1 mm, s* of 25 frames, gain 0.16",
+            noisy(gain(0.16), 25),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 25 frames, gain 0.32",
+            free(gain(0.32), 1e-4, 25, NormalOptions::default()),
+        ),
         (
             "contours ±0.1 mm, s* of 25 frames, weighted_below 0.3",
             noisy(
