@@ -1,15 +1,17 @@
-//! `sonoservo register POSES.csv`: the egg's shape and pose `bMo` from a
-//! sweep of B-mode frames at known probe poses.
+//! `sonoservo register POSES.csv` (or `--igtl RECORDING`): the egg's shape
+//! and pose `bMo` from a sweep of B-mode frames at known probe poses.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use nalgebra::{Point2, Vector3};
+use nalgebra::{Isometry3, Point2, Vector3};
 use sonoservo_estimation::registration::PARAMETER_NAMES;
 use sonoservo_estimation::{Registration, RegistrationOptions, RegistrationView, register};
 use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
+use sonoservo_geometry::PixelMapping;
 use sonoservo_geometry::pose::{pose_from_rpy, rpy_from_rotation};
-use sonoservo_sim::image_io::read_image;
+use sonoservo_node::recording::{RecordingOptions, read_recording};
+use sonoservo_sim::image_io::{GrayFrame, read_image};
 
 use crate::args::list;
 
@@ -23,11 +25,24 @@ pub(crate) struct RegisterArgs {
     /// The sweep: a CSV whose header is
     /// `file,tx_m,ty_m,tz_m,roll_rad,pitch_rad,yaw_rad` (each frame, a PNG
     /// or PGM relative to the CSV, and the probe pose bMs, R = Rz·Ry·Rx).
-    poses: PathBuf,
+    #[arg(required_unless_present = "igtl", conflicts_with = "igtl")]
+    poses: Option<PathBuf>,
+    /// The sweep as an OpenIGTLink recording instead: the messages as they
+    /// crossed the link, back to back; each IMAGE (its matrix in the probe
+    /// frame, mm, sets the mapping) with the TRANSFORM of the probe pose
+    /// nearest in time (within 20 ms).
+    #[arg(long, value_name = "FILE")]
+    igtl: Option<PathBuf>,
+    /// The recording's IMAGE device.
+    #[arg(long, default_value = "Image", requires = "igtl")]
+    image_device: String,
+    /// The recording's TRANSFORM device of the probe pose bMs.
+    #[arg(long, default_value = "ProbeToBase", requires = "igtl")]
+    pose_device: String,
     /// The pixel mapping (eq. 1): mm per pixel along columns and rows, and
     /// the pixel of the probe origin (default: the synthesiser's, for
-    /// frames of its size).
-    #[arg(long, value_parser = list::<4>, value_name = "SX,SY,IXC,IYC", allow_hyphen_values = true)]
+    /// frames of its size; a recording's images carry theirs).
+    #[arg(long, value_parser = list::<4>, value_name = "SX,SY,IXC,IYC", allow_hyphen_values = true, conflicts_with = "igtl")]
     mapping: Option<[f64; 4]>,
     /// The first frame's seed pixel inside the section (default: the
     /// deepest point of the largest dark region).
@@ -41,28 +56,29 @@ pub(crate) struct RegisterArgs {
     json: bool,
 }
 
-/// Reads the sweep, tracks the contour along it, registers, reports.
-pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
-    let text =
-        std::fs::read_to_string(&a.poses).map_err(|e| format!("{}: {e}", a.poses.display()))?;
-    let dir = a.poses.parent().unwrap_or(Path::new("."));
+/// One frame of the sweep: its name in the report, pixels, mapping and
+/// probe pose.
+struct SweepFrame {
+    name: String,
+    frame: GrayFrame,
+    mapping: PixelMapping,
+    b_m_s: Isometry3<f64>,
+}
+
+/// The frames of a pose CSV and the files it names.
+fn frames_of_csv(poses: &Path, mapping: Option<[f64; 4]>) -> Result<Vec<SweepFrame>, String> {
+    let text = std::fs::read_to_string(poses).map_err(|e| format!("{}: {e}", poses.display()))?;
+    let dir = poses.parent().unwrap_or(Path::new("."));
     let mut lines = text.lines();
     if lines.next().map(str::trim) != Some(POSES_HEADER) {
         return Err(format!(
             "{}: the header must be {POSES_HEADER}",
-            a.poses.display()
+            poses.display()
         ));
     }
-    let mut tracker = ContourTracker::new(ExtractOptions {
-        rays: usize::from(a.rays),
-        ..ExtractOptions::default()
-    })
-    .map_err(|e| e.to_string())?;
-    let mut views = Vec::new();
-    let mut files = Vec::new();
-    let mut last_centre: Option<Point2<f64>> = None;
+    let mut frames = Vec::new();
     for (i, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        let at = |m: String| format!("{} line {}: {m}", a.poses.display(), i + 2);
+        let at = |m: String| format!("{} line {}: {m}", poses.display(), i + 2);
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if f.len() != 7 {
             return Err(at(format!("{} fields, 7 expected", f.len())));
@@ -77,32 +93,94 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
             &Vector3::new(v[3], v[4], v[5]),
         );
         let path = dir.join(f[0]);
-        let frame = read_image(&path).map_err(|e| e.to_string())?;
-        let mapping = crate::extract::frame_mapping(a.mapping, &frame, &path)?;
+        let frame = read_image(&path).map_err(|e| at(e.to_string()))?;
+        let mapping = crate::extract::frame_mapping(mapping, &frame, &path)?;
+        frames.push(SweepFrame {
+            name: f[0].to_string(),
+            frame,
+            mapping,
+            b_m_s,
+        });
+    }
+    Ok(frames)
+}
+
+/// The frames of an OpenIGTLink recording.
+fn frames_of_recording(path: &Path, a: &RegisterArgs) -> Result<Vec<SweepFrame>, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let opts = RecordingOptions {
+        image_device: a.image_device.clone(),
+        pose_device: a.pose_device.clone(),
+        ..RecordingOptions::default()
+    };
+    let rec = read_recording(&bytes, &opts).map_err(|e| format!("{}: {e}", path.display()))?;
+    if rec.unpaired_images > 0 {
+        eprintln!(
+            "{}: images without a pose within {} s, left out: {}",
+            path.display(),
+            opts.max_skew,
+            rec.unpaired_images
+        );
+    }
+    Ok(rec
+        .frames
+        .into_iter()
+        .enumerate()
+        .map(|(k, f)| SweepFrame {
+            name: format!("frame {k} (t = {:.3} s)", f.time),
+            frame: GrayFrame {
+                width: f.width,
+                height: f.height,
+                data: f.data,
+            },
+            mapping: f.mapping,
+            b_m_s: f.b_m_s,
+        })
+        .collect())
+}
+
+/// Reads the sweep, tracks the contour along it, registers, reports.
+pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
+    let sweep = match (&a.poses, &a.igtl) {
+        (_, Some(path)) => frames_of_recording(path, &a)?,
+        (Some(poses), None) => frames_of_csv(poses, a.mapping)?,
+        (None, None) => return Err("a pose CSV or --igtl FILE is needed".into()),
+    };
+    let mut tracker = ContourTracker::new(ExtractOptions {
+        rays: usize::from(a.rays),
+        ..ExtractOptions::default()
+    })
+    .map_err(|e| e.to_string())?;
+    let mut views = Vec::new();
+    let mut files = Vec::new();
+    let mut last_centre: Option<Point2<f64>> = None;
+    for f in sweep {
+        let at = |m: String| format!("{}: {m}", f.name);
+        let (frame, mapping) = (&f.frame, &f.mapping);
         let image = GrayImage::new(frame.width, frame.height, &frame.data)
             .map_err(|e| at(e.to_string()))?;
         let seed = || -> Result<Point2<f64>, sonoservo_features::FeatureError> {
             Ok(match (last_centre, a.seed) {
                 (Some(c), _) => c,
                 (None, Some(px)) => mapping.to_metric(&Point2::new(px[0], px[1])),
-                (None, None) => crate::extract::darkest_point(&frame, &mapping),
+                (None, None) => crate::extract::darkest_point(frame, mapping),
             })
         };
         // A sweep's frames are millimetres apart, beyond a tracking band:
         // each is detected afresh, from the last frame's centre, or from
         // the darkest region where that fails.
         tracker.forget();
-        let points = match tracker.find(&image, &mapping, seed) {
+        let points = match tracker.find(&image, mapping, seed) {
             Ok(p) => p.to_vec(),
             Err(_) if last_centre.is_some() => tracker
-                .find(&image, &mapping, || {
+                .find(&image, mapping, || {
                     Ok::<_, sonoservo_features::FeatureError>(crate::extract::darkest_point(
-                        &frame, &mapping,
+                        frame, mapping,
                     ))
                 })
-                .map_err(|e| at(format!("{}: {e}", path.display())))?
+                .map_err(|e| at(e.to_string()))?
                 .to_vec(),
-            Err(e) => return Err(at(format!("{}: {e}", path.display()))),
+            Err(e) => return Err(at(e.to_string())),
         };
         let n = points.len() as f64;
         last_centre = Some(Point2::from(
@@ -111,8 +189,11 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
                 .fold(Vector3::zeros().xy(), |s, p| s + p.coords)
                 / n,
         ));
-        views.push(RegistrationView { b_m_s, points });
-        files.push(f[0].to_string());
+        views.push(RegistrationView {
+            b_m_s: f.b_m_s,
+            points,
+        });
+        files.push(f.name);
     }
     let r = register(&views, None, &RegistrationOptions::default()).map_err(|e| e.to_string())?;
     if a.json {

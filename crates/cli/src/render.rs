@@ -159,6 +159,12 @@ fn render_sweep(
         "units": { "length": "m", "angle": "rad" },
         "egg": { "a": egg.a(), "b": egg.b(), "c": egg.c(), "d": egg.d() },
         "b_m_o": { "translation": [t.x, t.y, t.z], "rpy": [r.x, r.y, r.z] },
+        "mapping": {
+            "sx": frame.mapping.sx(),
+            "sy": frame.mapping.sy(),
+            "ixc": frame.mapping.centre().x,
+            "iyc": frame.mapping.centre().y,
+        },
     })
     .to_string();
     write_atomic(&dir.join("truth.json"), truth.as_bytes()).map_err(|e| e.to_string())?;

@@ -27,6 +27,7 @@
 
 mod link;
 mod node;
+pub mod recording;
 pub mod scanner;
 mod wire;
 

@@ -8,7 +8,7 @@ use sonoservo_control::{Residuals, Servo, StopReason};
 use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
 use sonoservo_features::{Features, GradientOneOptions, features, gradient_one_fit_ordered};
 use sonoservo_geometry::{Egg, PixelMapping, Section, pose::se3_exp, section_coefficients};
-use sonoservo_igtl::{Content, DecodeOptions, Header, Image, NdArray, ScalarType, Status};
+use sonoservo_igtl::{Content, DecodeOptions, Header, NdArray, ScalarType, Status};
 use sonoservo_sim::measure::FrameSnapshot;
 use sonoservo_sim::scenario::MeasurementSpec;
 use sonoservo_sim::trace::Trace;
@@ -16,7 +16,7 @@ use sonoservo_sim::{Outcome, Record, Run, Scenario, Setup};
 
 use crate::NodeError;
 use crate::link::{Link, LinkError, Poll, seconds};
-use crate::wire::{mapping_from_image, pose_from_transform, transform_from_pose};
+use crate::wire::{pose_from_transform, transform_from_pose};
 
 mod faults;
 pub use faults::{Event, Fault};

@@ -2,8 +2,9 @@
 //! (eq. 1) from an IMAGE's matrix, and back.
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use sonoservo_features::image::GrayImage;
 use sonoservo_geometry::PixelMapping;
-use sonoservo_igtl::{Image, Transform};
+use sonoservo_igtl::{Image, ScalarType, Transform};
 
 use crate::NodeError;
 
@@ -92,6 +93,24 @@ pub fn image_matrix(mapping: &PixelMapping, cols: usize, rows: usize, unit: f64)
     [
         tx as f32, 0.0, 0.0, 0.0, sy as f32, 0.0, 0.0, 0.0, 1.0, px as f32, py as f32, 0.0,
     ]
+}
+
+/// The 8-bit image and its pixel mapping, for a whole 2-D uint8 frame.
+pub(crate) fn frame_of<'a>(
+    img: &Image<'a>,
+    unit: f64,
+) -> Result<(GrayImage<'a>, PixelMapping), NodeError> {
+    let bad = |why: &str| NodeError::BadMessage(format!("IMAGE: {why}"));
+    if img.components != 1 || img.scalar != ScalarType::Uint8 {
+        return Err(bad("one uint8 component per pixel is needed (B-mode)"));
+    }
+    if img.offset != [0; 3] || img.subvolume != img.size {
+        return Err(bad("a sub-volume; whole frames are needed"));
+    }
+    let mapping = mapping_from_image(img, unit)?;
+    let image = GrayImage::new(img.size[0] as usize, img.size[1] as usize, img.data)
+        .map_err(|e| bad(&e.to_string()))?;
+    Ok((image, mapping))
 }
 
 #[cfg(test)]

@@ -158,7 +158,7 @@ impl Node {
         let frame = decode_with_crc(h, &body[..h.body_size as usize], crc)
             .map_err(|e| NodeError::BadMessage(format!("IMAGE: {e}")))
             .and_then(|m| match m.content {
-                Content::Image(img) => frame_of(&img, self.opts.unit),
+                Content::Image(img) => crate::wire::frame_of(&img, self.opts.unit),
                 _ => Err(NodeError::BadMessage("IMAGE: not an image".into())),
             });
         let (image, mapping) = match frame {
@@ -312,21 +312,6 @@ impl Node {
             points,
         });
     }
-}
-
-/// The 8-bit image and its pixel mapping, for a whole 2-D uint8 frame.
-fn frame_of<'a>(img: &Image<'a>, unit: f64) -> Result<(GrayImage<'a>, PixelMapping), NodeError> {
-    let bad = |why: &str| NodeError::BadMessage(format!("IMAGE: {why}"));
-    if img.components != 1 || img.scalar != ScalarType::Uint8 {
-        return Err(bad("one uint8 component per pixel is needed (B-mode)"));
-    }
-    if img.offset != [0; 3] || img.subvolume != img.size {
-        return Err(bad("a sub-volume; whole frames are needed"));
-    }
-    let mapping = mapping_from_image(img, unit)?;
-    let image = GrayImage::new(img.size[0] as usize, img.size[1] as usize, img.data)
-        .map_err(|e| bad(&e.to_string()))?;
-    Ok((image, mapping))
 }
 
 /// "u v" in pixels.
