@@ -12,6 +12,7 @@
 mod cut;
 mod harmonic;
 mod mesh;
+mod stl;
 mod superellipsoid;
 
 pub use cut::{

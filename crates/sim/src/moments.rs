@@ -60,11 +60,14 @@ pub enum ShapeSpec {
         /// Exponent within the xy plane.
         e2: f64,
     },
-    /// A closed triangle mesh: an OBJ file (relative to the scenario's
-    /// folder; vertices in the file's length unit), or `"built-in lesion"`.
+    /// A closed triangle mesh: a Wavefront OBJ or an STL file (binary or
+    /// ASCII, by its `.obj` or `.stl` extension; relative to the
+    /// scenario's folder; vertices in the file's length unit), or
+    /// `"built-in lesion"`.
     Mesh {
-        /// The OBJ file.
-        obj: String,
+        /// The file (`obj` is accepted for it too).
+        #[serde(alias = "obj")]
+        file: String,
     },
 }
 
@@ -269,17 +272,33 @@ impl MomentsScenario {
             ShapeSpec::Superellipsoid { a, b, c, e1, e2 } => Body::Shape(Shape::Superellipsoid(
                 Superellipsoid::new(a * k, b * k, c * k, *e1, *e2).map_err(geo)?,
             )),
-            ShapeSpec::Mesh { obj } => {
-                let text = if obj == "built-in lesion" {
+            ShapeSpec::Mesh { file } => {
+                if file == "built-in lesion" {
                     // The built-in mesh is in metres.
                     return Ok(Body::Mesh(Mesh::from_obj(BUILTIN_LESION).map_err(geo)?));
-                } else {
-                    let path = folder.map_or_else(|| obj.into(), |f| f.join(obj));
-                    std::fs::read_to_string(&path).map_err(|e| {
-                        SimError::Invalid(format!("{}: {}: {e}", self.name, path.display()))
-                    })?
+                }
+                let path = folder.map_or_else(|| file.into(), |f| f.join(file));
+                let read = |e: std::io::Error| {
+                    SimError::Invalid(format!("{}: {}: {e}", self.name, path.display()))
                 };
-                let mesh = Mesh::from_obj(&text).map_err(geo)?;
+                let extension = path
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .map(str::to_ascii_lowercase);
+                let mesh = match extension.as_deref() {
+                    Some("stl") => Mesh::from_stl(&std::fs::read(&path).map_err(read)?),
+                    Some("obj") => Mesh::from_obj(&std::fs::read_to_string(&path).map_err(read)?),
+                    _ => {
+                        return Err(SimError::Invalid(format!(
+                            "{}: {}: a mesh file must be .obj or .stl",
+                            self.name,
+                            path.display()
+                        )));
+                    }
+                }
+                .map_err(|e| {
+                    SimError::Invalid(format!("{}: {}: {e}", self.name, path.display()))
+                })?;
                 let (v, t) = mesh.parts();
                 let scaled = v.iter().map(|p| p * k).collect();
                 Body::Mesh(Mesh::new(scaled, t.to_vec()).map_err(geo)?)

@@ -35,6 +35,7 @@ mod simus;
 mod simus_estimation;
 mod simus_speckle;
 mod soak;
+mod stl;
 mod sweep;
 mod tasks;
 mod weak_edges;
