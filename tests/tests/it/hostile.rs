@@ -224,3 +224,114 @@ proptest! {
         }
     }
 }
+
+/// `base` with up to five bytes overwritten, cut short or inserted.
+fn mutated(base: Vec<u8>) -> impl Strategy<Value = Vec<u8>> {
+    proptest::collection::vec((any::<usize>(), any::<u8>(), 0u8..3), 0..6).prop_map(move |edits| {
+        let mut v = base.clone();
+        for (at, byte, kind) in edits {
+            if v.is_empty() {
+                break;
+            }
+            let i = at % v.len();
+            match kind {
+                0 => v[i] = byte,
+                1 => v.truncate(i),
+                _ => v.insert(i, byte),
+            }
+        }
+        v
+    })
+}
+
+/// A binary and an ASCII STL tetrahedron.
+fn stl_files() -> [Vec<u8>; 2] {
+    let tris: [[[f32; 3]; 3]; 4] = [
+        [[0.0, 0.0, 0.0], [0.0, 0.01, 0.0], [0.01, 0.0, 0.0]],
+        [[0.0, 0.0, 0.0], [0.01, 0.0, 0.0], [0.0, 0.0, 0.01]],
+        [[0.0, 0.0, 0.0], [0.0, 0.0, 0.01], [0.0, 0.01, 0.0]],
+        [[0.01, 0.0, 0.0], [0.0, 0.01, 0.0], [0.0, 0.0, 0.01]],
+    ];
+    let mut binary = vec![0u8; 80];
+    binary.extend_from_slice(&4u32.to_le_bytes());
+    let mut ascii = String::from("solid t\n");
+    for t in &tris {
+        binary.extend_from_slice(&[0u8; 12]);
+        ascii.push_str("facet normal 0 0 0\nouter loop\n");
+        for p in t {
+            for c in p {
+                binary.extend_from_slice(&c.to_le_bytes());
+            }
+            ascii.push_str(&format!("vertex {} {} {}\n", p[0], p[1], p[2]));
+        }
+        binary.extend_from_slice(&[0u8; 2]);
+        ascii.push_str("endloop\nendfacet\n");
+    }
+    ascii.push_str("endsolid t\n");
+    [binary, ascii.into_bytes()]
+}
+
+/// An OpenIGTLink recording of two frames: TRANSFORM and IMAGE each.
+fn recording_file() -> Vec<u8> {
+    use sonoservo_igtl::{Content, Image, ScalarType, encode};
+    use sonoservo_node::{image_matrix, timestamp, transform_from_pose};
+    let mapping = PixelMapping::new(1e-4, 1e-4, 7.5, -2.0).unwrap();
+    let data: Vec<u8> = (0..16 * 12).map(|i| (i * 7 % 256) as u8).collect();
+    let image = Image {
+        components: 1,
+        scalar: ScalarType::Uint8,
+        big_endian: true,
+        ras: true,
+        size: [16, 12, 1],
+        matrix: image_matrix(&mapping, 16, 12, 1e-3),
+        offset: [0; 3],
+        subvolume: [16, 12, 1],
+        data: &data,
+    };
+    let (mut file, mut buf) = (Vec::new(), Vec::new());
+    for k in 0..2 {
+        let ts = timestamp(0.04 * f64::from(k));
+        let pose = transform_from_pose(
+            &Isometry3::translation(0.0, -0.04, 0.001 * f64::from(k)),
+            1e-3,
+        );
+        encode(&mut buf, 1, "ProbeToBase", ts, &Content::Transform(pose)).unwrap();
+        file.extend_from_slice(&buf);
+        encode(&mut buf, 2, "Image", ts, &Content::Image(image)).unwrap();
+        file.extend_from_slice(&buf);
+    }
+    file
+}
+
+proptest! {
+    #![proptest_config(sonoservo_tests::config(1000))]
+
+    /// Mesh files: a mesh or an `InvalidShape` error; a mesh read cuts and
+    /// traces without a panic.
+    #[test]
+    fn stl_files_never_panic(bytes in (0usize..2).prop_flat_map(|k| mutated(stl_files()[k].clone())),
+                             z in any_f64()) {
+        use sonoservo_geometry::GeometryError;
+        use sonoservo_geometry::shape::Mesh;
+        match Mesh::from_stl(&bytes) {
+            Ok(m) => {
+                if let Ok(cut) = m.section(&Isometry3::translation(0.0, 0.0, z)) {
+                    let _ = cut.rays(60);
+                }
+            }
+            Err(e) => prop_assert!(matches!(e, GeometryError::InvalidShape { .. }), "{}", e),
+        }
+    }
+
+    /// OpenIGTLink recordings: frames or an error, never a panic.
+    #[test]
+    fn recordings_never_panic(bytes in mutated(recording_file())) {
+        use sonoservo_node::recording::{RecordingOptions, read_recording};
+        if let Ok(r) = read_recording(&bytes, &RecordingOptions::default()) {
+            prop_assert!(!r.frames.is_empty());
+            for f in &r.frames {
+                prop_assert_eq!(f.data.len(), f.width * f.height);
+            }
+        }
+    }
+}
