@@ -109,6 +109,15 @@ fn main() {
         slow_recording_of(servo, 1e-4, slowdown, keyframes, min_step)
     };
     let d = MomentServoOptions::default();
+    // The best measured on noisy contours: s* of 100 frames, the switch
+    // to the weighted moments at 0.3.
+    let best_noisy = noisy(
+        MomentServoOptions {
+            weighted_below: 0.3,
+            ..d
+        },
+        100,
+    );
     // A lower constant gain: the servo's fixed point averages more frames.
     let gain = |lambda| MomentServoOptions {
         gain: sonoservo_control::Gain::Constant { lambda },
@@ -172,6 +181,10 @@ fn main() {
         ("contours ±0.1 mm, s* of 1 frame", noisy(d, 1)),
         ("contours ±0.1 mm, s* of 25 frames", noisy(d, 25)),
         ("contours ±0.1 mm, s* of 100 frames", noisy(d, 100)),
+        (
+            "contours ±0.1 mm, s* of 100 frames, weighted_below 0.3",
+            best_noisy,
+        ),
         (
             "contours ±0.1 mm, s* of 25 frames, gain 0.32",
             noisy(gain(0.32), 25),
@@ -416,6 +429,10 @@ fn main() {
             (
                 "contours ±0.1 mm, s* of 25 frames, invariants only",
                 noisy(invariants, 25),
+            ),
+            (
+                "contours ±0.1 mm, s* of 100 frames, weighted_below 0.3",
+                best_noisy,
             ),
             (
                 "model-free (estimated normals)",

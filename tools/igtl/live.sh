@@ -5,12 +5,6 @@
 # bash tools/igtl/live.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-target="${CARGO_TARGET_DIR:-target}"
-venv="$target/igtl-venv"
-if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import pyigtl" 2>/dev/null; then
-  echo "live: installing pyigtl into $venv"
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --disable-pip-version-check -r tools/igtl/requirements.txt
-fi
+source tools/igtl/venv.sh
 cargo build --quiet -p sonoservo-node --example igtl_peer
 "$venv/bin/python" tools/igtl/live.py "$target/debug/examples/igtl_peer"

@@ -5,13 +5,7 @@
 # top: bash tools/igtl/recording.sh
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-target="${CARGO_TARGET_DIR:-target}"
-venv="$target/igtl-venv"
-if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c "import pyigtl, PIL" 2>/dev/null; then
-  echo "recording: installing pyigtl and Pillow into $venv"
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --disable-pip-version-check -r tools/igtl/requirements.txt
-fi
+source tools/igtl/venv.sh
 cargo build --quiet -p sonoservo-cli
 sweep="$(mktemp -d)"
 trap 'rm -rf "$sweep"' EXIT

@@ -148,25 +148,7 @@ fn mutated_image() -> impl Strategy<Value = Vec<u8>> {
     let mut pgm = format!("P5\n{w} {h}\n255\n").into_bytes();
     pgm.extend_from_slice(&data);
     let bases = [png_bytes, pgm];
-    (
-        0usize..2,
-        proptest::collection::vec((any::<usize>(), any::<u8>(), 0u8..3), 0..6),
-    )
-        .prop_map(move |(b, edits)| {
-            let mut v = bases[b].clone();
-            for (at, byte, kind) in edits {
-                if v.is_empty() {
-                    break;
-                }
-                let i = at % v.len();
-                match kind {
-                    0 => v[i] = byte,
-                    1 => v.truncate(i),
-                    _ => v.insert(i, byte),
-                }
-            }
-            v
-        })
+    (0usize..2).prop_flat_map(move |b| mutated(bases[b].clone()))
 }
 
 proptest! {
