@@ -41,6 +41,11 @@ pub(crate) struct RenderArgs {
     /// The sweep's step between frames, mm.
     #[arg(long, default_value_t = 2.0, value_parser = crate::args::positive, value_name = "MM")]
     step: f64,
+    /// With --sweep: also write the sweep as an OpenIGTLink recording,
+    /// `sweep.igtl` (per frame the TRANSFORM ProbeToBase and the IMAGE
+    /// Image, 25 Hz), which `sonoservo register --igtl` reads.
+    #[arg(long, requires = "sweep")]
+    igtl: bool,
 }
 
 /// Renders the frame and writes it.
@@ -53,6 +58,7 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
         out,
         sweep,
         step,
+        igtl,
     } = args;
     let pose = pose.map(|v| pose_from_rpy(&cm([v[0], v[1], v[2]]), &deg([v[3], v[4], v[5]])));
     let convex = convex.then(sonoservo_sim::bmode::ConvexArray::default);
@@ -70,7 +76,7 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
     .map_err(|e| e.to_string())?;
     let mut frame = b.frame();
     if let Some(n) = sweep {
-        return render_sweep(&mut b, &s_m_o, usize::from(n), step * 1e-3, &out);
+        return render_sweep(&mut b, &s_m_o, (usize::from(n), step * 1e-3), &out, igtl);
     }
     match &object {
         Some((body, _)) => b.render_body(body, &s_m_o, &mut frame),
@@ -116,10 +122,11 @@ fn paper_b_m_o() -> nalgebra::Isometry3<f64> {
 fn render_sweep(
     b: &mut BMode,
     s_m_o: &nalgebra::Isometry3<f64>,
-    n: usize,
-    step: f64,
+    (n, step): (usize, f64),
     dir: &std::path::Path,
+    igtl: bool,
 ) -> Result<(), String> {
+    use sonoservo_node::recording::{RecordingOptions, append_frame};
     use std::fmt::Write as _;
     std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let egg = Egg::paper();
@@ -127,6 +134,7 @@ fn render_sweep(
     let centre = b_m_o * s_m_o.inverse();
     let mut csv = format!("{}\n", crate::register::POSES_HEADER);
     let mut frame = b.frame();
+    let mut recording = Vec::new();
     for k in 0..n {
         let z = step * (k as f64 - (n as f64 - 1.0) / 2.0);
         let b_m_s = centre * nalgebra::Translation3::new(0.0, 0.0, z);
@@ -138,6 +146,18 @@ fn render_sweep(
             &png_bytes(&frame).map_err(|e| e.to_string())?,
         )
         .map_err(|e| e.to_string())?;
+        if igtl {
+            let pixels = (frame.cols, frame.rows, &frame.data[..]);
+            append_frame(
+                &mut recording,
+                &RecordingOptions::default(),
+                0.04 * k as f64,
+                pixels,
+                &frame.mapping,
+                &b_m_s,
+            )
+            .map_err(|e| e.to_string())?;
+        }
         let t = b_m_s.translation.vector;
         let r = sonoservo_geometry::pose::rpy_from_rotation(&b_m_s.rotation);
         let _ = writeln!(
@@ -153,6 +173,9 @@ fn render_sweep(
         );
     }
     write_atomic(&dir.join("poses.csv"), csv.as_bytes()).map_err(|e| e.to_string())?;
+    if igtl {
+        write_atomic(&dir.join("sweep.igtl"), &recording).map_err(|e| e.to_string())?;
+    }
     let t = b_m_o.translation.vector;
     let r = sonoservo_geometry::pose::rpy_from_rotation(&b_m_o.rotation);
     let truth = serde_json::json!({
@@ -169,8 +192,9 @@ fn render_sweep(
     .to_string();
     write_atomic(&dir.join("truth.json"), truth.as_bytes()).map_err(|e| e.to_string())?;
     println!(
-        "{n} frames {:.1} mm apart, poses.csv and truth.json written to {}",
+        "{n} frames {:.1} mm apart, poses.csv{} and truth.json written to {}",
         step * 1e3,
+        if igtl { ", sweep.igtl" } else { "" },
         dir.display()
     );
     Ok(())

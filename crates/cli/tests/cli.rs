@@ -474,12 +474,29 @@ fn a_rendered_sweep_registers_to_its_truth() {
     let dir = std::env::temp_dir().join(format!("sonoservo-register-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let d = dir.to_str().unwrap();
-    let (ok, _, err) = run(&["render", "--sweep", "10", "--out", d]);
+    let (ok, _, err) = run(&["render", "--sweep", "10", "--igtl", "--out", d]);
     assert!(ok, "{err}");
     let poses = dir.join("poses.csv");
     let (ok, out, err) = run(&["register", poses.to_str().unwrap(), "--json"]);
     assert!(ok, "{err}");
     let got: serde_json::Value = serde_json::from_str(&out).unwrap();
+    // The same sweep as an OpenIGTLink recording registers alike (float32
+    // poses and image matrices on the wire; tools/igtl/recording.sh checks
+    // a recording pyigtl wrote).
+    let recording = dir.join("sweep.igtl");
+    let (ok, out, err) = run(&["register", "--igtl", recording.to_str().unwrap(), "--json"]);
+    assert!(ok, "{err}");
+    let wired: serde_json::Value = serde_json::from_str(&out).unwrap();
+    for k in ["a", "b", "c", "d"] {
+        let (g, w) = (
+            got["egg"][k].as_f64().unwrap(),
+            wired["egg"][k].as_f64().unwrap(),
+        );
+        assert!(
+            (g - w).abs() <= 1e-4 * g,
+            "{k}: {w} from the recording, {g} from the files"
+        );
+    }
     let truth: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
     for k in ["a", "b", "c", "d"] {

@@ -7,11 +7,13 @@
 
 use nalgebra::Isometry3;
 use sonoservo_geometry::PixelMapping;
-use sonoservo_igtl::{Content, DecodeOptions, HEADER_SIZE, Header, decode};
+use sonoservo_igtl::{
+    Content, DecodeOptions, HEADER_SIZE, Header, Image, ScalarType, decode, encode,
+};
 
 use crate::NodeError;
-use crate::link::seconds;
-use crate::wire::{frame_of, pose_from_transform};
+use crate::link::{seconds, timestamp};
+use crate::wire::{frame_of, image_matrix, pose_from_transform, transform_from_pose};
 
 /// What [`read_recording`] looks for.
 #[derive(Debug, Clone, PartialEq)]
@@ -140,45 +142,94 @@ pub fn read_recording(bytes: &[u8], opts: &RecordingOptions) -> Result<Recording
     })
 }
 
+/// Appends one frame to a recording in `out`: the TRANSFORM of its probe
+/// pose `bMs`, then its IMAGE (one uint8 component, its matrix in the
+/// probe frame), both at `time` (s), as [`read_recording`] reads them and
+/// a scanner sends them (header version 1).
+pub fn append_frame(
+    out: &mut Vec<u8>,
+    opts: &RecordingOptions,
+    time: f64,
+    (width, height, data): (usize, usize, &[u8]),
+    mapping: &PixelMapping,
+    b_m_s: &Isometry3<f64>,
+) -> Result<(), NodeError> {
+    let bad = |e: sonoservo_igtl::IgtlError| NodeError::Setup(format!("recording: {e}"));
+    let size = |n: usize| {
+        u16::try_from(n).map_err(|_| {
+            NodeError::Setup("recording: a frame over 65535 pixels wide or high".into())
+        })
+    };
+    let (w, h) = (size(width)?, size(height)?);
+    if data.len() != width * height {
+        return Err(NodeError::Setup(
+            "recording: the pixels do not fill the frame".into(),
+        ));
+    }
+    let image = Image {
+        components: 1,
+        scalar: ScalarType::Uint8,
+        big_endian: true,
+        ras: true,
+        size: [w, h, 1],
+        matrix: image_matrix(mapping, width, height, opts.unit),
+        offset: [0; 3],
+        subvolume: [w, h, 1],
+        data,
+    };
+    let ts = timestamp(time);
+    let mut message = Vec::new();
+    let pose = Content::Transform(transform_from_pose(b_m_s, opts.unit));
+    encode(&mut message, 1, &opts.pose_device, ts, &pose).map_err(bad)?;
+    out.extend_from_slice(&message);
+    encode(
+        &mut message,
+        1,
+        &opts.image_device,
+        ts,
+        &Content::Image(image),
+    )
+    .map_err(bad)?;
+    out.extend_from_slice(&message);
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wire::{image_matrix, transform_from_pose};
-    use sonoservo_igtl::{Image, ScalarType, encode};
 
-    /// Three frames with their poses, a message of another device between
-    /// them, and one image whose pose is too late: read back, paired, and a
-    /// cut or corrupted file refused with the message it failed on.
+    /// Three frames with their poses (the pose 1 ms after the image), a
+    /// message of another device between them, and one image whose pose
+    /// is too late: read back, paired, and a cut or corrupted file refused
+    /// with the message it failed on.
     #[test]
     fn a_recording_reads_back_paired_and_bad_files_are_refused() {
         let mapping = PixelMapping::new(1e-4, 1e-4, 15.5, -3.0).unwrap();
         let data: Vec<u8> = (0..32 * 24).map(|i| (i % 251) as u8).collect();
-        let image = Image {
-            components: 1,
-            scalar: ScalarType::Uint8,
-            big_endian: true,
-            ras: true,
-            size: [32, 24, 1],
-            matrix: image_matrix(&mapping, 32, 24, 1e-3),
-            offset: [0; 3],
-            subvolume: [32, 24, 1],
-            data: &data,
-        };
+        let opts = RecordingOptions::default();
         let mut file = Vec::new();
         let mut buf = Vec::new();
-        let mut push = |device: &str, ts: f64, c: &Content<'_>, file: &mut Vec<u8>| {
-            encode(&mut buf, 1, device, crate::link::timestamp(ts), c).unwrap();
-            file.extend_from_slice(&buf);
-        };
         let pose = |k: f64| Isometry3::translation(0.001 * k, -0.04, 0.002);
         for k in 0..3 {
             let t = f64::from(k) * 0.04;
-            let tf = transform_from_pose(&pose(f64::from(k)), 1e-3);
-            push("ProbeToBase", t + 0.001, &Content::Transform(tf), &mut file);
-            push("Other", t, &Content::Transform(tf), &mut file);
-            push("Image", t, &Content::Image(image), &mut file);
+            let other = Content::Transform(transform_from_pose(&pose(9.0), 1e-3));
+            encode(&mut buf, 1, "Other", timestamp(t), &other).unwrap();
+            file.extend_from_slice(&buf);
+            append_frame(
+                &mut file,
+                &opts,
+                t,
+                (32, 24, &data),
+                &mapping,
+                &pose(f64::from(k)),
+            )
+            .unwrap();
         }
-        push("Image", 1.0, &Content::Image(image), &mut file);
+        let mut late = Vec::new();
+        append_frame(&mut late, &opts, 1.0, (32, 24, &data), &mapping, &pose(0.0)).unwrap();
+        // Its IMAGE alone (the TRANSFORM first, then the IMAGE).
+        let transform_len = HEADER_SIZE + 48;
+        file.extend_from_slice(&late[transform_len..]);
         let r = read_recording(&file, &RecordingOptions::default()).unwrap();
         assert_eq!(r.frames.len(), 3);
         assert_eq!(r.unpaired_images, 1);
