@@ -13,7 +13,7 @@ use sonoservo_features::moments::Moments;
 use sonoservo_geometry::pose::{rotation_from_theta_u, se3_exp};
 use sonoservo_geometry::shape::{Mesh, Shape};
 use sonoservo_interaction::moments::MomentInteraction;
-use sonoservo_sim::moments::{Body, measure_exact, ray_contour, section_exact};
+use sonoservo_sim::moments::{Body, measure_exact, moment_servo, ray_contour, section_exact};
 
 pub const RAYS: usize = 60;
 pub const PERIOD: f64 = 0.04;
@@ -147,7 +147,7 @@ pub fn run_noisy(
     }
     let m_star = Moments(m_star.map(|v| v / frames as f64));
     let desired = MomentInteraction::with_moment_matrix(&m_star, &at_desired.moment_matrix).ok()?;
-    let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
+    let mut servo = moment_servo(&desired, &contour, opts).ok()?;
     let measure =
         |b_m_s: &Isometry3<f64>| measure_noisy(shape, &b_m_s.inverse(), &mut noise).map(|(i, _)| i);
     Some(close_loop(
@@ -341,7 +341,7 @@ pub fn run_model_free(
         interaction: how.choice,
         ..how.servo
     };
-    let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
+    let mut servo = moment_servo(&desired, &contour, opts).ok()?;
     let mut est = NormalEstimator::new(RAYS, how.normals).ok()?;
     let measure = |b_m_s: &Isometry3<f64>| {
         measure_model_free(body, b_m_s, &mut est, &mut noise).map(|(i, _)| i)

@@ -129,7 +129,28 @@ impl Moments {
     /// points, non-finite points, or an area below 1e-12 of the squared
     /// extent (a degenerate polygon).
     pub fn of_polygon(points: &[Point2<f64>]) -> Result<Self, FeatureError> {
-        if points.len() < 3 {
+        Self::of_polygons(points, &[points.len()])
+    }
+
+    /// The exact moments of a region bounded by several closed polygons,
+    /// one after the other in `points`, each ending (exclusive) at its
+    /// entry of `loop_ends`: a hole is a loop run the other way from the
+    /// outer one (as a mesh's section gives them). The sum's orientation
+    /// is taken as a whole (the area comes out positive). Errors as for
+    /// [`Self::of_polygon`], for each loop's size, and ends that do not
+    /// rise to `points.len()`.
+    pub fn of_polygons(points: &[Point2<f64>], loop_ends: &[usize]) -> Result<Self, FeatureError> {
+        let mut start = 0;
+        for &end in loop_ends {
+            if end < start + 3 || end > points.len() {
+                return Err(FeatureError::TooFewPoints {
+                    got: end.saturating_sub(start),
+                    min: 3,
+                });
+            }
+            start = end;
+        }
+        if start != points.len() {
             return Err(FeatureError::TooFewPoints {
                 got: points.len(),
                 min: 3,
@@ -144,21 +165,26 @@ impl Moments {
         // m_pq = Σ cross·Σ_kl C(k+l, l)·C(p−k+q−l, q−l)·x0^k x1^(p−k) y0^l y1^(q−l)
         //        / ((p+q+2)(p+q+1)·C(p+q, p)).
         let mut m = [0.0; N_MOMENTS];
-        for (e, a) in points.iter().enumerate() {
-            let b = &points[(e + 1) % points.len()];
-            let cross = a.x * b.y - b.x * a.y;
-            let px = |p: &Point2<f64>| [1.0, p.x, p.x * p.x, p.x * p.x * p.x];
-            let py = |p: &Point2<f64>| [1.0, p.y, p.y * p.y, p.y * p.y * p.y];
-            let (x0, x1, y0, y1) = (px(a), px(b), py(a), py(b));
-            for ((slot, &(p, q)), w) in m.iter_mut().zip(&MOMENT_ORDERS).zip(&POLYGON_WEIGHTS) {
-                let mut s = 0.0;
-                for k in 0..=p {
-                    for l in 0..=q {
-                        s += w[k][l] * x0[k] * x1[p - k] * y0[l] * y1[q - l];
+        let mut start = 0;
+        for &end in loop_ends {
+            let ring = &points[start..end];
+            for (e, a) in ring.iter().enumerate() {
+                let b = &ring[(e + 1) % ring.len()];
+                let cross = a.x * b.y - b.x * a.y;
+                let px = |p: &Point2<f64>| [1.0, p.x, p.x * p.x, p.x * p.x * p.x];
+                let py = |p: &Point2<f64>| [1.0, p.y, p.y * p.y, p.y * p.y * p.y];
+                let (x0, x1, y0, y1) = (px(a), px(b), py(a), py(b));
+                for ((slot, &(p, q)), w) in m.iter_mut().zip(&MOMENT_ORDERS).zip(&POLYGON_WEIGHTS) {
+                    let mut s = 0.0;
+                    for k in 0..=p {
+                        for l in 0..=q {
+                            s += w[k][l] * x0[k] * x1[p - k] * y0[l] * y1[q - l];
+                        }
                     }
+                    *slot += cross * s;
                 }
-                *slot += cross * s;
             }
+            start = end;
         }
         for (slot, &(p, q)) in m.iter_mut().zip(&MOMENT_ORDERS) {
             let n = p + q;

@@ -133,9 +133,32 @@ pub fn moment_interaction_of_polygon(
     points: &[nalgebra::Point2<f64>],
     normals: &[nalgebra::Vector3<f64>],
 ) -> Result<MomentInteractionMatrix, InteractionError> {
-    if points.len() != normals.len() || points.len() < 3 {
+    moment_interaction_of_polygons(m, points, normals, &[points.len()])
+}
+
+/// As [`moment_interaction_of_polygon`] for a section of several loops,
+/// one after the other in `points` and `normals`, each ending (exclusive)
+/// at its entry of `loop_ends` (a [`MeshSection`](sonoservo_geometry::shape::MeshSection)'s):
+/// the contour integrals run over every loop, a hole's the other way
+/// round, as its points do.
+pub fn moment_interaction_of_polygons(
+    m: &Moments,
+    points: &[nalgebra::Point2<f64>],
+    normals: &[nalgebra::Vector3<f64>],
+    loop_ends: &[usize],
+) -> Result<MomentInteractionMatrix, InteractionError> {
+    let rings_ok = loop_ends.last() == Some(&points.len())
+        && loop_ends
+            .iter()
+            .scan(0, |start, &end| {
+                let ok = end >= *start + 3;
+                *start = end;
+                Some(ok)
+            })
+            .all(|ok| ok);
+    if points.len() != normals.len() || !rings_ok {
         return Err(InteractionError::NonFinite {
-            what: "a polygon with one normal per edge (lengths differ or under 3)",
+            what: "a polygon with one normal per edge (lengths differ, or a loop under 3)",
         });
     }
     // Three-point Gauss–Legendre on [0, 1].
@@ -143,38 +166,45 @@ pub fn moment_interaction_of_polygon(
     let nodes = [0.5 - r, 0.5, 0.5 + r];
     let weights = [5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0];
     let mut j = [[0.0f64; 5]; 5];
-    let n = points.len();
-    for (index, (a, nn)) in points.iter().zip(normals).enumerate() {
-        let b = points[(index + 1) % n];
-        let finite = a
-            .coords
-            .iter()
-            .chain(b.coords.iter())
-            .chain(nn.iter())
-            .all(|v| v.is_finite());
-        if !finite {
-            return Err(InteractionError::NonFinite {
-                what: "a polygon point or normal",
-            });
-        }
-        let across = nn.x.hypot(nn.y);
-        if !(across > 1e-9 * nn.norm()) {
-            return Err(InteractionError::GrazingSection { index });
-        }
-        let length = (b - a).norm();
-        let k = nn.z / across;
-        for (t, w) in nodes.iter().zip(weights) {
-            let p = a + (b - a) * *t;
-            let mut xa = k * w * length;
-            for row in j.iter_mut() {
-                let mut v = xa;
-                for cell in row.iter_mut() {
-                    *cell += v;
-                    v *= p.y;
-                }
-                xa *= p.x;
+    let mut start = 0;
+    let mut index = 0;
+    for &end in loop_ends {
+        let (ring, ring_normals) = (&points[start..end], &normals[start..end]);
+        let n = ring.len();
+        for (k, (a, nn)) in ring.iter().zip(ring_normals).enumerate() {
+            let b = ring[(k + 1) % n];
+            let finite = a
+                .coords
+                .iter()
+                .chain(b.coords.iter())
+                .chain(nn.iter())
+                .all(|v| v.is_finite());
+            if !finite {
+                return Err(InteractionError::NonFinite {
+                    what: "a polygon point or normal",
+                });
             }
+            let across = nn.x.hypot(nn.y);
+            if !(across > 1e-9 * nn.norm()) {
+                return Err(InteractionError::GrazingSection { index });
+            }
+            let length = (b - a).norm();
+            let kk = nn.z / across;
+            for (t, w) in nodes.iter().zip(weights) {
+                let p = a + (b - a) * *t;
+                let mut xa = kk * w * length;
+                for row in j.iter_mut() {
+                    let mut v = xa;
+                    for cell in row.iter_mut() {
+                        *cell += v;
+                        v *= p.y;
+                    }
+                    xa *= p.x;
+                }
+            }
+            index += 1;
         }
+        start = end;
     }
     Ok(assemble(m, &j))
 }

@@ -17,7 +17,7 @@ use sonoservo_geometry::shape::{
     HARMONIC_TERMS, Harmonic, Mesh, Shape, Superellipsoid, Surface, section_samples,
 };
 use sonoservo_geometry::{Egg, pose::se3_exp};
-use sonoservo_interaction::moments::{MomentInteraction, moment_interaction_of_polygon};
+use sonoservo_interaction::moments::{MomentInteraction, moment_interaction_of_polygons};
 
 use crate::SimError;
 
@@ -354,8 +354,9 @@ pub fn measure_exact(
 
 /// The exact section at `sMo` as the moments servo takes it (moments,
 /// features and both interaction matrices), and its contour polygon
-/// (the traced points, or the mesh's section). None if the plane does not
-/// cut the object.
+/// (the traced points, or the mesh's section; empty for a mesh section of
+/// several loops, whose weighted moments the servo does not take, see
+/// [`moment_servo`]). None if the plane does not cut the object.
 pub fn section_exact(
     body: &Body,
     s_m_o: &Isometry3<f64>,
@@ -370,13 +371,35 @@ pub fn section_exact(
         }
         Body::Mesh(mesh) => {
             let cut = mesh.section(s_m_o).ok()?;
-            let m = Moments::of_polygon(&cut.points).ok()?;
-            let lm = moment_interaction_of_polygon(&m, &cut.points, &cut.normals).ok()?;
+            let m = Moments::of_polygons(&cut.points, &cut.loop_ends).ok()?;
+            let lm = moment_interaction_of_polygons(&m, &cut.points, &cut.normals, &cut.loop_ends)
+                .ok()?;
+            let contour = if cut.loop_ends.len() == 1 {
+                cut.points
+            } else {
+                Vec::new()
+            };
             Some((
                 MomentInteraction::with_moment_matrix(&m, &lm).ok()?,
-                cut.points,
+                contour,
             ))
         }
+    }
+}
+
+/// The moments servo to `desired` whose contour there is `contour`: on
+/// the invariants then the weighted moments ([`MomentServo::with_weights`]),
+/// or on the invariants alone for an empty contour (a section of several
+/// loops: the weights' noise model is that of one polygon's vertices).
+pub fn moment_servo(
+    desired: &MomentInteraction,
+    contour: &[Point2<f64>],
+    opts: MomentServoOptions,
+) -> Result<MomentServo, sonoservo_control::ControlError> {
+    if contour.is_empty() {
+        MomentServo::new(desired.features, desired.matrix, opts)
+    } else {
+        MomentServo::with_weights(desired, contour, opts)
     }
 }
 
@@ -462,8 +485,7 @@ pub fn run_moments_from(
         }
     };
     let s_star = desired.features;
-    let mut servo =
-        MomentServo::with_weights(&desired, &contour, c.servo).map_err(|e| fail(&e.to_string()))?;
+    let mut servo = moment_servo(&desired, &contour, c.servo).map_err(|e| fail(&e.to_string()))?;
     let mut b_m_s = b_m_s_star * d.inverse();
     let mut records = Vec::with_capacity(c.iterations);
     let sweep = if sc.normals == NormalsSource::Estimated {

@@ -12,6 +12,7 @@ use sonoservo_geometry::shape::{
 use sonoservo_interaction::kinematics::move_probe;
 use sonoservo_interaction::moments::{
     MomentInteraction, moment_interaction, moment_interaction_of_polygon,
+    moment_interaction_of_polygons,
 };
 use sonoservo_tests::egg_and_cutting_pose;
 use sonoservo_tests::shapes::{harmonic, shape_and_cutting_pose, superellipsoid};
@@ -238,6 +239,72 @@ proptest! {
         let moments_at = |h: f64, k: usize| {
             let c = mesh.section(&move_probe(&m, &unit(k), h)).expect("near the pose");
             Moments::of_polygon(&c.points).expect("moments")
+        };
+        let (em, es) = compare(&mo, &lm, &ls, 1e-6, moments_at);
+        let well_defined = alpha_defined_at(&ls.features);
+        prop_assert!(em <= 1e-6, "L_m {em:e}");
+        prop_assert!(es <= 1e-6 || !well_defined, "L_s {es:e}");
+    }
+}
+
+/// A torus of tube radius 5 mm about a circle of 12 mm (24 × 12 quads:
+/// few vertices, so that few planes pass near one).
+fn torus() -> Mesh {
+    let (nu, nv) = (24, 12);
+    let mut v = Vec::new();
+    for i in 0..nu {
+        let u = std::f64::consts::TAU * i as f64 / nu as f64;
+        for j in 0..nv {
+            let w = std::f64::consts::TAU * (j as f64 + 0.5) / nv as f64;
+            let r = 0.012 + 0.005 * w.cos();
+            v.push(nalgebra::Point3::new(
+                r * u.cos(),
+                r * u.sin(),
+                0.005 * w.sin(),
+            ));
+        }
+    }
+    let at = |i: usize, j: usize| (i % nu) * nv + j % nv;
+    let mut t = Vec::new();
+    for i in 0..nu {
+        for j in 0..nv {
+            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+            t.extend([[a, b, c], [a, c, d]]);
+        }
+    }
+    Mesh::new(v, t).expect("a closed torus")
+}
+
+proptest! {
+    #![proptest_config(sonoservo_tests::config(512))]
+
+    /// `L_m` and `L_s` of sections of two loops, a torus cut across its
+    /// hole (the outer loop and the hole's, run the other way; planes
+    /// tilted under 0.15 rad and within 1.5 mm of its middle stay inside
+    /// the tube all round), against central differences as for the lesion
+    /// mesh.
+    #[test]
+    fn a_torus_cut_across_its_hole(
+        axis in 0.0f64..std::f64::consts::TAU,
+        tilt in 0.0f64..0.15,
+        z in -0.0015f64..0.0015,
+    ) {
+        let mesh = torus();
+        let r = nalgebra::UnitQuaternion::from_scaled_axis(
+            nalgebra::Vector3::new(axis.cos(), axis.sin(), 0.0) * tilt,
+        );
+        let m = Isometry3::from_parts(nalgebra::Translation3::new(0.0, 0.0, z), r);
+        let near_vertex = mesh.parts().0.iter().any(|v| (m * v).z.abs() < 1e-5);
+        prop_assume!(!near_vertex);
+        let cut = mesh.section(&m).expect("the plane cuts the tube");
+        prop_assert_eq!(cut.loop_ends.len(), 2);
+        let mo = Moments::of_polygons(&cut.points, &cut.loop_ends).expect("moments");
+        let lm = moment_interaction_of_polygons(&mo, &cut.points, &cut.normals, &cut.loop_ends)
+            .expect("L_m");
+        let ls = MomentInteraction::with_moment_matrix(&mo, &lm).expect("L_s");
+        let moments_at = |h: f64, k: usize| {
+            let c = mesh.section(&move_probe(&m, &unit(k), h)).expect("near the pose");
+            Moments::of_polygons(&c.points, &c.loop_ends).expect("moments")
         };
         let (em, es) = compare(&mo, &lm, &ls, 1e-6, moments_at);
         let well_defined = alpha_defined_at(&ls.features);

@@ -34,15 +34,21 @@ pub struct Mesh {
     radius: f64,
 }
 
-/// A mesh's section: one closed polygon, counter-clockwise in the image,
-/// and for each edge `points[k] → points[k + 1]` the outward unit normal of
-/// the face it lies on (probe frame).
+/// A mesh's section: one or more closed polygons (loops), one after the
+/// other in `points`, the body on each edge's left (an outer loop runs
+/// counter-clockwise in the image, a hole's clockwise), and for each edge
+/// `points[k] → points[k + 1]` (within its loop, the last vertex back to
+/// the loop's first) the outward unit normal of the face it lies on
+/// (probe frame).
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeshSection {
-    /// The polygon's vertices, m.
+    /// The loops' vertices, m.
     pub points: Vec<Point2<f64>>,
     /// The face normal along each edge.
     pub normals: Vec<Vector3<f64>>,
+    /// Where each loop ends in `points` (exclusive): `[points.len()]` for
+    /// one loop.
+    pub loop_ends: Vec<usize>,
 }
 
 fn invalid(reason: &'static str) -> GeometryError {
@@ -188,10 +194,10 @@ impl Mesh {
     }
 
     /// The section by the image plane of `sMo`: the faces crossing the
-    /// plane give segments, chained into one closed polygon. Errors: a
-    /// non-finite pose, a plane that misses the mesh, or a section of more
-    /// than one loop (not yet supported); a plane through a vertex is
-    /// moved off it by a relative 1e-12 of the mesh's size.
+    /// plane give segments, chained through their shared edges into closed
+    /// loops (as many as the plane cuts: separate parts, holes). Errors: a
+    /// non-finite pose or a plane that misses the mesh; a plane through a
+    /// vertex is moved off it by a relative 1e-12 of the mesh's size.
     pub fn section(&self, s_m_o: &Isometry3<f64>) -> Result<MeshSection, GeometryError> {
         check_pose(s_m_o)?;
         let eps = 1e-12 * self.radius;
@@ -230,69 +236,94 @@ impl Mesh {
             let (from, to, q) = if forward { (e0, e1, q0) } else { (e1, e0, q1) };
             next.insert(from, (to, q, normal));
         }
-        // The least edge, not the map's first: a hash map's order changes
-        // from one map to the next, and the polygon must not.
-        let Some(&start) = next.keys().min() else {
+        // Each loop from its least edge not yet used, not from the map's
+        // first: a hash map's order changes from one map to the next, and
+        // the polygons must not.
+        let mut starts: Vec<(usize, usize)> = next.keys().copied().collect();
+        if starts.is_empty() {
             return Err(GeometryError::PlaneMissesObject {
                 depth: 0.0,
                 min: 0.0,
             });
+        }
+        starts.sort_unstable();
+        let (mut points, mut normals, mut loop_ends) = (Vec::new(), Vec::new(), Vec::new());
+        let mut used = std::collections::HashSet::new();
+        for start in starts {
+            if used.contains(&start) {
+                continue;
+            }
+            let mut edge = start;
+            loop {
+                let Some(&(to, p, n)) = next.get(&edge) else {
+                    return Err(invalid(
+                        "the section does not close (the mesh is not closed)",
+                    ));
+                };
+                if !used.insert(edge) {
+                    return Err(invalid(
+                        "the section does not close (the mesh is not closed)",
+                    ));
+                }
+                points.push(p);
+                normals.push(n);
+                edge = to;
+                if edge == start {
+                    break;
+                }
+            }
+            loop_ends.push(points.len());
+        }
+        let cut = MeshSection {
+            points,
+            normals,
+            loop_ends,
         };
-        let (mut points, mut normals) = (Vec::new(), Vec::new());
-        let mut edge = start;
-        loop {
-            let Some(&(to, p, n)) = next.get(&edge) else {
-                return Err(invalid(
-                    "the section does not close (the mesh is not closed)",
-                ));
-            };
-            points.push(p);
-            normals.push(n);
-            edge = to;
-            if edge == start {
-                break;
-            }
-            if points.len() > next.len() {
-                return Err(invalid(
-                    "the section does not close (the mesh is not closed)",
-                ));
-            }
-        }
-        if points.len() != next.len() {
-            return Err(invalid(
-                "the section has more than one loop (not supported yet)",
-            ));
-        }
-        let area: f64 = (0..points.len())
-            .map(|k| {
-                let (a, b) = (points[k], points[(k + 1) % points.len()]);
-                a.x * b.y - b.x * a.y
-            })
-            .sum();
+        let area: f64 = cut.edges().map(|(a, b, _)| a.x * b.y - b.x * a.y).sum();
         if !(area > 0.0) {
             return Err(invalid(
                 "the section runs clockwise: the faces are not outward",
             ));
         }
-        Ok(MeshSection { points, normals })
+        Ok(cut)
     }
 }
 
 impl MeshSection {
+    /// The loops, each its vertices and its edges' normals.
+    pub fn loops(&self) -> impl Iterator<Item = (&[Point2<f64>], &[Vector3<f64>])> + '_ {
+        let starts = std::iter::once(0).chain(self.loop_ends.iter().copied());
+        starts
+            .zip(self.loop_ends.iter().copied())
+            .map(|(a, b)| (&self.points[a..b], &self.normals[a..b]))
+    }
+
+    /// Every edge `(from, to, face normal)`, loop by loop.
+    pub fn edges(&self) -> impl Iterator<Item = (Point2<f64>, Point2<f64>, Vector3<f64>)> + '_ {
+        self.loops()
+            .flat_map(|(p, n)| (0..p.len()).map(move |k| (p[k], p[(k + 1) % p.len()], n[k])))
+    }
+
     /// The polygon traced by `n` rays at equal angles from its centroid, as
     /// [`section_samples`](super::section_samples) traces an implicit
     /// shape: each sample the ray's crossing, the normal of the face that
     /// edge lies on, and `dp/dθ·2π/n` along the edge. What a ray-based
     /// contour (the extraction's, the normal estimator's) sees of a mesh.
     ///
-    /// Errors: fewer than [`MIN_RAYS`] rays, a centroid outside the polygon,
-    /// or a ray that crosses it more than once (not star-shaped about its
-    /// centroid).
+    /// Errors: fewer than [`MIN_RAYS`] rays, a section of several loops, a
+    /// centroid outside the polygon, or a ray that crosses it more than
+    /// once (not star-shaped about its centroid).
     pub fn rays(&self, n: usize) -> Result<SectionSamples, GeometryError> {
         if n < MIN_RAYS {
             return Err(GeometryError::TooFewRays {
                 got: n,
                 min: MIN_RAYS,
+            });
+        }
+        if self.loop_ends.len() != 1 {
+            return Err(GeometryError::InvalidShape {
+                shape: "mesh section",
+                reason: "several loops: rays from one centre trace one",
             });
         }
         let centre = self.centroid();
@@ -473,5 +504,72 @@ mod tests {
         }
         assert!((area - 1.0).abs() < 1e-4, "{area}");
         assert!(matches!(cut.rays(3), Err(GeometryError::TooFewRays { .. })));
+    }
+
+    /// A torus (tube radius 1 about a circle of radius 3, 48 × 24 quads)
+    /// cut through its middle: two loops, the outer one counter-clockwise
+    /// and the hole clockwise, their signed areas adding to the annulus;
+    /// rays refuse it.
+    #[test]
+    fn a_torus_section_is_an_outer_loop_and_a_hole() {
+        let (nu, nv) = (48, 24);
+        let mut v = Vec::new();
+        for i in 0..nu {
+            let u = std::f64::consts::TAU * i as f64 / nu as f64;
+            for j in 0..nv {
+                let w = std::f64::consts::TAU * (j as f64 + 0.5) / nv as f64;
+                let r = 3.0 + w.cos();
+                v.push(Point3::new(r * u.cos(), r * u.sin(), w.sin()));
+            }
+        }
+        let at = |i: usize, j: usize| (i % nu) * nv + j % nv;
+        let mut t = Vec::new();
+        for i in 0..nu {
+            for j in 0..nv {
+                let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+                t.push([a, b, c]);
+                t.push([a, c, d]);
+            }
+        }
+        let torus = Mesh::new(v, t).unwrap();
+        let cut = torus.section(&Isometry3::identity()).unwrap();
+        assert_eq!(cut.loop_ends.len(), 2);
+        let signed: Vec<f64> = cut
+            .loops()
+            .map(|(p, _)| {
+                (0..p.len())
+                    .map(|k| {
+                        let (a, b) = (p[k], p[(k + 1) % p.len()]);
+                        a.x * b.y - b.x * a.y
+                    })
+                    .sum::<f64>()
+                    / 2.0
+            })
+            .collect();
+        let (outer, hole) = if signed[0] > 0.0 {
+            (signed[0], signed[1])
+        } else {
+            (signed[1], signed[0])
+        };
+        assert!(outer > 0.0 && hole < 0.0, "{signed:?}");
+        // Polygons inscribed in the circles of radius 4 and 2 (the cut at
+        // z = 0 crosses the tube's edges between vertex rings).
+        let annulus = std::f64::consts::PI * (16.0 - 4.0);
+        assert!(
+            ((outer + hole) / annulus - 1.0).abs() < 0.02,
+            "{outer} {hole}"
+        );
+        assert_eq!(cut.edges().count(), cut.points.len());
+        assert!(cut.rays(60).is_err());
+        // A plane through the tube alone cuts one loop.
+        let side = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.0, 0.0, -3.0),
+            nalgebra::UnitQuaternion::from_axis_angle(
+                &Vector3::x_axis(),
+                std::f64::consts::FRAC_PI_2,
+            ),
+        );
+        let one = torus.section(&side).unwrap();
+        assert_eq!(one.loop_ends, vec![one.points.len()]);
     }
 }

@@ -17,22 +17,44 @@ use crate::moments::Body;
 /// stray from the contour by `R·π²/(2·180²)`, 1.5 µm for `R` = 1 cm.
 const RAYS: usize = 180;
 
+/// A section's closed polygons, one after the other in `points`, each
+/// ending (exclusive) at its entry of `ends` (one for an implicit shape's
+/// traced contour; a mesh's section may have several, holes included).
+struct Loops {
+    points: Vec<Point2<f64>>,
+    ends: Vec<usize>,
+}
+
+impl Loops {
+    /// Every edge, loop by loop.
+    fn edges(&self) -> impl Iterator<Item = (Point2<f64>, Point2<f64>)> + '_ {
+        let starts = std::iter::once(0).chain(self.ends.iter().copied());
+        starts
+            .zip(self.ends.iter().copied())
+            .flat_map(move |(a, b)| {
+                let ring = &self.points[a..b];
+                (0..ring.len()).map(move |k| (ring[k], ring[(k + 1) % ring.len()]))
+            })
+    }
+}
+
 /// The contour of `body`'s section by the plane `e` (m) along the probe's
 /// z from that of `sMo`; None where it misses the body.
-fn contour(
-    body: &Body,
-    s_m_o: &Isometry3<f64>,
-    e: f64,
-) -> Result<Option<Vec<Point2<f64>>>, SimError> {
+fn contour(body: &Body, s_m_o: &Isometry3<f64>, e: f64) -> Result<Option<Loops>, SimError> {
     let pose = Translation3::new(0.0, 0.0, -e) * s_m_o;
     let cut = match body {
-        Body::Shape(shape) => {
-            section_samples(shape, &pose, RAYS).map(|c| c.samples.iter().map(|s| s.point).collect())
-        }
-        Body::Mesh(mesh) => mesh.section(&pose).map(|c| c.points),
+        Body::Shape(shape) => section_samples(shape, &pose, RAYS).map(|c| {
+            let points: Vec<_> = c.samples.iter().map(|s| s.point).collect();
+            let ends = vec![points.len()];
+            Loops { points, ends }
+        }),
+        Body::Mesh(mesh) => mesh.section(&pose).map(|c| Loops {
+            points: c.points,
+            ends: c.loop_ends,
+        }),
     };
     match cut {
-        Ok(points) => Ok(Some(points)),
+        Ok(loops) => Ok(Some(loops)),
         Err(GeometryError::PlaneMissesObject { .. }) => Ok(None),
         Err(e) => Err(SimError::Invalid(format!("B-mode: {e}"))),
     }
@@ -40,12 +62,10 @@ fn contour(
 
 /// Where the row at image depth `y` is inside `polygon`: the column
 /// intervals, column `c` being at `x0 + c·dx`.
-fn spans_of(polygon: &[Point2<f64>], y: f64, x0: f64, dx: f64) -> Result<Spans, SimError> {
+fn spans_of(polygon: &Loops, y: f64, x0: f64, dx: f64) -> Result<Spans, SimError> {
     let mut xs = [0.0f64; 2 * MAX_SPANS];
     let mut n = 0;
-    let count = polygon.len();
-    for (k, a) in polygon.iter().enumerate() {
-        let b = polygon[(k + 1) % count];
+    for (a, b) in polygon.edges() {
         // Half-open in y, so a vertex on the row counts once.
         if (a.y <= y) != (b.y <= y) {
             if n == xs.len() {
@@ -73,7 +93,7 @@ fn spans_of(polygon: &[Point2<f64>], y: f64, x0: f64, dx: f64) -> Result<Spans, 
 /// `polygon`: intervals of the beam index, beam `b` being at angle
 /// `θ0 + b·dθ`, over the beams `[0, beams)`.
 fn arc_spans_of(
-    polygon: &[Point2<f64>],
+    polygon: &Loops,
     centre: Point2<f64>,
     rho: f64,
     (theta0, d_theta, beams): (f64, f64, usize),
@@ -86,9 +106,8 @@ fn arc_spans_of(
     };
     let mut thetas = [0.0f64; 4 * MAX_SPANS];
     let mut n = 0;
-    let count = polygon.len();
-    for (k, a) in polygon.iter().enumerate() {
-        let d = polygon[(k + 1) % count] - a;
+    for (a, b) in polygon.edges() {
+        let d = b - a;
         let f = a - centre;
         // |f + s·d| = ρ for s in [0, 1): half-open, so a vertex on the arc
         // counts once.
@@ -142,11 +161,9 @@ fn arc_spans_of(
 }
 
 /// Whether `p` is inside the closed polygon (crossing parity).
-fn contains(polygon: &[Point2<f64>], p: &Point2<f64>) -> bool {
-    let count = polygon.len();
+fn contains(polygon: &Loops, p: &Point2<f64>) -> bool {
     let mut inside = false;
-    for (k, a) in polygon.iter().enumerate() {
-        let b = polygon[(k + 1) % count];
+    for (a, b) in polygon.edges() {
         if (a.y <= p.y) != (b.y <= p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
             inside = !inside;
         }
@@ -181,7 +198,7 @@ pub(super) fn fill_spans(
 ) -> Result<(), SimError> {
     for (k, &e) in offsets.iter().enumerate() {
         let polygon = contour(body, s_m_o, e)?;
-        let Some(p) = polygon.filter(|p| p.len() >= 3) else {
+        let Some(p) = polygon.filter(|p| p.points.len() >= 3) else {
             for rp in rows.iter_mut() {
                 rp.paths[k].spans = Spans::default();
             }
@@ -191,12 +208,17 @@ pub(super) fn fill_spans(
         // rows miss it, and their crossing tests were most of the cost.
         let reach = match layout {
             Rows::Linear { .. } => p
+                .points
                 .iter()
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), q| {
                     (lo.min(q.y), hi.max(q.y))
                 }),
             Rows::Convex { centre, .. } => {
-                let far = p.iter().map(|q| (q - centre).norm()).fold(0.0, f64::max);
+                let far = p
+                    .points
+                    .iter()
+                    .map(|q| (q - centre).norm())
+                    .fold(0.0, f64::max);
                 // Inside the nearest edge's distance an arc has no
                 // crossing: wholly inside (the section holds the centre
                 // of curvature) or wholly outside.
@@ -239,11 +261,10 @@ pub(super) fn fill_spans(
 }
 
 /// The distance from `c` to the closed polygon's edges.
-fn edge_distance(polygon: &[Point2<f64>], c: &Point2<f64>) -> f64 {
-    let count = polygon.len();
-    (0..count)
-        .map(|k| {
-            let (a, b) = (polygon[k], polygon[(k + 1) % count]);
+fn edge_distance(polygon: &Loops, c: &Point2<f64>) -> f64 {
+    polygon
+        .edges()
+        .map(|(a, b)| {
             let d = b - a;
             let t = ((c - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
             if t.is_finite() {
@@ -259,13 +280,20 @@ fn edge_distance(polygon: &[Point2<f64>], c: &Point2<f64>) -> f64 {
 mod tests {
     use super::*;
 
+    fn one(points: &[Point2<f64>]) -> Loops {
+        Loops {
+            points: points.to_vec(),
+            ends: vec![points.len()],
+        }
+    }
+
     #[test]
     fn a_square_gives_one_span_per_row_it_crosses() {
         let sq = [(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (0.0, 1.0)].map(|(x, y)| Point2::new(x, y));
-        let s = spans_of(&sq, 0.5, -1.0, 0.5).unwrap();
+        let s = spans_of(&one(&sq), 0.5, -1.0, 0.5).unwrap();
         assert_eq!(s.n, 1);
         assert_eq!(s.s[0], (2.0, 6.0));
-        assert_eq!(spans_of(&sq, 1.5, -1.0, 0.5).unwrap().n, 0);
+        assert_eq!(spans_of(&one(&sq), 1.5, -1.0, 0.5).unwrap().n, 0);
         // A U shape: two spans across its arms.
         let u = [
             (0.0, 0.0),
@@ -278,9 +306,26 @@ mod tests {
             (0.0, 2.0),
         ]
         .map(|(x, y)| Point2::new(x, y));
-        let s = spans_of(&u, 1.5, 0.0, 1.0).unwrap();
+        let s = spans_of(&one(&u), 1.5, 0.0, 1.0).unwrap();
         assert_eq!(s.n, 2);
         assert_eq!(&s.s[..2], &[(0.0, 1.0), (2.0, 3.0)]);
+        // A square with a square hole (run clockwise, as a mesh's section
+        // gives it): two spans across the hole, one below it.
+        let ring = [(0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 4.0)]
+            .into_iter()
+            .chain([(1.0, 1.0), (1.0, 3.0), (3.0, 3.0), (3.0, 1.0)])
+            .map(|(x, y)| Point2::new(x, y))
+            .collect();
+        let holed = Loops {
+            points: ring,
+            ends: vec![4, 8],
+        };
+        let s = spans_of(&holed, 2.0, 0.0, 1.0).unwrap();
+        assert_eq!(&s.s[..s.n], &[(0.0, 1.0), (3.0, 4.0)]);
+        assert_eq!(spans_of(&holed, 0.5, 0.0, 1.0).unwrap().n, 1);
+        assert!(!contains(&holed, &Point2::new(2.0, 2.0)));
+        assert!(contains(&holed, &Point2::new(0.5, 2.0)));
+        assert!((edge_distance(&holed, &Point2::new(2.0, 2.0)) - 1.0).abs() < 1e-12);
     }
 
     /// A convex row's arc through a square: the span between the angles
@@ -295,7 +340,7 @@ mod tests {
         let sq =
             [(-0.5, -1.5), (0.5, -1.5), (0.5, -0.5), (-0.5, -0.5)].map(|(x, y)| Point2::new(x, y));
         let (theta0, d_theta) = (-0.5, 0.01);
-        let s = arc_spans_of(&sq, centre, 2.0, (theta0, d_theta, 100)).unwrap();
+        let s = arc_spans_of(&one(&sq), centre, 2.0, (theta0, d_theta, 100)).unwrap();
         assert_eq!(s.n, 1);
         let edge = (0.5f64 / 2.0).asin();
         let want = ((-edge - theta0) / d_theta, (edge - theta0) / d_theta);
@@ -304,14 +349,14 @@ mod tests {
         // Radius 4 misses the square; a square about the whole circle
         // holds every beam.
         assert_eq!(
-            arc_spans_of(&sq, centre, 4.0, (theta0, d_theta, 100))
+            arc_spans_of(&one(&sq), centre, 4.0, (theta0, d_theta, 100))
                 .unwrap()
                 .n,
             0
         );
         let big =
             [(-9.0, -9.0), (9.0, -9.0), (9.0, 9.0), (-9.0, 9.0)].map(|(x, y)| Point2::new(x, y));
-        let s = arc_spans_of(&big, centre, 2.0, (theta0, d_theta, 100)).unwrap();
+        let s = arc_spans_of(&one(&big), centre, 2.0, (theta0, d_theta, 100)).unwrap();
         assert_eq!((s.n, s.s[0]), (1, (0.0, 100.0)));
     }
 }
