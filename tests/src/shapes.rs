@@ -156,3 +156,31 @@ pub fn random_superellipsoid(rng: &mut crate::Rng) -> Shape {
         Superellipsoid::new(h[0], h[1], h[2], e1, e2).expect("valid by construction"),
     )
 }
+
+/// A closed torus mesh: tube radius `r` about a circle of radius `big_r`
+/// in the xy plane, `nu` × `nv` quads as two triangles each, the tube's
+/// vertex rings half a step off the plane z = 0.
+pub fn torus(big_r: f64, r: f64, nu: usize, nv: usize) -> sonoservo_geometry::shape::Mesh {
+    let mut v = Vec::new();
+    for i in 0..nu {
+        let u = std::f64::consts::TAU * i as f64 / nu as f64;
+        for j in 0..nv {
+            let w = std::f64::consts::TAU * (j as f64 + 0.5) / nv as f64;
+            let rho = big_r + r * w.cos();
+            v.push(nalgebra::Point3::new(
+                rho * u.cos(),
+                rho * u.sin(),
+                r * w.sin(),
+            ));
+        }
+    }
+    let at = |i: usize, j: usize| (i % nu) * nv + j % nv;
+    let mut t = Vec::new();
+    for i in 0..nu {
+        for j in 0..nv {
+            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
+            t.extend([[a, b, c], [a, c, d]]);
+        }
+    }
+    sonoservo_geometry::shape::Mesh::new(v, t).expect("a closed torus")
+}

@@ -247,32 +247,55 @@ proptest! {
     }
 }
 
-/// A torus of tube radius 5 mm about a circle of 12 mm (24 × 12 quads:
-/// few vertices, so that few planes pass near one).
+/// The torus of the two-loop checks: tube radius 5 mm about a circle of
+/// 12 mm, 24 × 12 quads (few vertices, so that few planes pass near one).
 fn torus() -> Mesh {
-    let (nu, nv) = (24, 12);
-    let mut v = Vec::new();
-    for i in 0..nu {
-        let u = std::f64::consts::TAU * i as f64 / nu as f64;
-        for j in 0..nv {
-            let w = std::f64::consts::TAU * (j as f64 + 0.5) / nv as f64;
-            let r = 0.012 + 0.005 * w.cos();
-            v.push(nalgebra::Point3::new(
-                r * u.cos(),
-                r * u.sin(),
-                0.005 * w.sin(),
-            ));
-        }
+    sonoservo_tests::shapes::torus(0.012, 0.005, 24, 12)
+}
+
+/// Cut through its middle, the torus gives two loops: the outer one
+/// counter-clockwise and the hole clockwise, each the regular 24-gon
+/// where the plane crosses the tube's edges (radii 12 ± 5·cos 15° mm);
+/// rays refuse it, and a plane through the tube alone cuts one loop.
+#[test]
+fn a_torus_section_is_an_outer_loop_and_a_hole() {
+    let cut = torus()
+        .section(&Isometry3::identity())
+        .expect("the plane cuts");
+    assert_eq!(cut.loop_ends.len(), 2);
+    let signed: Vec<f64> = cut
+        .loops()
+        .map(|(p, _)| {
+            (0..p.len())
+                .map(|k| {
+                    let (a, b) = (p[k], p[(k + 1) % p.len()]);
+                    a.x * b.y - b.x * a.y
+                })
+                .sum::<f64>()
+                / 2.0
+        })
+        .collect();
+    let gon = |r: f64| 12.0 * r * r * (std::f64::consts::TAU / 24.0).sin();
+    let across = 0.005 * (std::f64::consts::PI / 12.0).cos();
+    let (outer, hole) = (gon(0.012 + across), gon(0.012 - across));
+    let mut want = [outer, -hole];
+    if signed[0] < 0.0 {
+        want.swap(0, 1);
     }
-    let at = |i: usize, j: usize| (i % nu) * nv + j % nv;
-    let mut t = Vec::new();
-    for i in 0..nu {
-        for j in 0..nv {
-            let (a, b, c, d) = (at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1));
-            t.extend([[a, b, c], [a, c, d]]);
-        }
+    for (s, w) in signed.iter().zip(want) {
+        assert!((s / w - 1.0).abs() < 1e-9, "{signed:?} against {want:?}");
     }
-    Mesh::new(v, t).expect("a closed torus")
+    assert_eq!(cut.edges().count(), cut.points.len());
+    assert!(cut.rays(60).is_err());
+    let side = Isometry3::from_parts(
+        nalgebra::Translation3::new(0.0, 0.0, -0.012),
+        nalgebra::UnitQuaternion::from_axis_angle(
+            &nalgebra::Vector3::x_axis(),
+            std::f64::consts::FRAC_PI_2,
+        ),
+    );
+    let one = torus().section(&side).expect("the plane cuts the tube");
+    assert_eq!(one.loop_ends, vec![one.points.len()]);
 }
 
 proptest! {
