@@ -255,32 +255,23 @@ fn stl_files() -> [Vec<u8>; 2] {
 
 /// An OpenIGTLink recording of two frames: TRANSFORM and IMAGE each.
 fn recording_file() -> Vec<u8> {
-    use sonoservo_igtl::{Content, Image, ScalarType, encode};
-    use sonoservo_node::{image_matrix, timestamp, transform_from_pose};
+    use sonoservo_node::recording::{RecordingOptions, append_frame};
     let mapping = PixelMapping::new(1e-4, 1e-4, 7.5, -2.0).unwrap();
     let data: Vec<u8> = (0..16 * 12).map(|i| (i * 7 % 256) as u8).collect();
-    let image = Image {
-        components: 1,
-        scalar: ScalarType::Uint8,
-        big_endian: true,
-        ras: true,
-        size: [16, 12, 1],
-        matrix: image_matrix(&mapping, 16, 12, 1e-3),
-        offset: [0; 3],
-        subvolume: [16, 12, 1],
-        data: &data,
-    };
-    let (mut file, mut buf) = (Vec::new(), Vec::new());
+    let mut file = Vec::new();
     for k in 0..2 {
-        let ts = timestamp(0.04 * f64::from(k));
-        let pose = transform_from_pose(
-            &Isometry3::translation(0.0, -0.04, 0.001 * f64::from(k)),
-            1e-3,
-        );
-        encode(&mut buf, 1, "ProbeToBase", ts, &Content::Transform(pose)).unwrap();
-        file.extend_from_slice(&buf);
-        encode(&mut buf, 2, "Image", ts, &Content::Image(image)).unwrap();
-        file.extend_from_slice(&buf);
+        let pose = Isometry3::translation(0.0, -0.04, 0.001 * f64::from(k));
+        let opts = RecordingOptions::default();
+        let pixels = (16, 12, &data[..]);
+        append_frame(
+            &mut file,
+            &opts,
+            0.04 * f64::from(k),
+            pixels,
+            &mapping,
+            &pose,
+        )
+        .unwrap();
     }
     file
 }
