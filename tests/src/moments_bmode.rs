@@ -32,9 +32,10 @@ fn measure(
     let (truth, contour) = section_exact(body, s_m_o, RAYS)?;
     bm.render_body(body, s_m_o, frame).ok()?;
     let image = GrayImage::new(frame.cols, frame.rows, &frame.data).ok()?;
-    let n = contour.len() as f64;
+    let n = contour.points.len() as f64;
     let centre = Point2::from(
         contour
+            .points
             .iter()
             .map(|p| p.coords)
             .sum::<nalgebra::Vector2<f64>>()

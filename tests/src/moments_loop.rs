@@ -13,7 +13,9 @@ use sonoservo_features::moments::Moments;
 use sonoservo_geometry::pose::{rotation_from_theta_u, se3_exp};
 use sonoservo_geometry::shape::{Mesh, Shape};
 use sonoservo_interaction::moments::MomentInteraction;
-use sonoservo_sim::moments::{Body, measure_exact, moment_servo, ray_contour, section_exact};
+use sonoservo_sim::moments::{
+    Body, Contour, measure_exact, moment_servo, ray_contour, section_exact,
+};
 
 pub const RAYS: usize = 60;
 pub const PERIOD: f64 = 0.04;
@@ -112,15 +114,21 @@ fn measure_noisy(
     body: &Body,
     s_m_o: &Isometry3<f64>,
     noise: &mut Noise,
-) -> Option<(MomentInteraction, Vec<nalgebra::Point2<f64>>)> {
+) -> Option<(MomentInteraction, Contour)> {
     let (exact, contour) = section_exact(body, s_m_o, RAYS)?;
     if noise.half == 0.0 {
         return Some((exact, contour));
     }
-    let points: Vec<_> = contour.iter().map(|p| p + noise.draw()).collect();
-    let m = Moments::of_polygon(&points).ok()?;
+    let points: Vec<_> = contour.points.iter().map(|p| p + noise.draw()).collect();
+    let m = Moments::of_polygons(&points, &contour.loop_ends).ok()?;
     let i = MomentInteraction::with_moment_matrix(&m, &exact.moment_matrix).ok()?;
-    Some((i, points))
+    Some((
+        i,
+        Contour {
+            points,
+            loop_ends: contour.loop_ends,
+        },
+    ))
 }
 
 /// As [`run`], with contour noise.
@@ -341,6 +349,7 @@ pub fn run_model_free(
         interaction: how.choice,
         ..how.servo
     };
+    let contour = Contour::one(contour);
     let mut servo = moment_servo(&desired, &contour, opts).ok()?;
     let mut est = NormalEstimator::new(RAYS, how.normals).ok()?;
     let measure = |b_m_s: &Isometry3<f64>| {

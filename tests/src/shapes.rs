@@ -161,12 +161,24 @@ pub fn random_superellipsoid(rng: &mut crate::Rng) -> Shape {
 /// in the xy plane, `nu` × `nv` quads as two triangles each, the tube's
 /// vertex rings half a step off the plane z = 0.
 pub fn torus(big_r: f64, r: f64, nu: usize, nv: usize) -> sonoservo_geometry::shape::Mesh {
+    lumpy_torus(big_r, r, (nu, nv), 0.0)
+}
+
+/// [`torus`] with its centre circle's radius varied by `lumps` (relative)
+/// as `cos u + ½ sin 2u` around the axis: no turn about the axis maps it
+/// to itself, so the views of its hole are told apart.
+pub fn lumpy_torus(
+    big_r: f64,
+    r: f64,
+    (nu, nv): (usize, usize),
+    lumps: f64,
+) -> sonoservo_geometry::shape::Mesh {
     let mut v = Vec::new();
     for i in 0..nu {
         let u = std::f64::consts::TAU * i as f64 / nu as f64;
         for j in 0..nv {
             let w = std::f64::consts::TAU * (j as f64 + 0.5) / nv as f64;
-            let rho = big_r + r * w.cos();
+            let rho = big_r * (1.0 + lumps * (u.cos() + 0.5 * (2.0 * u).sin())) + r * w.cos();
             v.push(nalgebra::Point3::new(
                 rho * u.cos(),
                 rho * u.sin(),

@@ -208,9 +208,22 @@ impl MomentServo {
         contour: &[Point2<f64>],
         opts: MomentServoOptions,
     ) -> Result<Self, ControlError> {
+        Self::with_weights_of_loops(desired, contour, &[contour.len()], opts)
+    }
+
+    /// As [`Self::with_weights`] for a contour of several loops, one after
+    /// the other in `contour`, each ending (exclusive) at its entry of
+    /// `loop_ends` ([`WeightedMoments::of_loops`]).
+    pub fn with_weights_of_loops(
+        desired: &MomentInteraction,
+        contour: &[Point2<f64>],
+        loop_ends: &[usize],
+        opts: MomentServoOptions,
+    ) -> Result<Self, ControlError> {
         let mut servo = Self::new(desired.features, desired.matrix, opts)?;
-        let map = WeightedMoments::new(
+        let map = WeightedMoments::of_loops(
             contour,
+            loop_ends,
             &desired.moments,
             &desired.moment_matrix,
             opts.feature_unit,

@@ -20,7 +20,7 @@ use sonoservo_geometry::shape::SectionSample;
 use crate::FeatureError;
 
 mod noise;
-pub use noise::{MomentMatrix, polygon_moment_covariance, recentring};
+pub use noise::{MomentMatrix, loops_moment_covariance, polygon_moment_covariance, recentring};
 
 /// How many moments a [`Moments`] holds.
 pub const N_MOMENTS: usize = 10;

@@ -72,32 +72,52 @@ pub fn measure_exact(
     section_exact(body, s_m_o, rays).map(|(i, _)| (i.features, i.matrix))
 }
 
+/// A section's contour polygon: one loop, or several (a mesh's section of
+/// separate parts or holes), one after the other in `points`, each ending
+/// (exclusive) at its entry of `loop_ends`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Contour {
+    /// The loops' vertices, m.
+    pub points: Vec<Point2<f64>>,
+    /// Where each loop ends in `points`.
+    pub loop_ends: Vec<usize>,
+}
+
+impl Contour {
+    /// A contour of one loop.
+    pub fn one(points: Vec<Point2<f64>>) -> Self {
+        let loop_ends = vec![points.len()];
+        Self { points, loop_ends }
+    }
+}
+
 /// The exact section at `sMo` as the moments servo takes it (moments,
-/// features and both interaction matrices), and its contour polygon
-/// (the traced points, or the mesh's section; empty for a mesh section of
-/// several loops, whose weighted moments the servo does not take, see
-/// [`moment_servo`]). None if the plane does not cut the object.
+/// features and both interaction matrices), and its contour (the traced
+/// points, or the mesh's section, every loop). None if the plane does not
+/// cut the object.
 pub fn section_exact(
     body: &Body,
     s_m_o: &Isometry3<f64>,
     rays: usize,
-) -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
+) -> Option<(MomentInteraction, Contour)> {
     match body {
         Body::Shape(shape) => {
             let cut = section_samples(shape, s_m_o, rays).ok()?;
             let m = Moments::of_samples(&cut.samples).ok()?;
             let i = MomentInteraction::new(&m, &cut.samples).ok()?;
-            Some((i, cut.samples.iter().map(|s| s.point).collect()))
+            Some((
+                i,
+                Contour::one(cut.samples.iter().map(|s| s.point).collect()),
+            ))
         }
         Body::Mesh(mesh) => {
             let cut = mesh.section(s_m_o).ok()?;
             let m = Moments::of_polygons(&cut.points, &cut.loop_ends).ok()?;
             let lm = moment_interaction_of_polygons(&m, &cut.points, &cut.normals, &cut.loop_ends)
                 .ok()?;
-            let contour = if cut.loop_ends.len() == 1 {
-                cut.points
-            } else {
-                Vec::new()
+            let contour = Contour {
+                points: cut.points,
+                loop_ends: cut.loop_ends,
             };
             Some((
                 MomentInteraction::with_moment_matrix(&m, &lm).ok()?,
@@ -107,20 +127,15 @@ pub fn section_exact(
     }
 }
 
-/// The moments servo to `desired` whose contour there is `contour`: on
-/// the invariants then the weighted moments ([`MomentServo::with_weights`]),
-/// or on the invariants alone for an empty contour (a section of several
-/// loops: the weights' noise model is that of one polygon's vertices).
+/// The moments servo to `desired` whose contour there is `contour`: on the
+/// invariants, then the moments weighted by how noise on the contour's
+/// vertices reaches them ([`MomentServo::with_weights_of_loops`]).
 pub fn moment_servo(
     desired: &MomentInteraction,
-    contour: &[Point2<f64>],
+    contour: &Contour,
     opts: MomentServoOptions,
 ) -> Result<MomentServo, sonoservo_control::ControlError> {
-    if contour.is_empty() {
-        MomentServo::new(desired.features, desired.matrix, opts)
-    } else {
-        MomentServo::with_weights(desired, contour, opts)
-    }
+    MomentServo::with_weights_of_loops(desired, &contour.points, &contour.loop_ends, opts)
 }
 
 /// The section's contour as a ray-based extraction gives it: `rays` rays
@@ -143,10 +158,10 @@ fn measure_estimated(
     b_m_s: &Isometry3<f64>,
     est: &mut NormalEstimator,
     rays: usize,
-) -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
+) -> Option<(MomentInteraction, Contour)> {
     let points = ray_contour(body, &b_m_s.inverse(), rays)?;
     let i = est.moment_interaction(b_m_s, &points).ok()??;
-    Some((i, points))
+    Some((i, Contour::one(points)))
 }
 
 /// The out-of-plane sweep of the estimated-normals runs: 1.5 mm along the

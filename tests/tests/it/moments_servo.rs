@@ -201,3 +201,36 @@ fn a_stalled_weighted_law_returns_to_the_invariants() {
     assert!(with.0 < 0.0005 && with.1 < 0.5, "{with:?}");
     assert!(without.0 > 0.002, "{without:?}");
 }
+
+/// A desired section of two loops, a lumpy torus cut across its hole (a
+/// round one is the same image turned about its axis): the servo
+/// weighs both loops' vertices, switches to the weighted moments and
+/// arrives from a start 3 mm and 3° off
+/// (`sonoservo_sim::moments::moment_servo`).
+#[test]
+fn a_section_with_a_hole_is_reached_on_the_weighted_moments() {
+    use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+    let torus = Body::Mesh(sonoservo_tests::shapes::lumpy_torus(
+        0.012,
+        0.005,
+        (24, 12),
+        0.15,
+    ));
+    let view = Isometry3::from_parts(
+        Vector3::new(0.001, -0.002, 0.0008).into(),
+        UnitQuaternion::from_euler_angles(0.05, -0.04, 0.3),
+    );
+    let d = Isometry3::from_parts(
+        Vector3::new(0.002, -0.0015, 0.0015).into(),
+        UnitQuaternion::from_euler_angles(0.03, 0.03, -0.03),
+    );
+    let end = run(&torus, &view, &d, MomentServoOptions::default(), 750).expect("in view");
+    assert!(!end.stopped, "{:?}", end.reason);
+    assert!(end.weighted, "ended on the invariants");
+    assert!(
+        end.translation < 5e-4 && end.rotation < 0.5f64.to_radians(),
+        "{} mm, {} deg",
+        end.translation * 1e3,
+        end.rotation.to_degrees()
+    );
+}

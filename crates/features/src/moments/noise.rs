@@ -97,6 +97,37 @@ pub fn polygon_moment_covariance(
     Ok(cov * (sigma / rho).powi(2))
 }
 
+/// [`polygon_moment_covariance`] of a region bounded by several loops, one
+/// after the other in `points`, each ending (exclusive) at its entry of
+/// `loop_ends`: the loops' vertices are independent, so their covariances
+/// add. Errors as for one polygon, for each loop, and ends that do not
+/// rise to `points.len()`.
+pub fn loops_moment_covariance(
+    points: &[Point2<f64>],
+    loop_ends: &[usize],
+    c: Point2<f64>,
+    rho: f64,
+    sigma: f64,
+) -> Result<MomentMatrix, FeatureError> {
+    if loop_ends.last() != Some(&points.len()) {
+        return Err(FeatureError::TooFewPoints {
+            got: points.len(),
+            min: 3,
+        });
+    }
+    let mut start = 0;
+    let mut sum: Option<MomentMatrix> = None;
+    for &end in loop_ends {
+        let ring = points
+            .get(start..end)
+            .ok_or(FeatureError::TooFewPoints { got: 0, min: 3 })?;
+        let cov = polygon_moment_covariance(ring, c, rho, sigma)?;
+        sum = Some(sum.map_or(cov, |s| s + cov));
+        start = end;
+    }
+    sum.ok_or(FeatureError::TooFewPoints { got: 0, min: 3 })
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::Moments;
@@ -142,6 +173,22 @@ mod tests {
             "{}",
             (got - want).norm() / want.norm()
         );
+    }
+
+    /// Two loops: the sum of their covariances; one loop: the polygon's.
+    #[test]
+    fn the_covariance_of_loops_adds_theirs() {
+        let (a, b) = (lumpy(20), lumpy(12));
+        let both: Vec<_> = a.iter().chain(&b).copied().collect();
+        let (c, rho, sigma) = (Point2::new(0.001, 0.04), 0.01, 1e-4);
+        let got = loops_moment_covariance(&both, &[20, 32], c, rho, sigma).unwrap();
+        let want = polygon_moment_covariance(&a, c, rho, sigma).unwrap()
+            + polygon_moment_covariance(&b, c, rho, sigma).unwrap();
+        assert_eq!(got, want);
+        let one = loops_moment_covariance(&a, &[20], c, rho, sigma).unwrap();
+        assert_eq!(one, polygon_moment_covariance(&a, c, rho, sigma).unwrap());
+        assert!(loops_moment_covariance(&both, &[20, 31], c, rho, sigma).is_err());
+        assert!(loops_moment_covariance(&both, &[2, 32], c, rho, sigma).is_err());
     }
 
     #[test]

@@ -16,7 +16,7 @@
 
 use nalgebra::{Point2, SMatrix, SVector};
 use sonoservo_features::moments::{
-    MomentMatrix, Moments, N_MOMENTS, polygon_moment_covariance, recentring,
+    MomentMatrix, Moments, N_MOMENTS, loops_moment_covariance, recentring,
 };
 
 use super::MomentInteractionMatrix;
@@ -47,6 +47,19 @@ impl WeightedMoments {
         lm_star: &MomentInteractionMatrix,
         sigma: f64,
     ) -> Result<Self, InteractionError> {
+        Self::of_loops(points, &[points.len()], m_star, lm_star, sigma)
+    }
+
+    /// As [`Self::new`] for a contour of several loops (a mesh's section of
+    /// separate parts or holes), one after the other in `points`, each
+    /// ending (exclusive) at its entry of `loop_ends`.
+    pub fn of_loops(
+        points: &[Point2<f64>],
+        loop_ends: &[usize],
+        m_star: &Moments,
+        lm_star: &MomentInteractionMatrix,
+        sigma: f64,
+    ) -> Result<Self, InteractionError> {
         let finite = m_star.0.iter().chain(lm_star.iter()).all(|v| v.is_finite());
         if !finite || !(m_star.area() > 0.0) {
             return Err(InteractionError::NonFinite {
@@ -54,7 +67,7 @@ impl WeightedMoments {
             });
         }
         let (c, rho) = (m_star.centroid(), m_star.area().sqrt());
-        let cov = polygon_moment_covariance(points, c, rho, sigma)?;
+        let cov = loops_moment_covariance(points, loop_ends, c, rho, sigma)?;
         let singular = |what| InteractionError::Singular { what };
         let l = cov
             .cholesky()
@@ -113,7 +126,8 @@ mod tests {
         // (LᵀL)⁻¹Lᵀ·R⁻¹T = (L'ᵀΣ⁻¹L')⁻¹L'ᵀΣ⁻¹·T with L' = T·L_m.
         let (c, rho) = (m.centroid(), m.area().sqrt());
         let t = recentring(c, rho);
-        let cov = polygon_moment_covariance(&points, c, rho, sigma).unwrap();
+        let cov =
+            sonoservo_features::moments::polygon_moment_covariance(&points, c, rho, sigma).unwrap();
         let lp = t * lm;
         let si = cov.try_inverse().unwrap();
         let gls = (lp.transpose() * si * lp).try_inverse().unwrap() * lp.transpose() * si * t;
