@@ -67,7 +67,8 @@ pub struct Recording {
     pub unpaired_images: usize,
 }
 
-/// Reads a recording's `bytes`. Errors: a message cut short, a CRC that
+/// Reads a recording's `bytes`, keeping every paired frame's pixels (a
+/// sweep's worth: 10 frames of 576 × 768 are 4.4 MB). Errors: a message cut short, a CRC that
 /// does not match, an image that is not a whole 2-D uint8 frame in the
 /// probe frame, a pose that is not a rigid motion, or no frame at all.
 /// Messages of other types and devices are passed over.
@@ -111,11 +112,17 @@ pub fn read_recording(bytes: &[u8], opts: &RecordingOptions) -> Result<Recording
         at = end;
         index += 1;
     }
+    // In time order (stable: a file's order among equal times), so that
+    // each image's nearest pose is one of the two around it.
+    poses.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut frames = Vec::with_capacity(images.len());
     let mut unpaired_images = 0;
     for (time, width, height, data, mapping) in images {
-        let nearest = poses
-            .iter()
+        let after = poses.partition_point(|p| p.0 < time);
+        let nearest = [after.checked_sub(1), Some(after)]
+            .into_iter()
+            .flatten()
+            .filter_map(|i| poses.get(i))
             .min_by(|a, b| (a.0 - time).abs().total_cmp(&(b.0 - time).abs()))
             .filter(|p| (p.0 - time).abs() <= opts.max_skew);
         match nearest {
