@@ -409,6 +409,7 @@ fn main() {
         for (name, config) in [
             ("B-mode, default", Config::Bmode(d, 60)),
             ("B-mode, invariants only", Config::Bmode(invariants, 60)),
+            ("B-mode, model-free", Config::BmodeModelFree(d, 60)),
         ] {
             let name = format!("{kind:?}, {name}");
             if wanted(&name) {

@@ -103,3 +103,69 @@ pub fn run_bmode(
         measure,
     ))
 }
+
+/// The model-free run on frames from `bm`: the contour tracked by `rays`
+/// rays, its points by ray to the normal estimator (a ray without an edge
+/// left out), `L̂` from the normals it estimates. The desired view is
+/// recorded with the 1.5 mm sweep through it (then tracked there until the
+/// contour settles), and the probe makes the same sweep from the start
+/// before the servo runs, as on exact sections (`moments_loop`).
+pub fn run_bmode_model_free(
+    body: &Body,
+    s_star_m_o: &Isometry3<f64>,
+    d: &Isometry3<f64>,
+    opts: MomentServoOptions,
+    steps: usize,
+    bm: &mut BMode,
+    rays: usize,
+) -> Option<End> {
+    use crate::moments_loop::{PERIOD, sweep_twist};
+    use sonoservo_estimation::normals::{NormalEstimator, NormalOptions};
+    use sonoservo_geometry::pose::se3_exp;
+    let extract = ExtractOptions {
+        rays,
+        ..ExtractOptions::default()
+    };
+    let mut frame = bm.frame();
+    let mut by_ray = vec![Point2::origin(); rays];
+    // The frame at `bMs`, tracked, its points by ray into the estimator.
+    let mut measure = |b_m_s: &Isometry3<f64>,
+                       tracker: &mut ContourTracker,
+                       est: &mut NormalEstimator|
+     -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
+        let s_m_o = b_m_s.inverse();
+        let (_, truth) = section_exact(body, &s_m_o, RAYS)?;
+        bm.render_body(body, &s_m_o, &mut frame).ok()?;
+        let image = GrayImage::new(frame.cols, frame.rows, &frame.data).ok()?;
+        let seed = vertex_mean(&truth.points);
+        tracker
+            .find(&image, &frame.mapping, || {
+                Ok::<_, sonoservo_features::FeatureError>(seed)
+            })
+            .ok()?;
+        tracker.points_by_ray(&mut by_ray).ok()?;
+        let i = est.moment_interaction(b_m_s, &by_ray).ok()??;
+        Some((
+            i,
+            by_ray.iter().copied().filter(|p| p.x.is_finite()).collect(),
+        ))
+    };
+    let b_m_s_star = s_star_m_o.inverse();
+    let mut tracker = ContourTracker::new(extract).ok()?;
+    let mut est = NormalEstimator::new(rays, NormalOptions::default()).ok()?;
+    let mut at = b_m_s_star;
+    for step in 0..30 {
+        measure(&at, &mut tracker, &mut est);
+        at *= se3_exp(&(sweep_twist(step) * PERIOD));
+    }
+    let mut desired = measure(&b_m_s_star, &mut tracker, &mut est)?;
+    for _ in 0..10 {
+        desired = measure(&b_m_s_star, &mut tracker, &mut est)?;
+    }
+    let (desired, contour) = desired;
+    let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
+    let mut tracker = ContourTracker::new(extract).ok()?;
+    let mut est = NormalEstimator::new(rays, NormalOptions::default()).ok()?;
+    let step = |b_m_s: &Isometry3<f64>| measure(b_m_s, &mut tracker, &mut est).map(|(i, _)| i);
+    Some(close_loop(&mut servo, &b_m_s_star, d, steps, 30, step))
+}

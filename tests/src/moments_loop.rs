@@ -403,6 +403,8 @@ pub enum Config {
     /// defaults), the contour tracked with this many rays, `L_m` from the
     /// true section's normals (`crate::moments_bmode`).
     Bmode(MomentServoOptions, usize),
+    /// The same frames, model-free (`crate::moments_bmode::run_bmode_model_free`).
+    BmodeModelFree(MomentServoOptions, usize),
 }
 
 /// `runs` random objects of `kind`, views and starts within 2 cm / 20°
@@ -457,13 +459,20 @@ pub fn basin_of(cases: &[(Body, Isometry3<f64>, Isometry3<f64>)], config: Config
             (Config::Exact(opts), _) => run(body, view, d, opts, 750),
             (Config::Noisy(opts, how), _) => run_noisy(body, view, d, opts, how, 750),
             (Config::ModelFree(how), _) => run_model_free(body, view, d, how, 780),
-            (Config::Bmode(opts, rays), _) => {
+            (Config::Bmode(opts, rays) | Config::BmodeModelFree(opts, rays), _) => {
                 if bm.is_none() {
                     let defaults = sonoservo_sim::bmode::BModeOptions::default();
                     bm = sonoservo_sim::bmode::BMode::new(defaults).ok();
                 }
+                let model_free = matches!(config, Config::BmodeModelFree(..));
                 bm.as_mut().and_then(|bm| {
-                    crate::moments_bmode::run_bmode(body, view, d, opts, 750, bm, rays)
+                    if model_free {
+                        crate::moments_bmode::run_bmode_model_free(
+                            body, view, d, opts, 750, bm, rays,
+                        )
+                    } else {
+                        crate::moments_bmode::run_bmode(body, view, d, opts, 750, bm, rays)
+                    }
                 })
             }
         };

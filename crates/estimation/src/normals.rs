@@ -84,9 +84,10 @@ pub struct NormalEstimator {
     /// This frame's sweep direction per ray ([`Self::along`]), NaN where
     /// none: each is averaged over up to `2·smoothing + 1` rays.
     sweep_dir: Vec<Vector3<f64>>,
-    /// The samples [`Self::moment_interaction`] builds (kept: no
-    /// allocation per frame).
+    /// The samples [`Self::moment_interaction`] builds, and the polygon
+    /// of the rays with points (kept: no allocation per frame).
     samples: Vec<SectionSample>,
+    polygon: Vec<Point2<f64>>,
 }
 
 impl NormalEstimator {
@@ -119,6 +120,7 @@ impl NormalEstimator {
             normal: vec![Vector3::repeat(f64::NAN); rays],
             sweep_dir: vec![Vector3::repeat(f64::NAN); rays],
             samples: vec![SectionSample::default(); rays],
+            polygon: vec![Point2::origin(); rays],
         })
     }
 
@@ -289,10 +291,13 @@ impl NormalEstimator {
 
     /// Takes one frame (as [`Self::update`]) and gives what the model-free
     /// moments servo steps with: the moment features and `L̂` of the
-    /// contour, its moments from the polygon through `points` (exact for
-    /// it), the normals estimated here and the tangents by central
-    /// differences. `Ok(None)` while some ray has no normal yet (before
-    /// the probe has swept out of its plane). Allocates nothing.
+    /// contour, its moments from the polygon through the rays' points
+    /// (exact for it), the normals estimated here and the tangents by
+    /// central differences. Rays without a point (NaN, an edge the image
+    /// did not show) are left out: the polygon and the differences run
+    /// through the rays that have one. `Ok(None)` while a ray with a point
+    /// has no normal yet (before the probe has swept out of its plane), or
+    /// fewer than 3 rays have a point. Allocates nothing.
     pub fn moment_interaction(
         &mut self,
         b_m_s: &Isometry3<f64>,
@@ -301,19 +306,39 @@ impl NormalEstimator {
         self.update(b_m_s, points)?;
         let r = b_m_s.rotation.inverse();
         let n = self.rays;
-        for k in 0..n {
+        let present = |k: &usize| points[*k].x.is_finite() && points[*k].y.is_finite();
+        // Every ray has a point (exact sections, most frames): the
+        // neighbours are the next rays and the polygon is `points`.
+        let all = (0..n).all(|k| present(&k));
+        let mut count = 0;
+        for k in (0..n).filter(present) {
             let normal = self.normal[k];
-            if !normal.x.is_finite() || !points[k].x.is_finite() {
+            if !normal.x.is_finite() {
                 return Ok(None);
             }
-            self.samples[k] = SectionSample {
+            // The nearest rays with points on either side.
+            let (before, after) = if all {
+                ((k + n - 1) % n, (k + 1) % n)
+            } else {
+                (
+                    (1..n).map(|j| (k + n - j) % n).find(present).unwrap_or(k),
+                    (1..n).map(|j| (k + j) % n).find(present).unwrap_or(k),
+                )
+            };
+            self.samples[count] = SectionSample {
                 point: points[k],
                 normal: r * normal,
-                tangent: (points[(k + 1) % n] - points[(k + n - 1) % n]) / 2.0,
+                tangent: (points[after] - points[before]) / 2.0,
             };
+            self.polygon[count] = points[k];
+            count += 1;
         }
-        let m = Moments::of_polygon(points).map_err(InteractionError::from)?;
-        Ok(Some(MomentInteraction::new(&m, &self.samples)?))
+        if count < 3 {
+            return Ok(None);
+        }
+        let polygon = if all { points } else { &self.polygon[..count] };
+        let m = Moments::of_polygon(polygon).map_err(InteractionError::from)?;
+        Ok(Some(MomentInteraction::new(&m, &self.samples[..count])?))
     }
 
     /// The current normals in the probe frame of `bMs` (unit; NaN for rays
@@ -368,6 +393,29 @@ mod tests {
             let truth = Vector3::new(rho * t.cos(), rho * t.sin(), z).normalize();
             assert!(n.dot(&truth) > 0.99, "ray {k}: {n} vs {truth}");
         }
+        // Rays without an edge in a frame (NaN) are left out of the
+        // polygon: the area is the polygon's through the others, the
+        // interaction matrix close to the whole contour's; under 3, none.
+        let circle: Vec<_> = (0..rays)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / rays as f64;
+                Point2::new(rho * t.cos(), rho * t.sin())
+            })
+            .collect();
+        let whole = est.moment_interaction(&probe, &circle).unwrap().unwrap();
+        let mut holed = circle.clone();
+        for k in [3, 4, 11] {
+            holed[k] = Point2::new(f64::NAN, f64::NAN);
+        }
+        let part = est.moment_interaction(&probe, &holed).unwrap().unwrap();
+        let kept: Vec<_> = holed.iter().copied().filter(|p| p.x.is_finite()).collect();
+        let want = Moments::of_polygon(&kept).unwrap();
+        assert!((part.moments.area() - want.area()).abs() < 1e-15);
+        let rel = (part.moment_matrix - whole.moment_matrix).norm() / whole.moment_matrix.norm();
+        assert!(rel < 0.05, "{rel}");
+        let mut sparse = vec![Point2::new(f64::NAN, f64::NAN); rays];
+        sparse[..2].copy_from_slice(&circle[..2]);
+        assert!(est.moment_interaction(&probe, &sparse).unwrap().is_none());
     }
 
     #[test]

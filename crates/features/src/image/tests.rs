@@ -289,3 +289,42 @@ fn the_second_pass_finds_a_faint_arc() {
         .fold(0.0, f64::max);
     assert!(worst < 0.2e-3, "tracked: {worst} m off");
 }
+
+/// The tracker's points by ray: each on its own ray from the rays' origin
+/// (the seed, then the previous points' mean), NaN where a ray found none,
+/// and a wrong slot count refused.
+#[test]
+fn the_tracker_gives_its_points_by_ray() {
+    let (data, map) = blurred_disc(0.01, 2e-4);
+    let image = GrayImage::new(400, 400, &data).unwrap();
+    let opts = ExtractOptions {
+        rays: 24,
+        ..ExtractOptions::default()
+    };
+    let mut tracker = ContourTracker::new(opts).unwrap();
+    let seed = Point2::new(0.002, -0.001);
+    let mut by_ray = vec![Point2::origin(); 24];
+    let mut centre = seed;
+    for _ in 0..2 {
+        let found = tracker
+            .find(&image, &map, || Ok::<_, FeatureError>(seed))
+            .unwrap()
+            .to_vec();
+        tracker.points_by_ray(&mut by_ray).unwrap();
+        let present = by_ray.iter().filter(|p| p.x.is_finite()).count();
+        assert_eq!(present, found.len());
+        for (k, p) in by_ray.iter().enumerate().filter(|(_, p)| p.x.is_finite()) {
+            assert!(found.contains(p));
+            let angle = std::f64::consts::TAU * k as f64 / 24.0;
+            let d = (p - centre).normalize();
+            assert!(
+                (d - Vector2::new(angle.cos(), angle.sin())).norm() < 1e-9,
+                "ray {k}"
+            );
+        }
+        // The next frame's rays start at these points' mean.
+        centre =
+            Point2::from(found.iter().map(|p| p.coords).sum::<Vector2<f64>>() / found.len() as f64);
+    }
+    assert!(tracker.points_by_ray(&mut by_ray[..23]).is_err());
+}

@@ -21,6 +21,8 @@ pub struct ContourTracker {
     points: Vec<Point2<f64>>,
     count: usize,
     detections: usize,
+    /// The rays' origin in the last frame.
+    centre: Point2<f64>,
 }
 
 impl ContourTracker {
@@ -39,6 +41,7 @@ impl ContourTracker {
             points: vec![Point2::origin(); opts.rays],
             count: 0,
             detections: 0,
+            centre: Point2::new(f64::NAN, f64::NAN),
         })
     }
 
@@ -57,6 +60,27 @@ impl ContourTracker {
     /// after the track was lost.
     pub fn detections(&self) -> usize {
         self.detections
+    }
+
+    /// The last frame's points by ray, as an estimator that keeps a
+    /// history per ray needs them (`NormalEstimator`): `out[k]` is the
+    /// point found on ray `k` (of [`ExtractOptions::rays`] at equal angles
+    /// from the rays' origin, counter-clockwise from the image's x axis),
+    /// NaN where that ray found none. Errors: `out` not one slot per ray.
+    pub fn points_by_ray(&self, out: &mut [Point2<f64>]) -> Result<(), FeatureError> {
+        let rays = self.options().rays;
+        if out.len() != rays {
+            return Err(FeatureError::InvalidOption {
+                name: "points by ray (one per ray)",
+                value: out.len() as f64,
+                reason: "must equal the rays",
+            });
+        }
+        out.fill(Point2::new(f64::NAN, f64::NAN));
+        for p in self.points() {
+            out[super::weak::ray_index(p, &self.centre, rays)] = *p;
+        }
+        Ok(())
     }
 
     /// Forgets the contour: the next frame is searched from a seed.
@@ -81,14 +105,22 @@ impl ContourTracker {
             // The extractor writes into a copy: previous and new contours
             // would share one buffer otherwise.
             let mut next = [Point2::origin(); MAX_RAYS];
-            let n = self
-                .extractor
-                .track(image, mapping, &self.points[..self.count], &mut next)?;
+            let previous = &self.points[..self.count];
+            // Tracking's rays start at the previous points' mean.
+            self.centre = Point2::from(
+                previous
+                    .iter()
+                    .map(|p| p.coords)
+                    .sum::<nalgebra::Vector2<f64>>()
+                    / previous.len() as f64,
+            );
+            let n = self.extractor.track(image, mapping, previous, &mut next)?;
             self.points[..n].copy_from_slice(&next[..n]);
             found = n;
         }
         if found < MIN_FIT_POINTS {
             let centre = seed()?;
+            self.centre = centre;
             found = self
                 .extractor
                 .extract(image, mapping, &centre, &mut self.points)?;

@@ -174,7 +174,7 @@ fn widest_gap(points: &[Point2<f64>], centre: &Point2<f64>, rays: usize) -> usiz
 }
 
 /// The ray (of `rays` from `centre`) that `p` lies on.
-fn ray_index(p: &Point2<f64>, centre: &Point2<f64>, rays: usize) -> usize {
+pub(super) fn ray_index(p: &Point2<f64>, centre: &Point2<f64>, rays: usize) -> usize {
     let d = p - centre;
     let turn = d.y.atan2(d.x).rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU;
     ((turn * rays as f64).round() as usize) % rays
