@@ -19,6 +19,29 @@ use sonoservo_sim::moments::{Body, section_exact};
 
 use crate::moments_loop::{End, RAYS, close_loop};
 
+/// The frame at `sMo` rendered and its contour tracked (searched from the
+/// true section's vertex mean, the operator's click, when there is no
+/// track), left in `tracker`; the true section's moments and `L_m`. None
+/// when the plane misses the object or the track is lost.
+fn track_frame(
+    body: &Body,
+    s_m_o: &Isometry3<f64>,
+    bm: &mut BMode,
+    frame: &mut Frame,
+    tracker: &mut ContourTracker,
+) -> Option<MomentInteraction> {
+    let (truth, contour) = section_exact(body, s_m_o, RAYS)?;
+    bm.render_body(body, s_m_o, frame).ok()?;
+    let image = GrayImage::new(frame.cols, frame.rows, &frame.data).ok()?;
+    let centre = vertex_mean(&contour.points);
+    tracker
+        .find(&image, &frame.mapping, || {
+            Ok::<_, sonoservo_features::FeatureError>(centre)
+        })
+        .ok()?;
+    Some(truth)
+}
+
 /// The frame at `sMo`, its contour tracked, and the section's moments
 /// with the true section's `L_m`; None when the plane misses the object
 /// or the track is lost.
@@ -29,24 +52,8 @@ fn measure(
     frame: &mut Frame,
     tracker: &mut ContourTracker,
 ) -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
-    let (truth, contour) = section_exact(body, s_m_o, RAYS)?;
-    bm.render_body(body, s_m_o, frame).ok()?;
-    let image = GrayImage::new(frame.cols, frame.rows, &frame.data).ok()?;
-    let n = contour.points.len() as f64;
-    let centre = Point2::from(
-        contour
-            .points
-            .iter()
-            .map(|p| p.coords)
-            .sum::<nalgebra::Vector2<f64>>()
-            / n,
-    );
-    let points = tracker
-        .find(&image, &frame.mapping, || {
-            Ok::<_, sonoservo_features::FeatureError>(centre)
-        })
-        .ok()?
-        .to_vec();
+    let truth = track_frame(body, s_m_o, bm, frame, tracker)?;
+    let points = tracker.points().to_vec();
     let m = Moments::of_polygon(&points).ok()?;
     let i = MomentInteraction::with_moment_matrix(&m, &truth.moment_matrix).ok()?;
     Some((i, points))
@@ -133,16 +140,7 @@ pub fn run_bmode_model_free(
                        tracker: &mut ContourTracker,
                        est: &mut NormalEstimator|
      -> Option<(MomentInteraction, Vec<Point2<f64>>)> {
-        let s_m_o = b_m_s.inverse();
-        let (_, truth) = section_exact(body, &s_m_o, RAYS)?;
-        bm.render_body(body, &s_m_o, &mut frame).ok()?;
-        let image = GrayImage::new(frame.cols, frame.rows, &frame.data).ok()?;
-        let seed = vertex_mean(&truth.points);
-        tracker
-            .find(&image, &frame.mapping, || {
-                Ok::<_, sonoservo_features::FeatureError>(seed)
-            })
-            .ok()?;
+        track_frame(body, &b_m_s.inverse(), bm, &mut frame, tracker)?;
         tracker.points_by_ray(&mut by_ray).ok()?;
         let i = est.moment_interaction(b_m_s, &by_ray).ok()??;
         Some((

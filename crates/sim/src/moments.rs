@@ -89,6 +89,17 @@ impl Contour {
         let loop_ends = vec![points.len()];
         Self { points, loop_ends }
     }
+
+    /// Every edge `(from, to)`, loop by loop (each loop closed).
+    pub fn edges(&self) -> impl Iterator<Item = (Point2<f64>, Point2<f64>)> + '_ {
+        let starts = std::iter::once(0).chain(self.loop_ends.iter().copied());
+        starts
+            .zip(self.loop_ends.iter().copied())
+            .flat_map(move |(a, b)| {
+                let ring = &self.points[a..b];
+                (0..ring.len()).map(move |k| (ring[k], ring[(k + 1) % ring.len()]))
+            })
+    }
 }
 
 /// The exact section at `sMo` as the moments servo takes it (moments,

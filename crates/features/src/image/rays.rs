@@ -92,6 +92,13 @@ pub(super) struct Rays<'i, 'a> {
     pub(super) scratch: &'i mut Scratch,
 }
 
+/// Where tracking's rays start: the mean of the previous contour's points.
+pub(super) fn rays_origin(previous: &[Point2<f64>]) -> Point2<f64> {
+    Point2::from(
+        previous.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / previous.len() as f64,
+    )
+}
+
 impl<'i, 'a> Rays<'i, 'a> {
     pub(super) fn new(
         image: &'i GrayImage<'a>,
@@ -168,9 +175,7 @@ impl<'i, 'a> Rays<'i, 'a> {
             });
         }
         let opts = self.opts;
-        let centre = Point2::from(
-            previous.iter().fold(Vector2::zeros(), |s, p| s + p.coords) / previous.len() as f64,
-        );
+        let centre = rays_origin(previous);
         let shape = if opts.follow_contour {
             Shape::fit(previous, &centre)
         } else {

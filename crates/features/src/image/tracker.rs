@@ -106,14 +106,7 @@ impl ContourTracker {
             // would share one buffer otherwise.
             let mut next = [Point2::origin(); MAX_RAYS];
             let previous = &self.points[..self.count];
-            // Tracking's rays start at the previous points' mean.
-            self.centre = Point2::from(
-                previous
-                    .iter()
-                    .map(|p| p.coords)
-                    .sum::<nalgebra::Vector2<f64>>()
-                    / previous.len() as f64,
-            );
+            self.centre = super::rays::rays_origin(previous);
             let n = self.extractor.track(image, mapping, previous, &mut next)?;
             self.points[..n].copy_from_slice(&next[..n]);
             found = n;

@@ -11,46 +11,22 @@ use sonoservo_geometry::shape::section_samples;
 use super::lattice::{ELEVATION_SAMPLES, MAX_SPANS, Spans};
 use super::pipeline::RowPlan;
 use crate::SimError;
-use crate::moments::Body;
+use crate::moments::{Body, Contour};
 
 /// Rays that trace an implicit shape's section: the polygon's chords then
 /// stray from the contour by `R·π²/(2·180²)`, 1.5 µm for `R` = 1 cm.
 const RAYS: usize = 180;
 
-/// A section's closed polygons, one after the other in `points`, each
-/// ending (exclusive) at its entry of `ends` (one for an implicit shape's
-/// traced contour; a mesh's section may have several, holes included).
-struct Loops {
-    points: Vec<Point2<f64>>,
-    ends: Vec<usize>,
-}
-
-impl Loops {
-    /// Every edge, loop by loop.
-    fn edges(&self) -> impl Iterator<Item = (Point2<f64>, Point2<f64>)> + '_ {
-        let starts = std::iter::once(0).chain(self.ends.iter().copied());
-        starts
-            .zip(self.ends.iter().copied())
-            .flat_map(move |(a, b)| {
-                let ring = &self.points[a..b];
-                (0..ring.len()).map(move |k| (ring[k], ring[(k + 1) % ring.len()]))
-            })
-    }
-}
-
 /// The contour of `body`'s section by the plane `e` (m) along the probe's
 /// z from that of `sMo`; None where it misses the body.
-fn contour(body: &Body, s_m_o: &Isometry3<f64>, e: f64) -> Result<Option<Loops>, SimError> {
+fn contour(body: &Body, s_m_o: &Isometry3<f64>, e: f64) -> Result<Option<Contour>, SimError> {
     let pose = Translation3::new(0.0, 0.0, -e) * s_m_o;
     let cut = match body {
-        Body::Shape(shape) => section_samples(shape, &pose, RAYS).map(|c| {
-            let points: Vec<_> = c.samples.iter().map(|s| s.point).collect();
-            let ends = vec![points.len()];
-            Loops { points, ends }
-        }),
-        Body::Mesh(mesh) => mesh.section(&pose).map(|c| Loops {
+        Body::Shape(shape) => section_samples(shape, &pose, RAYS)
+            .map(|c| Contour::one(c.samples.iter().map(|s| s.point).collect())),
+        Body::Mesh(mesh) => mesh.section(&pose).map(|c| Contour {
             points: c.points,
-            ends: c.loop_ends,
+            loop_ends: c.loop_ends,
         }),
     };
     match cut {
@@ -62,7 +38,7 @@ fn contour(body: &Body, s_m_o: &Isometry3<f64>, e: f64) -> Result<Option<Loops>,
 
 /// Where the row at image depth `y` is inside `polygon`: the column
 /// intervals, column `c` being at `x0 + c·dx`.
-fn spans_of(polygon: &Loops, y: f64, x0: f64, dx: f64) -> Result<Spans, SimError> {
+fn spans_of(polygon: &Contour, y: f64, x0: f64, dx: f64) -> Result<Spans, SimError> {
     let mut xs = [0.0f64; 2 * MAX_SPANS];
     let mut n = 0;
     for (a, b) in polygon.edges() {
@@ -93,7 +69,7 @@ fn spans_of(polygon: &Loops, y: f64, x0: f64, dx: f64) -> Result<Spans, SimError
 /// `polygon`: intervals of the beam index, beam `b` being at angle
 /// `θ0 + b·dθ`, over the beams `[0, beams)`.
 fn arc_spans_of(
-    polygon: &Loops,
+    polygon: &Contour,
     centre: Point2<f64>,
     rho: f64,
     (theta0, d_theta, beams): (f64, f64, usize),
@@ -161,7 +137,7 @@ fn arc_spans_of(
 }
 
 /// Whether `p` is inside the closed polygon (crossing parity).
-fn contains(polygon: &Loops, p: &Point2<f64>) -> bool {
+fn contains(polygon: &Contour, p: &Point2<f64>) -> bool {
     let mut inside = false;
     for (a, b) in polygon.edges() {
         if (a.y <= p.y) != (b.y <= p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
@@ -261,7 +237,7 @@ pub(super) fn fill_spans(
 }
 
 /// The distance from `c` to the closed polygon's edges.
-fn edge_distance(polygon: &Loops, c: &Point2<f64>) -> f64 {
+fn edge_distance(polygon: &Contour, c: &Point2<f64>) -> f64 {
     polygon
         .edges()
         .map(|(a, b)| {
@@ -280,11 +256,8 @@ fn edge_distance(polygon: &Loops, c: &Point2<f64>) -> f64 {
 mod tests {
     use super::*;
 
-    fn one(points: &[Point2<f64>]) -> Loops {
-        Loops {
-            points: points.to_vec(),
-            ends: vec![points.len()],
-        }
+    fn one(points: &[Point2<f64>]) -> Contour {
+        Contour::one(points.to_vec())
     }
 
     #[test]
@@ -316,9 +289,9 @@ mod tests {
             .chain([(1.0, 1.0), (1.0, 3.0), (3.0, 3.0), (3.0, 1.0)])
             .map(|(x, y)| Point2::new(x, y))
             .collect();
-        let holed = Loops {
+        let holed = Contour {
             points: ring,
-            ends: vec![4, 8],
+            loop_ends: vec![4, 8],
         };
         let s = spans_of(&holed, 2.0, 0.0, 1.0).unwrap();
         assert_eq!(&s.s[..s.n], &[(0.0, 1.0), (3.0, 4.0)]);
