@@ -57,13 +57,29 @@ def inside(egg, s_m_o, x, y):
     return egg_value(egg, op) < 0
 
 
+def convex_geometry(param):
+    """A convex array's (radius, apothem, half sector): the centre of
+    curvature is at z = -apothem in pymust's frame (z = 0 on the chord
+    of the face), the apex element at z = radius - apothem. None for a
+    linear array."""
+    radius = param.get("radius", math.inf)
+    if not math.isfinite(radius):
+        return None
+    xe, ze, the, h = param.getElementPositions()
+    return radius, float(h.ravel()[0]), float(np.abs(the).max())
+
+
 def frame(egg, s_m_o, args, rng):
     """One compounded plane-wave frame: (8-bit image, pixel mapping)."""
     param = pymust.getparam(args.probe)
     param.fs = 4 * param.fc
+    convex = convex_geometry(param)
     half = (param.Nelements - 1) / 2 * param.pitch
     x0, x1 = (-half, half) if args.width is None else (-args.width / 2, args.width / 2)
-    z0, z1 = args.depth
+    # Depths below the face: a linear array's face is pymust's z = 0, a
+    # convex array's apex z = radius - apothem.
+    apex = 0.0 if convex is None else convex[0] - convex[1]
+    z0, z1 = (d + apex for d in args.depth)
     # Scatterers uniform over the field of view, a density per resolution
     # cell (λ/2 axially by the pitch laterally, a lower bound of the PSF);
     # amplitudes Gaussian, 1 outside the egg, the synthesiser's 0.3 inside.
@@ -73,7 +89,14 @@ def frame(egg, s_m_o, args, rng):
     xs = rng.uniform(x0, x1, n)
     zs = rng.uniform(z0, z1, n)
     rc = rng.standard_normal(n)
-    rc[inside(egg, s_m_o, xs, -zs)] *= args.echogenicity
+    # The image plane's y is minus the depth below the face (sonoservo's
+    # convex arrays: the apex at the origin, the centre of curvature above).
+    rc[inside(egg, s_m_o, xs, apex - zs)] *= args.echogenicity
+    if convex is not None:
+        # Only the scatterers in the sector: the others are not imaged.
+        keep = in_sector(convex, xs, zs)
+        xs, zs, rc = xs[keep], zs[keep], rc[keep]
+        n = len(xs)
     # The image grid: the frame's pixels (eq. 1).
     cols, rows = args.size
     xi, zi = np.meshgrid(np.linspace(x0, x1, cols), np.linspace(z0, z1, rows))
@@ -84,18 +107,28 @@ def frame(egg, s_m_o, args, rng):
     if args.element_splitting is not None:
         opts.ElementSplitting = args.element_splitting
     for tilt in args.angles:
+        # A convex array's zero delays send a diverging wave.
         delays = pymust.txdelay(param, math.radians(tilt))
         rf = pymust.simus(xs, zs, rc, delays, param, opts)[0]
         iq = pymust.rf2iq(rf, param)
         m = pymust.dasmtx(iq, xi, zi, delays, param)
         iq_sum += (m @ iq.flatten(order="F")).reshape(xi.shape, order="F")
     image = pymust.bmode(iq_sum, args.dynamic_range).astype(np.uint8)
+    if convex is not None:
+        image[~in_sector(convex, xi, zi)] = 0
     sx = (x1 - x0) / (cols - 1)
     sy = -(z1 - z0) / (rows - 1)  # rows grow with depth, y = -depth
     # Eq. 1, u = x/sx + ixc and v = y/sy + iyc: column 0 at x0, row 0 at
-    # y = -z0.
-    mapping = {"sx": sx, "sy": sy, "ixc": -x0 / sx, "iyc": z0 / sy}
+    # y = -(z0 - apex).
+    mapping = {"sx": sx, "sy": sy, "ixc": -x0 / sx, "iyc": (z0 - apex) / sy}
     return image, mapping, n
+
+
+def in_sector(convex, x, z):
+    """Whether points (pymust's x, z) lie in a convex array's sector."""
+    radius, apothem, half = convex
+    rho = np.hypot(x, z + apothem)
+    return (rho >= radius) & (np.abs(np.arctan2(x, z + apothem)) <= half)
 
 
 def views(args):
@@ -124,11 +157,39 @@ def views(args):
         r = rng.uniform(-40, 40, 3) * deg
         rot = rotation_from_rpy(*r)
         # Keep views whose section is in the field of view: the centre
-        # column at 2–5 cm depth inside the egg.
+        # column at 2–5 cm depth inside the egg, and (with --whole) the
+        # whole section in the field.
         depth = np.linspace(0.02, 0.05, 50)
-        if inside(egg, (rot, t), np.zeros(50), -depth).sum() >= 10:
+        if inside(egg, (rot, t), np.zeros(50), -depth).sum() >= 10 and (
+            not args.whole or in_field(egg, t, r, args)
+        ):
             out.append((f"random-{len(out) - args.path_views}", egg, t, r))
     return out
+
+
+def in_field(egg, t, r, args):
+    """Whether the section lies in the frame's field (its rectangle and,
+    for a convex array, its sector) with 3 mm to spare."""
+    param = pymust.getparam(args.probe)
+    convex = convex_geometry(param)
+    apex = 0.0 if convex is None else convex[0] - convex[1]
+    half = (param.Nelements - 1) / 2 * param.pitch
+    x0, x1 = (-half, half) if args.width is None else (-args.width / 2, args.width / 2)
+    z0, z1 = args.depth
+    xs, zs = np.meshgrid(np.linspace(x0, x1, 161), np.linspace(z0, z1, 161))
+    ins = inside(egg, (rotation_from_rpy(*r), t), xs.ravel(), -zs.ravel())
+    if ins.sum() < 50:
+        return False
+    x, z = xs.ravel()[ins], zs.ravel()[ins]
+    m = 0.003
+    if not (x.min() > x0 + m and x.max() < x1 - m and z.min() > z0 + m and z.max() < z1 - m):
+        return False
+    if convex is None:
+        return True
+    radius, apothem, half_angle = convex
+    # 3 mm inside the sector's edges.
+    shrunk = (radius + m, apothem, half_angle - m / (radius + z.max()))
+    return bool(in_sector(shrunk, x, z + apex).all())
 
 
 def small_views(args):
@@ -206,12 +267,15 @@ def main():
     p.add_argument("--set", choices=["paper", "small"], default="paper",
                    help="paper: the paper's egg and random eggs (wider than the L11-5v's aperture); "
                         "small: 1-2 cm lesions that fit it, a sweep and other eggs")
+    p.add_argument("--whole", action="store_true",
+                   help="--set paper: keep only random views whose whole section is in the field")
     p.add_argument("--sweep-views", type=int, default=4)
     p.add_argument("--tilt-views", type=int, default=0,
                    help="--set small: the sweep's egg from up to 6 other orientations (tilt-1, ...)")
     p.add_argument("--width", type=float, default=None, help="lateral field, m (default: the aperture)")
     p.add_argument("--db-thresh", type=float, default=None, help="SIMUS's spectral threshold, dB (default -100)")
     p.add_argument("--element-splitting", type=int, default=None, help="SIMUS's sub-elements per element")
+    p.add_argument("--prefix", default="", help="put before every frame's name (files and --only)")
     p.add_argument("--only", nargs="+", default=None,
                    help="make only these frames (names), in this order; each keeps its seed in the full set")
     args = p.parse_args()
@@ -222,12 +286,14 @@ def main():
     if args.set == "small" and args.width is None:
         args.width = 0.03
     chosen = list(enumerate(small_views(args) if args.set == "small" else views(args)))
+    chosen = [(i, (args.prefix + name, *rest)) for i, (name, *rest) in chosen]
     if args.only is not None:
         by_name = {c[1][0]: c for c in chosen}
         missing = [n for n in args.only if n not in by_name]
         if missing:
             p.error(f"no such frames in the set: {missing}")
         chosen = [by_name[n] for n in args.only]
+    convex = convex_geometry(pymust.getparam(args.probe))
     for i, (name, egg, t, rpy) in chosen:
         rng = np.random.default_rng(args.seed * 1000 + i)
         start = time.time()
@@ -236,6 +302,11 @@ def main():
         meta = {
             "simulator": f"pymust {pymust.__version__ if hasattr(pymust, '__version__') else '0.1.9'} SIMUS + DAS",
             "probe": args.probe,
+            "convex": None if convex is None else {
+                "radius_m": convex[0],
+                "apothem_m": convex[1],
+                "sector_rad": 2 * convex[2],
+            },
             "plane_wave_angles_deg": args.angles,
             "scatterers": n,
             "field_m": {"width": args.width, "depth": args.depth},
