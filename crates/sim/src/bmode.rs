@@ -48,6 +48,12 @@ pub struct BModeOptions {
     pub axial_sigma: f64,
     /// Lateral σ of the beam, m. Default 0.4 mm.
     pub lateral_sigma: f64,
+    /// The lateral σ's growth with depth (σ per metre of depth): at depth
+    /// `z` the beam's σ is `hypot(lateral_sigma, lateral_sigma_growth·z)`.
+    /// A receive aperture `D` focused at every depth (a plane-wave DAS
+    /// with the full aperture) has a beam width proportional to `λz/D`;
+    /// `docs/simus.md` fits it to SIMUS's frames. Default 0 (one width).
+    pub lateral_sigma_growth: f64,
     /// Elevation σ (slice thickness), m. Default 0.8 mm.
     pub elevation_sigma: f64,
     /// Lattice spacing of the scatterers, m. Default 0.05 mm (finer than a
@@ -108,6 +114,7 @@ impl Default for BModeOptions {
             sound_speed: 1540.0,
             axial_sigma: 0.15e-3,
             lateral_sigma: 0.4e-3,
+            lateral_sigma_growth: 0.0,
             elevation_sigma: 0.8e-3,
             scatterer_spacing: 0.05e-3,
             inside_echogenicity: 0.3,
@@ -177,13 +184,6 @@ struct ConvexTables {
     polar: Vec<f32>,
 }
 
-fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
-    let half = (3.0 * sigma_px).ceil().max(1.0) as i64;
-    (-half..=half)
-        .map(|k| (-(k as f64).powi(2) / (2.0 * sigma_px * sigma_px)).exp() as f32)
-        .collect()
-}
-
 impl BMode {
     /// A synthesiser; an error for a non-positive size or parameter.
     pub fn new(opts: BModeOptions) -> Result<Self, SimError> {
@@ -204,6 +204,13 @@ impl BMode {
         if !(opts.depth_gain_db.is_finite() && opts.depth_gain_db.abs() <= 100.0) {
             return Err(SimError::Invalid(
                 "B-mode options: depth_gain_db must be finite, within ±100 dB".into(),
+            ));
+        }
+        if !(opts.lateral_sigma_growth.is_finite()
+            && (0.0..=1.0).contains(&opts.lateral_sigma_growth))
+        {
+            return Err(SimError::Invalid(
+                "B-mode options: lateral_sigma_growth must be finite, within [0, 1]".into(),
             ));
         }
         if !(opts.inside_echogenicity.is_finite() && opts.inside_echogenicity >= 0.0) {
@@ -227,13 +234,25 @@ impl BMode {
         let background_rms = ((2.0 / 3.0) * ew * ka * kl).sqrt() as f32;
         let n = opts.rows * opts.cols;
         let (axial, lateral, convex, background_rms, margin) = match opts.convex {
-            None => (
+            None if opts.lateral_sigma_growth == 0.0 => (
                 axial,
                 vec![lateral.clone()],
                 None,
                 background_rms,
                 lateral.len() / 2,
             ),
+            None => {
+                // One kernel per row, at the row's depth below the face.
+                let lateral: Vec<Vec<f32>> = (0..opts.rows)
+                    .map(|r| {
+                        let y = opts.y_range.0 + sy * r as f64;
+                        unit_energy(gaussian_kernel(lateral_sigma_at(&opts, -y) / sx.abs()))
+                    })
+                    .collect();
+                let margin = lateral.iter().map(|k| k.len() / 2).max().unwrap_or(0);
+                let rms = ((2.0 / 3.0) * ew * ka).sqrt() as f32;
+                (axial, lateral, None, rms, margin)
+            }
             Some(c) => {
                 if !(c.radius.is_finite() && c.radius > 0.0 && c.sector > 0.0 && c.sector < 3.0) {
                     return Err(SimError::Invalid(
@@ -254,10 +273,9 @@ impl BMode {
                 // the speckle's brightness does not change with depth.
                 let lateral: Vec<Vec<f32>> = (0..rows)
                     .map(|r| {
-                        let rho = c.radius + d_rho * r as f64;
-                        let k = gaussian_kernel(opts.lateral_sigma / (rho * d_theta));
-                        let e = k.iter().map(|v| v * v).sum::<f32>().sqrt();
-                        k.iter().map(|v| v / e).collect()
+                        let depth = d_rho * r as f64;
+                        let sigma = lateral_sigma_at(&opts, depth);
+                        unit_energy(gaussian_kernel(sigma / ((c.radius + depth) * d_theta)))
                     })
                     .collect();
                 let margin = lateral.iter().map(|k| k.len() / 2).max().unwrap_or(0);
@@ -536,62 +554,6 @@ impl BMode {
         Ok(())
     }
 
-    /// The expected intensity `E|envelope|²` of the frame at `sMo`, without
-    /// speckle: the slice's echogenicity², weighted across the elevation
-    /// profile, blurred by the squared PSF. Row-major, in the same units as
-    /// [`BMode::envelope`]². It shows where the image formation puts the
-    /// egg's boundary, free of speckle noise. Linear arrays; it allocates.
-    pub fn expected_intensity(
-        &mut self,
-        egg: &Egg,
-        s_m_o: &Isometry3<f64>,
-    ) -> Result<Vec<f32>, SimError> {
-        self.expected_intensity_of(&|p| egg.contains(p), s_m_o)
-    }
-
-    fn expected_intensity_of(
-        &mut self,
-        inside: &dyn Fn(&Point3<f64>) -> bool,
-        s_m_o: &Isometry3<f64>,
-    ) -> Result<Vec<f32>, SimError> {
-        let map = PlaneMap::new(s_m_o).map_err(|e| SimError::Invalid(e.to_string()))?;
-        let o = self.opts;
-        let (rows, cols) = (o.rows, o.cols);
-        let n = map.normal();
-        let (margin, wide) = (self.margin, cols + 2 * self.margin);
-        let mut e2 = vec![0.0f32; rows * wide];
-        for r in 0..rows {
-            let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
-            for c in 0..wide {
-                let x = o.x_range.0
-                    + (o.x_range.1 - o.x_range.0) * (c as f64 - margin as f64) / (cols - 1) as f64;
-                let base = map.to_object(&Point2::new(x, y));
-                let mut acc = 0.0;
-                for k in 0..ELEVATION_SAMPLES {
-                    let p = base + n * (elevation_offset(k) * o.elevation_sigma);
-                    let echo = if inside(&p) {
-                        o.inside_echogenicity
-                    } else {
-                        1.0
-                    };
-                    acc += elevation_weight(k).powi(2) * echo * echo;
-                }
-                // E|a|² of the uniform complex amplitude.
-                e2[r * wide + c] = (acc * 2.0 / 3.0) as f32;
-            }
-        }
-        let a2: Vec<f32> = self.axial.iter().map(|v| v * v).collect();
-        let l2: Vec<f32> = self.lateral[0].iter().map(|v| v * v).collect();
-        let mut tmp = vec![0.0f32; rows * wide];
-        convolve_columns(&e2, &mut tmp, rows, wide, &a2);
-        convolve_rows(&tmp, &mut e2, rows, wide, &l2);
-        Ok(e2
-            .chunks(wide)
-            .flat_map(|row| &row[margin..margin + cols])
-            .copied()
-            .collect())
-    }
-
     /// The image-plane point of pixel `(row, col)`, m.
     pub fn pixel_point(&self, row: f64, col: f64) -> Point2<f64> {
         self.mapping.to_metric(&Point2::new(col, row))
@@ -667,6 +629,7 @@ pub fn png_bytes(frame: &Frame) -> Result<Vec<u8>, SimError> {
     Ok(out)
 }
 
+mod expected;
 mod kernels;
 mod lattice;
 mod pipeline;

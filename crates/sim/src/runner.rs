@@ -275,6 +275,7 @@ pub fn measurement(scenario: &Scenario) -> Result<Measurement, SimError> {
                 convex: convex.then(crate::bmode::ConvexArray::default),
                 axial_sigma: psf.map_or(default.axial_sigma, |p| p.axial.0 * k),
                 lateral_sigma: psf.map_or(default.lateral_sigma, |p| p.lateral.0 * k),
+                lateral_sigma_growth: psf.map_or(0.0, |p| p.lateral_growth),
                 inside_echogenicity: inside_echogenicity
                     .map_or(default.inside_echogenicity, |e| e.0),
                 ..default

@@ -268,6 +268,18 @@ fn the_bmode_keys_refuse_values_out_of_their_ranges() {
         ("psf", psf("1.5", "0.01")),
         ("psf", psf("0.01", "inf")),
         ("psf", "{ axial = 0.01 }".to_string()),
+        (
+            "psf",
+            "{ axial = 0.01, lateral = 0.01, lateral_growth = -0.001 }".into(),
+        ),
+        (
+            "psf",
+            "{ axial = 0.01, lateral = 0.01, lateral_growth = 0.2 }".into(),
+        ),
+        (
+            "psf",
+            "{ axial = 0.01, lateral = 0.01, lateral_growth = nan }".into(),
+        ),
         ("inside_echogenicity", "0".into()),
         ("inside_echogenicity", "1.5".into()),
         ("inside_echogenicity", "nan".into()),
@@ -284,6 +296,10 @@ fn the_bmode_keys_refuse_values_out_of_their_ranges() {
     }
     for (key, value) in [
         ("psf", psf("1.0", "0.0075")),
+        (
+            "psf",
+            "{ axial = 0.01, lateral = 0.001, lateral_growth = 0.003 }".into(),
+        ),
         ("inside_echogenicity", "1.0".into()),
         ("inside_echogenicity", "0.01".into()),
         ("depth_gain_db", "-100".into()),

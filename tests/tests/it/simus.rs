@@ -16,7 +16,7 @@ use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage, flatt
 use sonoservo_features::{GradientOneOptions, gradient_one_fit_ordered};
 use sonoservo_geometry::pose::pose_from_rpy;
 use sonoservo_geometry::{Egg, PixelMapping, Section};
-use sonoservo_sim::bmode::BModeOptions;
+use sonoservo_sim::bmode::{BModeOptions, ConvexArray};
 use sonoservo_sim::image_io::read_image;
 
 use crate::simus_speckle::{rendered, simus_like};
@@ -39,6 +39,9 @@ pub(crate) struct SimusFrame {
     pub(crate) mapping: PixelMapping,
     pub(crate) egg: Egg,
     pub(crate) s_m_o: Isometry3<f64>,
+    /// A convex array's face, from the sidecar: the apex at the image's
+    /// origin (sonoservo's convention), the centre of curvature above.
+    pub(crate) convex: Option<ConvexArray>,
 }
 
 /// The frames of `tests/data/simus`, by name.
@@ -59,6 +62,13 @@ pub(crate) fn simus_frames() -> Vec<SimusFrame> {
             let t = &meta["s_m_o"]["translation_m"];
             let r = &meta["s_m_o"]["rpy_rad"];
             let frame = read_image(&p.with_extension("png")).unwrap();
+            let convex = meta
+                .get("convex")
+                .filter(|c| !c.is_null())
+                .map(|c| ConvexArray {
+                    radius: f(&c["radius_m"]),
+                    sector: f(&c["sector_rad"]),
+                });
             SimusFrame {
                 name: p.file_stem().unwrap().to_string_lossy().into_owned(),
                 width: frame.width,
@@ -71,6 +81,7 @@ pub(crate) fn simus_frames() -> Vec<SimusFrame> {
                     &Vector3::new(f(&t[0]), f(&t[1]), f(&t[2])),
                     &Vector3::new(f(&r[0]), f(&r[1]), f(&r[2])),
                 ),
+                convex,
             }
         })
         .collect();
@@ -250,11 +261,11 @@ fn accurate(r: &FrameResult) -> bool {
 /// Every frame from a seed (the section's interior point), with the
 /// default extraction and with its first pass alone (`weak_edge_db = 0`),
 /// and our synthesiser's frame of the same view (printed for
-/// `docs/bmode.md`), and the SIMUS frame under a display gain changing
+/// `docs/simus.md`), and the SIMUS frame under a display gain changing
 /// with depth; the sweep's frames also tracked, each from the last one's
 /// contour. Asserted for the default on the frames as made: the coverage
 /// goals on every frame tracked and on 80 % from a seed; the
-/// accuracy goals as often as they are met now (`docs/bmode.md` says
+/// accuracy goals as often as they are met now (`docs/simus.md` says
 /// where they are not, and why).
 #[test]
 fn extraction_on_simus_frames() {
@@ -286,10 +297,13 @@ fn extraction_on_simus_frames() {
             report(&format!("{how}, flattened"), &f);
             ramps.push((r, f));
         }
-        for (how, opts) in [
+        // `task2-bmode-simus` is matched to the linear L11-5v.
+        let ours = [
             ("ours, default, from a seed", BModeOptions::default()),
             ("ours, task2-bmode-simus, from a seed", simus_like()),
-        ] {
+        ];
+        for (how, opts) in &ours[..if frame.convex.is_some() { 1 } else { 2 }] {
+            let opts = *opts;
             let ours = rendered(frame, opts);
             report(how, &measure(&ours, &mut tracker(default)));
         }
@@ -310,7 +324,7 @@ fn extraction_on_simus_frames() {
         results.push((how, r));
     }
     // Coverage: every frame tracked along the sweep; from a seed, at
-    // least 80 % of the extractions (measured: 11 of 13; sweep-3, whose
+    // least 80 % of the extractions (measured: 14 of 16; sweep-3, whose
     // first pass finds 9 rays, and tilt-4 miss).
     let missed: Vec<String> = results
         .iter()
@@ -333,7 +347,7 @@ fn extraction_on_simus_frames() {
     );
     // Under the ramps, flattening the frame first covers more cases; its
     // accuracy count is printed, not asserted (measured lower: it can
-    // also bend a frame the ramp did not hurt; docs/bmode.md).
+    // also bend a frame the ramp did not hurt; docs/simus.md).
     let count = |flat: bool, goal: fn(&FrameResult) -> bool| {
         ramps
             .iter()
@@ -347,15 +361,15 @@ fn extraction_on_simus_frames() {
         ramps.len()
     );
     assert!(covered_flat > covered);
-    // Measured: 6 of 16 (lesion-1, lesion-4 and sweep-0 from a seed;
-    // sweep-0, sweep-2 and sweep-3 along the sweep).
+    // Measured: 7 of 20 (lesion-1, lesion-4, lesion-5 and sweep-0 from
+    // a seed; sweep-0, sweep-2 and sweep-3 along the sweep).
     let good = results.iter().filter(|(_, r)| accurate(r)).count();
     println!(
         "accuracy goals met on {good} of {} extractions",
         results.len()
     );
     assert!(
-        good >= 6,
+        good >= 7,
         "accuracy goals met on {good} of {}",
         results.len()
     );

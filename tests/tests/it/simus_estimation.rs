@@ -110,7 +110,7 @@ fn online(egg: Egg, views: &[RegistrationView], b_m_o0: &Isometry3<f64>) -> (f64
 /// From exact contours both recover `bMo` (a check of the views' poses
 /// and of the symmetries the errors are taken over). From the frames'
 /// contours the goal (0.5 mm, 0.5°) is not met (the orientation is
-/// degrees off; `docs/bmode.md` has the numbers): the test asserts that
+/// degrees off; `docs/simus.md` has the numbers): the test asserts that
 /// both starts of the on-line estimator end at one estimate, and holds
 /// the SIMUS errors to what they are now (under 1 mm and 10°).
 #[test]

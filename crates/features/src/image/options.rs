@@ -63,7 +63,7 @@ pub struct ExtractOptions {
     pub weak_edge_db: f64,
     /// The same second pass when tracking, where the previous contour
     /// says where the boundary is. Default false: it keeps a faint arc
-    /// tracked (SIMUS frames, `docs/bmode.md`), but on our synthesiser's
+    /// tracked (SIMUS frames, `docs/simus.md`), but on our synthesiser's
     /// random eggs the points it adds cost the registered servo study
     /// (`registration_servo`: 6 of 20 runs within 0.1 cm and 1° with it,
     /// 10 without).

@@ -13,6 +13,28 @@ pub(super) fn elevation_weight(k: usize) -> f64 {
     (-0.5 * elevation_offset(k).powi(2)).exp()
 }
 
+/// A Gaussian of σ `sigma_px` samples, to ±3σ (at least one sample each
+/// side), peak 1.
+pub(super) fn gaussian_kernel(sigma_px: f64) -> Vec<f32> {
+    let half = (3.0 * sigma_px).ceil().max(1.0) as i64;
+    (-half..=half)
+        .map(|k| (-(k as f64).powi(2) / (2.0 * sigma_px * sigma_px)).exp() as f32)
+        .collect()
+}
+
+/// `k` scaled to unit energy, so that speckle is as bright at every depth
+/// whatever the kernel's width there.
+pub(super) fn unit_energy(k: Vec<f32>) -> Vec<f32> {
+    let e = k.iter().map(|v| v * v).sum::<f32>().sqrt();
+    k.iter().map(|v| v / e).collect()
+}
+
+/// The beam's lateral σ at `depth` below the face, m.
+pub(super) fn lateral_sigma_at(opts: &BModeOptions, depth: f64) -> f64 {
+    opts.lateral_sigma
+        .hypot(opts.lateral_sigma_growth * depth.max(0.0))
+}
+
 pub(super) fn convolve_columns(src: &[f32], dst: &mut [f32], rows: usize, cols: usize, k: &[f32]) {
     let half = (k.len() / 2) as isize;
     for r in 0..rows as isize {

@@ -241,3 +241,93 @@ mod bodies {
         assert!(BMode::new(opts).is_err());
     }
 }
+
+/// The half-width (columns) at which the envelope's autocorrelation along
+/// the rows `rows` falls to ½: the lateral speckle size.
+fn lateral_correlation_half_width(env: &[f32], cols: usize, rows: std::ops::Range<usize>) -> f64 {
+    let pick = |r: usize| &env[r * cols..(r + 1) * cols];
+    let values: Vec<f64> = rows
+        .clone()
+        .flat_map(|r| pick(r).iter().map(|v| *v as f64))
+        .collect();
+    let mean = values.iter().sum::<f64>() / values.len() as f64;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64;
+    let mut prev = 1.0;
+    for lag in 1..cols / 4 {
+        let (mut s, mut n) = (0.0, 0.0);
+        for r in rows.clone() {
+            let row = pick(r);
+            for c in 0..cols - lag {
+                s += (row[c] as f64 - mean) * (row[c + lag] as f64 - mean);
+                n += 1.0;
+            }
+        }
+        let rho = s / n / var;
+        if rho < 0.5 {
+            return (lag - 1) as f64 + (prev - 0.5) / (prev - rho);
+        }
+        prev = rho;
+    }
+    f64::NAN
+}
+
+/// With `lateral_sigma_growth` the beam widens with depth, on either
+/// array: speckle in a homogeneous field (no egg in view) is wider at the
+/// bottom than at the top, about as the σ's ratio says; without it, as wide.
+#[test]
+fn the_lateral_psf_widens_with_depth_when_asked() {
+    // The paper's egg far off to the side: the frame is background.
+    let away = sonoservo_geometry::pose::pose_from_rpy(
+        &nalgebra::Vector3::new(0.5, -0.04, 0.0),
+        &nalgebra::Vector3::zeros(),
+    );
+    let egg = Egg::paper();
+    for convex in [None, Some(ConvexArray::default())] {
+        let sizes = |growth: f64| {
+            let opts = BModeOptions {
+                rows: 240,
+                cols: 320,
+                x_range: (-0.012, 0.012),
+                y_range: (-0.01, -0.05),
+                lateral_sigma: 0.05e-3,
+                lateral_sigma_growth: growth,
+                convex,
+                ..BModeOptions::default()
+            };
+            let mut b = BMode::new(opts).unwrap();
+            let mut f = b.frame();
+            b.render(&egg, &away, &mut f).unwrap();
+            let env = b.envelope().to_vec();
+            (
+                lateral_correlation_half_width(&env, 320, 20..60),
+                lateral_correlation_half_width(&env, 320, 180..220),
+            )
+        };
+        let (top, bottom) = sizes(0.0);
+        assert!((bottom / top - 1.0).abs() < 0.1, "{top} {bottom}");
+        // The σ's ratio between the bands' middle rows (40 and 200, 1.67
+        // and 4.35 cm deep): hypot(0.05 mm, 0.01·z), 2.51. Measured: 2.48
+        // linear, 2.51 convex.
+        let depth = |r: f64| 0.01 + 0.04 * r / 239.0;
+        let want = 0.05e-3f64.hypot(0.01 * depth(200.0)) / 0.05e-3f64.hypot(0.01 * depth(40.0));
+        let (top_g, bottom_g) = sizes(0.01);
+        let ratio = (bottom_g / top_g) / (bottom / top);
+        assert!(
+            (ratio / want - 1.0).abs() < 0.1,
+            "convex {}: {top_g} → {bottom_g} columns, against {top} → {bottom}; want ×{want}",
+            convex.is_some()
+        );
+    }
+}
+
+/// The growth is range-checked.
+#[test]
+fn a_lateral_growth_out_of_range_is_refused() {
+    for g in [-0.001, 1.5, f64::NAN, f64::INFINITY] {
+        let opts = BModeOptions {
+            lateral_sigma_growth: g,
+            ..frames_200x260(None)
+        };
+        assert!(BMode::new(opts).is_err(), "{g}");
+    }
+}

@@ -201,6 +201,15 @@ impl Scenario {
             if let Some(p) = psf {
                 v.push(("measurement.psf.axial", p.axial.0 * k, 0.0, 0.01, false));
                 v.push(("measurement.psf.lateral", p.lateral.0 * k, 0.0, 0.01, false));
+                // A beam 10 % of the depth wide is already an f-number of
+                // about 60: beyond any probe.
+                v.push((
+                    "measurement.psf.lateral_growth",
+                    p.lateral_growth,
+                    0.0,
+                    0.1,
+                    true,
+                ));
             }
             if let Some(e) = inside_echogenicity {
                 v.push(("measurement.inside_echogenicity", e.0, 0.0, 1.0, false));

@@ -543,8 +543,12 @@ pub enum MeasurementSpec {
 pub struct PsfSpec {
     /// Along the beam (the pulse envelope).
     pub axial: Positive,
-    /// Across the beam.
+    /// Across the beam (at the face, with `lateral_growth`).
     pub lateral: Positive,
+    /// The lateral σ's growth with depth, σ per unit depth (no unit):
+    /// `BModeOptions::lateral_sigma_growth`. Default 0, one width.
+    #[serde(default)]
+    pub lateral_growth: f64,
 }
 
 fn uniform() -> Noise {
