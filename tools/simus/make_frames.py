@@ -69,8 +69,16 @@ def convex_geometry(param):
     return radius, float(h.ravel()[0]), float(np.abs(the).max())
 
 
+def receive_f_number(value, param):
+    """`--fnumber`'s value for pymust: a number, or None for "auto" (the
+    f-number pymust derives from the element directivity)."""
+    return None if value == "auto" else float(value)
+
+
 def frame(egg, s_m_o, args, rng):
-    """One compounded plane-wave frame: (8-bit image, pixel mapping)."""
+    """One compounded plane-wave frame, beamformed with each receive
+    f-number of `args.fnumbers`: ([8-bit image per f-number], the
+    f-numbers used, pixel mapping, scatterers)."""
     param = pymust.getparam(args.probe)
     param.fs = 4 * param.fc
     convex = convex_geometry(param)
@@ -100,7 +108,8 @@ def frame(egg, s_m_o, args, rng):
     # The image grid: the frame's pixels (eq. 1).
     cols, rows = args.size
     xi, zi = np.meshgrid(np.linspace(x0, x1, cols), np.linspace(z0, z1, rows))
-    iq_sum = np.zeros(xi.shape, dtype=complex)
+    iq_sums = [np.zeros(xi.shape, dtype=complex) for _ in args.fnumbers]
+    used = [None] * len(args.fnumbers)
     opts = pymust.utils.Options()
     if args.db_thresh is not None:
         opts.dBThresh = args.db_thresh
@@ -111,17 +120,27 @@ def frame(egg, s_m_o, args, rng):
         delays = pymust.txdelay(param, math.radians(tilt))
         rf = pymust.simus(xs, zs, rc, delays, param, opts)[0]
         iq = pymust.rf2iq(rf, param)
-        m = pymust.dasmtx(iq, xi, zi, delays, param)
-        iq_sum += (m @ iq.flatten(order="F")).reshape(xi.shape, order="F")
-    image = pymust.bmode(iq_sum, args.dynamic_range).astype(np.uint8)
+        # One RF simulation, beamformed with each receive aperture: 0 is
+        # the whole aperture at every depth (pymust's default), "auto" the
+        # f-number of the element directivity, as a scanner's dynamic
+        # aperture keeps the elements that see the point.
+        for k, value in enumerate(args.fnumbers):
+            bf = pymust.getparam(args.probe)
+            bf.fs = param.fs
+            bf.fnumber = receive_f_number(value, bf)
+            m = pymust.dasmtx(iq, xi, zi, delays, bf)
+            iq_sums[k] += (m @ iq.flatten(order="F")).reshape(xi.shape, order="F")
+            used[k] = float(bf.fnumber)
+    images = [pymust.bmode(iq_sum, args.dynamic_range).astype(np.uint8) for iq_sum in iq_sums]
     if convex is not None:
-        image[~in_sector(convex, xi, zi)] = 0
+        for image in images:
+            image[~in_sector(convex, xi, zi)] = 0
     sx = (x1 - x0) / (cols - 1)
     sy = -(z1 - z0) / (rows - 1)  # rows grow with depth, y = -depth
     # Eq. 1, u = x/sx + ixc and v = y/sy + iyc: column 0 at x0, row 0 at
     # y = -(z0 - apex).
     mapping = {"sx": sx, "sy": sy, "ixc": -x0 / sx, "iyc": (z0 - apex) / sy}
-    return image, mapping, n
+    return images, used, mapping, n
 
 
 def in_sector(convex, x, z):
@@ -275,6 +294,11 @@ def main():
     p.add_argument("--width", type=float, default=None, help="lateral field, m (default: the aperture)")
     p.add_argument("--db-thresh", type=float, default=None, help="SIMUS's spectral threshold, dB (default -100)")
     p.add_argument("--element-splitting", type=int, default=None, help="SIMUS's sub-elements per element")
+    p.add_argument("--fnumber", default="0",
+                   help="the receive f-number of DAS for --out: a number (0, pymust's default: the whole "
+                        "aperture at every depth) or auto (from the element directivity)")
+    p.add_argument("--also", nargs=2, action="append", default=[], metavar=("FNUMBER", "DIR"),
+                   help="also beamform the same RF with FNUMBER into DIR (repeatable)")
     p.add_argument("--prefix", default="", help="put before every frame's name (files and --only)")
     p.add_argument("--only", nargs="+", default=None,
                    help="make only these frames (names), in this order; each keeps its seed in the full set")
@@ -282,7 +306,16 @@ def main():
     if args.quick:
         args.path_views, args.random_views = 1, 0
         args.density, args.angles, args.size = 0.5, [0.0], [96, 125]
-    os.makedirs(args.out, exist_ok=True)
+    args.fnumbers = [args.fnumber] + [f for f, _ in args.also]
+    args.outs = [args.out] + [d for _, d in args.also]
+    for value in args.fnumbers:
+        if value != "auto":
+            try:
+                float(value)
+            except ValueError:
+                p.error(f"--fnumber/--also: {value} is neither a number nor auto")
+    for out in args.outs:
+        os.makedirs(out, exist_ok=True)
     if args.set == "small" and args.width is None:
         args.width = 0.03
     chosen = list(enumerate(small_views(args) if args.set == "small" else views(args)))
@@ -297,30 +330,37 @@ def main():
     for i, (name, egg, t, rpy) in chosen:
         rng = np.random.default_rng(args.seed * 1000 + i)
         start = time.time()
-        img, mapping, n = frame(egg, (rotation_from_rpy(*rpy), t), args, rng)
-        Image.fromarray(img).save(os.path.join(args.out, f"{name}.png"))
-        meta = {
-            "simulator": f"pymust {pymust.__version__ if hasattr(pymust, '__version__') else '0.1.9'} SIMUS + DAS",
-            "probe": args.probe,
-            "convex": None if convex is None else {
-                "radius_m": convex[0],
-                "apothem_m": convex[1],
-                "sector_rad": 2 * convex[2],
-            },
-            "plane_wave_angles_deg": args.angles,
-            "scatterers": n,
-            "field_m": {"width": args.width, "depth": args.depth},
-            "simus_options": {"dBThresh": args.db_thresh, "ElementSplitting": args.element_splitting},
-            "echogenicity_inside": args.echogenicity,
-            "dynamic_range_db": args.dynamic_range,
-            "pixel_mapping": mapping,
-            "s_m_o": {"translation_m": list(map(float, t)), "rpy_rad": list(map(float, rpy))},
-            "egg_m": {"a": egg[0], "b": egg[1], "c": egg[2], "d": egg[3]},
-            "seed": args.seed * 1000 + i,
-        }
-        with open(os.path.join(args.out, f"{name}.json"), "w") as f:
-            json.dump(meta, f, indent=2)
+        images, used, mapping, n = frame(egg, (rotation_from_rpy(*rpy), t), args, rng)
+        for img, f_number, out in zip(images, used, args.outs):
+            save(out, name, img, f_number, mapping, n, egg, t, rpy, args, convex, args.seed * 1000 + i)
         print(f"{name}: {n} scatterers, {time.time() - start:.0f} s", flush=True)
+
+
+def save(out, name, img, f_number, mapping, n, egg, t, rpy, args, convex, seed):
+    """The frame's PNG and its JSON truth in `out`."""
+    Image.fromarray(img).save(os.path.join(out, f"{name}.png"))
+    meta = {
+        "simulator": f"pymust {pymust.__version__ if hasattr(pymust, '__version__') else '0.1.9'} SIMUS + DAS",
+        "probe": args.probe,
+        "convex": None if convex is None else {
+            "radius_m": convex[0],
+            "apothem_m": convex[1],
+            "sector_rad": 2 * convex[2],
+        },
+        "plane_wave_angles_deg": args.angles,
+        "scatterers": n,
+        "field_m": {"width": args.width, "depth": args.depth},
+        "simus_options": {"dBThresh": args.db_thresh, "ElementSplitting": args.element_splitting},
+        "receive_f_number": f_number,
+        "echogenicity_inside": args.echogenicity,
+        "dynamic_range_db": args.dynamic_range,
+        "pixel_mapping": mapping,
+        "s_m_o": {"translation_m": list(map(float, t)), "rpy_rad": list(map(float, rpy))},
+        "egg_m": {"a": egg[0], "b": egg[1], "c": egg[2], "d": egg[3]},
+        "seed": seed,
+    }
+    with open(os.path.join(out, f"{name}.json"), "w") as f:
+        json.dump(meta, f, indent=2)
 
 
 if __name__ == "__main__":
