@@ -19,7 +19,7 @@ use sonoservo_geometry::{Egg, PixelMapping, Section};
 use sonoservo_sim::bmode::{BModeOptions, ConvexArray};
 use sonoservo_sim::image_io::read_image;
 
-use crate::simus_speckle::{rendered, simus_like};
+use crate::simus_speckle::{matched_to, rendered};
 
 struct FrameResult {
     name: String,
@@ -44,9 +44,48 @@ pub(crate) struct SimusFrame {
     pub(crate) convex: Option<ConvexArray>,
 }
 
-/// The frames of `tests/data/simus`, by name.
-pub(crate) fn simus_frames() -> Vec<SimusFrame> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("data/simus");
+/// A set of SIMUS frames: one RF simulation per frame, beamformed two
+/// ways.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum SimusSet {
+    /// `tests/data/simus`: DAS with the whole aperture at every depth
+    /// (pymust's default, f-number 0). Its clutter fills the lesions'
+    /// upper parts in.
+    WholeAperture,
+    /// `tests/data/simus-dynamic`: DAS with the receive f-number pymust
+    /// derives from the element directivity (2.14 for the L11-5v), as a
+    /// scanner's dynamic aperture.
+    Dynamic,
+}
+
+impl SimusFrame {
+    /// The frame's name without its set's prefix (`sweep-0`, …).
+    pub(crate) fn base(&self) -> &str {
+        self.name.rsplit('/').next().unwrap_or(&self.name)
+    }
+}
+
+impl SimusSet {
+    fn dir(self) -> &'static str {
+        match self {
+            Self::WholeAperture => "data/simus",
+            Self::Dynamic => "data/simus-dynamic",
+        }
+    }
+
+    /// What the frames' names start with in the tests' output.
+    fn prefix(self) -> &'static str {
+        match self {
+            Self::WholeAperture => "",
+            Self::Dynamic => "dynamic/",
+        }
+    }
+}
+
+/// The frames of one set, by name (prefixed by the set's
+/// [`SimusSet::prefix`]).
+pub(crate) fn simus_set(set: SimusSet) -> Vec<SimusFrame> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join(set.dir());
     let mut out: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
         .filter_map(|e| {
@@ -70,7 +109,11 @@ pub(crate) fn simus_frames() -> Vec<SimusFrame> {
                     sector: f(&c["sector_rad"]),
                 });
             SimusFrame {
-                name: p.file_stem().unwrap().to_string_lossy().into_owned(),
+                name: format!(
+                    "{}{}",
+                    set.prefix(),
+                    p.file_stem().unwrap().to_string_lossy()
+                ),
                 width: frame.width,
                 height: frame.height,
                 data: frame.data,
@@ -258,6 +301,23 @@ fn accurate(r: &FrameResult) -> bool {
     r.median_px <= 1.0 && r.p95_px <= 3.0 && r.fit_max_mm <= 0.5
 }
 
+/// What [`extraction_on`] measured on one set.
+struct Summary {
+    /// The extractions that miss the coverage goals (name, how, rays, gap).
+    missed: Vec<String>,
+    /// The extractions from a seed (the others are tracked), and those
+    /// of them on convex frames.
+    seeded: usize,
+    seeded_convex: usize,
+    /// Under the ramps: cases meeting the coverage goals, raw and
+    /// flattened, and the accuracy goals, raw and flattened, of `cases`.
+    ramps: [usize; 4],
+    cases: usize,
+    /// The extractions meeting the accuracy goals, of `extractions`.
+    good: usize,
+    extractions: usize,
+}
+
 /// Every frame from a seed (the section's interior point), with the
 /// default extraction and with its first pass alone (`weak_edge_db = 0`),
 /// and our synthesiser's frame of the same view (printed for
@@ -269,8 +329,41 @@ fn accurate(r: &FrameResult) -> bool {
 /// where they are not, and why).
 #[test]
 fn extraction_on_simus_frames() {
-    let all = simus_frames();
-    assert!(!all.is_empty(), "no SIMUS frames in tests/data/simus");
+    let s = extraction_on(SimusSet::WholeAperture);
+    // Coverage: every frame tracked along the sweep; from a seed, at
+    // least 80 % of the linear array's extractions (measured: 14 of 16;
+    // sweep-3, whose first pass finds 9 rays, and tilt-4 miss). The
+    // convex array's frames, streaked by the whole aperture's grating
+    // lobes, miss (12 and 13 rays; printed, docs/simus.md).
+    let linear: Vec<_> = s
+        .missed
+        .iter()
+        .filter(|m| !m.starts_with("convex-"))
+        .collect();
+    assert!(
+        5 * linear.len() <= s.seeded - s.seeded_convex
+            && s.missed.iter().all(|m| !m.contains("tracked")),
+        "coverage goals missed: {:?}",
+        s.missed
+    );
+    // Under the ramps, flattening the frame first covers more cases; its
+    // accuracy count is printed, not asserted (measured lower: it can
+    // also bend a frame the ramp did not hurt; docs/simus.md).
+    assert!(s.ramps[1] > s.ramps[0], "{:?}", s.ramps);
+    // Measured: 7 of 20 (lesion-1, lesion-4, lesion-5 and sweep-0 from
+    // a seed; sweep-0, sweep-2 and sweep-3 along the sweep).
+    assert!(
+        s.good >= 7,
+        "accuracy goals met on {} of {}",
+        s.good,
+        s.extractions
+    );
+}
+
+/// The extraction on one set's frames, printed; what it measured.
+fn extraction_on(set: SimusSet) -> Summary {
+    let all = simus_set(set);
+    assert!(!all.is_empty(), "no SIMUS frames in tests/{}", set.dir());
     let default = ExtractOptions::weak_edges().weak_edge_db;
     let (mut results, mut ramps) = (vec![], vec![]);
     for frame in &all {
@@ -297,21 +390,24 @@ fn extraction_on_simus_frames() {
             report(&format!("{how}, flattened"), &f);
             ramps.push((r, f));
         }
-        // `task2-bmode-simus` is matched to the linear L11-5v.
+        // The matched scenarios are the linear L11-5v's.
+        let (file, like) = matched_to(set);
         let ours = [
-            ("ours, default, from a seed", BModeOptions::default()),
-            ("ours, task2-bmode-simus, from a seed", simus_like()),
+            (
+                "ours, default, from a seed".to_string(),
+                BModeOptions::default(),
+            ),
+            (format!("ours, {file}, from a seed"), like),
         ];
         for (how, opts) in &ours[..if frame.convex.is_some() { 1 } else { 2 }] {
-            let opts = *opts;
-            let ours = rendered(frame, opts);
+            let ours = rendered(frame, *opts);
             report(how, &measure(&ours, &mut tracker(default)));
         }
     }
     let mut along = tracker(default);
     for (k, frame) in all
         .iter()
-        .filter(|f| f.name.starts_with("sweep-"))
+        .filter(|f| f.base().starts_with("sweep-"))
         .enumerate()
     {
         let r = measure(frame, &mut along);
@@ -323,9 +419,6 @@ fn extraction_on_simus_frames() {
         report(how, &r);
         results.push((how, r));
     }
-    // Coverage: every frame tracked along the sweep; from a seed, at
-    // least 80 % of the extractions (measured: 14 of 16; sweep-3, whose
-    // first pass finds 9 rays, and tilt-4 miss).
     let missed: Vec<String> = results
         .iter()
         .filter(|(_, r)| !covers(r))
@@ -336,18 +429,11 @@ fn extraction_on_simus_frames() {
             )
         })
         .collect();
-    println!("coverage goals missed: {missed:?}");
+    println!("{}coverage goals missed: {missed:?}", set.prefix());
     let seeded = results
         .iter()
         .filter(|(how, _)| !how.contains("tracked"))
         .count();
-    assert!(
-        5 * missed.len() <= seeded && missed.iter().all(|m| !m.contains("tracked")),
-        "coverage goals missed: {missed:?}"
-    );
-    // Under the ramps, flattening the frame first covers more cases; its
-    // accuracy count is printed, not asserted (measured lower: it can
-    // also bend a frame the ramp did not hurt; docs/simus.md).
     let count = |flat: bool, goal: fn(&FrameResult) -> bool| {
         ramps
             .iter()
@@ -357,20 +443,51 @@ fn extraction_on_simus_frames() {
     let (covered, covered_flat) = (count(false, covers), count(true, covers));
     let (good, good_flat) = (count(false, accurate), count(true, accurate));
     println!(
-        "under the ramps ({} cases): coverage {covered}, flattened {covered_flat}; accuracy {good}, flattened {good_flat}",
+        "{}under the ramps ({} cases): coverage {covered}, flattened {covered_flat}; accuracy {good}, flattened {good_flat}",
+        set.prefix(),
         ramps.len()
     );
-    assert!(covered_flat > covered);
-    // Measured: 7 of 20 (lesion-1, lesion-4, lesion-5 and sweep-0 from
-    // a seed; sweep-0, sweep-2 and sweep-3 along the sweep).
     let good = results.iter().filter(|(_, r)| accurate(r)).count();
     println!(
-        "accuracy goals met on {good} of {} extractions",
+        "{}accuracy goals met on {good} of {} extractions",
+        set.prefix(),
         results.len()
+    );
+    Summary {
+        missed,
+        seeded,
+        seeded_convex: all.iter().filter(|f| f.convex.is_some()).count(),
+        ramps: [covered, covered_flat, good, good_flat],
+        cases: ramps.len(),
+        good,
+        extractions: results.len(),
+    }
+}
+
+/// The same views beamformed as a scanner does, with a dynamic receive
+/// aperture (`tests/data/simus-dynamic`): no clutter fills the lesions
+/// in. Asserted: the coverage goals on every extraction, from a seed and
+/// tracked, linear and convex, and under every ramp; the accuracy goals
+/// as often as they are met now.
+#[test]
+fn extraction_on_simus_frames_with_a_dynamic_aperture() {
+    let s = extraction_on(SimusSet::Dynamic);
+    assert!(s.missed.is_empty(), "coverage goals missed: {:?}", s.missed);
+    assert_eq!(
+        s.ramps[0], s.cases,
+        "coverage under the ramps: {:?}",
+        s.ramps
     );
     assert!(
-        good >= 7,
-        "accuracy goals met on {good} of {}",
-        results.len()
+        s.good >= GOOD_DYNAMIC,
+        "accuracy goals met on {} of {}",
+        s.good,
+        s.extractions
     );
 }
+
+/// The extractions of the dynamic-aperture set meeting the accuracy
+/// goals, as measured: 16 of 22 (the misses: medians of 1.04–1.31 px on
+/// `lesion-2`, `lesion-8`, `sweep-1`, `tilt-1` and `convex-paper-0`, and
+/// `sweep-3` from a seed, p95 6.2 px).
+const GOOD_DYNAMIC: usize = 16;

@@ -14,8 +14,8 @@ use sonoservo_geometry::{Egg, Section};
 use sonoservo_sim::bmode::BModeOptions;
 
 use crate::registration::errors_swap;
-use crate::simus::{SimusFrame, simus_frames};
-use crate::simus_speckle::{rendered, simus_like};
+use crate::simus::{SimusFrame, SimusSet, simus_set};
+use crate::simus_speckle::{matched_to, rendered, simus_like};
 
 /// Where the egg sits in the robot's base: the probe was at
 /// `bMs = bMo·sMo⁻¹` for each frame's `sMo`.
@@ -31,8 +31,8 @@ fn b_m_o() -> Isometry3<f64> {
 enum Source {
     /// The exact sections, 20 points each: the control.
     Exact,
-    /// The SIMUS frames.
-    Simus,
+    /// The SIMUS frames of a set.
+    Simus(SimusSet),
     /// Our frames of the same views.
     Ours(BModeOptions),
 }
@@ -40,9 +40,13 @@ enum Source {
 /// The sweep's and the tilts' views and each one's contour, with the
 /// probe pose `bMs`.
 fn views(source: Source) -> (Egg, Vec<RegistrationView>) {
-    let frames: Vec<SimusFrame> = simus_frames()
+    let set = match source {
+        Source::Simus(set) => set,
+        _ => SimusSet::WholeAperture,
+    };
+    let frames: Vec<SimusFrame> = simus_set(set)
         .into_iter()
-        .filter(|f| f.name.starts_with("sweep-") || f.name.starts_with("tilt-"))
+        .filter(|f| f.base().starts_with("sweep-") || f.base().starts_with("tilt-"))
         .map(|f| match source {
             Source::Ours(opts) => rendered(&f, opts),
             _ => f,
@@ -52,7 +56,7 @@ fn views(source: Source) -> (Egg, Vec<RegistrationView>) {
     let views = frames
         .iter()
         .map(|frame| {
-            if frame.name.starts_with("tilt-") {
+            if frame.base().starts_with("tilt-") {
                 tracker.forget();
             }
             let image = GrayImage::new(frame.width, frame.height, &frame.data).unwrap();
@@ -110,9 +114,10 @@ fn online(egg: Egg, views: &[RegistrationView], b_m_o0: &Isometry3<f64>) -> (f64
 /// From exact contours both recover `bMo` (a check of the views' poses
 /// and of the symmetries the errors are taken over). From the frames'
 /// contours the goal (0.5 mm, 0.5°) is not met (the orientation is
-/// degrees off; `docs/simus.md` has the numbers): the test asserts that
-/// both starts of the on-line estimator end at one estimate, and holds
-/// the SIMUS errors to what they are now (under 1 mm and 10°).
+/// degrees off, from either set of frames; `docs/simus.md` has the
+/// numbers): the test asserts that both starts of the on-line estimator
+/// end at one estimate, and holds the SIMUS errors under 1 mm and 10° (a
+/// guard at the measured state, not the goal).
 #[test]
 fn b_m_o_from_simus_frames() {
     let offs = [(1e-3, 2.0f64), (3e-3, 5.0)].map(|(dt, dr)| {
@@ -125,9 +130,14 @@ fn b_m_o_from_simus_frames() {
     });
     for (what, source) in [
         ("exact contours", Source::Exact),
-        ("SIMUS", Source::Simus),
+        ("SIMUS", Source::Simus(SimusSet::WholeAperture)),
+        ("SIMUS, dynamic aperture", Source::Simus(SimusSet::Dynamic)),
         ("ours, default", Source::Ours(BModeOptions::default())),
         ("ours, task2-bmode-simus", Source::Ours(simus_like())),
+        (
+            "ours, task2-bmode-simus-dynamic",
+            Source::Ours(matched_to(SimusSet::Dynamic).1),
+        ),
     ] {
         let (egg, views) = views(source);
         let ends: Vec<(f64, f64)> = offs
@@ -163,7 +173,7 @@ fn b_m_o_from_simus_frames() {
         );
         match source {
             Source::Exact => assert!(t0 < 1e-3 && r0 < 1e-2 && t < 1e-3 && r < 1e-2, "{what}"),
-            Source::Simus => assert!(t0 < 1.0 && r0 < 10.0 && t < 1.0 && r < 10.0, "{what}"),
+            Source::Simus(_) => assert!(t0 < 1.0 && r0 < 10.0 && t < 1.0 && r < 10.0, "{what}"),
             Source::Ours(_) => {}
         }
     }

@@ -8,7 +8,7 @@ use nalgebra::{Point2, Point3};
 use sonoservo_geometry::Section;
 use sonoservo_sim::bmode::{BMode, BModeOptions};
 
-use crate::simus::{SimusFrame, simus_frames};
+use crate::simus::{SimusFrame, SimusSet, simus_set};
 
 /// What is compared, in mm and dB.
 #[derive(Debug, Clone, Copy)]
@@ -203,9 +203,25 @@ fn row(what: &str, s: &Speckle) {
 
 /// The synthesiser as `scenarios/task2-bmode-simus.toml` configures it.
 pub(crate) fn simus_like() -> BModeOptions {
+    matched("task2-bmode-simus.toml")
+}
+
+/// The synthesiser matched to a set of SIMUS frames: its scenario file
+/// and that file's options.
+pub(crate) fn matched_to(set: SimusSet) -> (&'static str, BModeOptions) {
+    let file = match set {
+        SimusSet::WholeAperture => "task2-bmode-simus",
+        SimusSet::Dynamic => "task2-bmode-simus-dynamic",
+    };
+    (file, matched(&format!("{file}.toml")))
+}
+
+/// The synthesiser as `scenarios/FILE` configures it.
+fn matched(file: &str) -> BModeOptions {
     use sonoservo_sim::scenario::{MeasurementSpec, Scenario};
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../scenarios/task2-bmode-simus.toml");
+        .join("../scenarios")
+        .join(file);
     let scenario = Scenario::load(&path).unwrap();
     let k = scenario.units.length.metres();
     let MeasurementSpec::Bmode {
@@ -214,7 +230,7 @@ pub(crate) fn simus_like() -> BModeOptions {
         ..
     } = scenario.measurement
     else {
-        panic!("task2-bmode-simus.toml sets no PSF or echogenicity");
+        panic!("{file} sets no PSF or echogenicity");
     };
     BModeOptions {
         axial_sigma: psf.axial.0 * k,
@@ -241,7 +257,10 @@ fn the_synthesiser_against_simus() {
     println!(
         "| frame | axial FWHM, mm | lateral FWHM, mm | mean/std | contrast, dB | upper half | lower half |"
     );
-    for frame in simus_frames() {
+    for (set, frame) in [SimusSet::WholeAperture, SimusSet::Dynamic]
+        .into_iter()
+        .flat_map(|set| simus_set(set).into_iter().map(move |f| (set, f)))
+    {
         let simus = analyse(
             &frame.data,
             frame.width,
@@ -255,11 +274,12 @@ fn the_synthesiser_against_simus() {
             &ours(&frame, BModeOptions::default()),
         );
         if frame.convex.is_some() {
-            // `task2-bmode-simus` is the linear L11-5v's match.
+            // The scenarios are the linear L11-5v's matches.
             continue;
         }
-        let like = ours(&frame, simus_like());
-        row(&format!("{} ours, task2-bmode-simus", frame.name), &like);
+        let (file, opts) = matched_to(set);
+        let like = ours(&frame, opts);
+        row(&format!("{} ours, {file}", frame.name), &like);
         let mut sizes = vec![
             ("axial", like.axial_mm, simus.axial_mm),
             ("lateral", like.lateral_mm, simus.lateral_mm),

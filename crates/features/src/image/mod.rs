@@ -22,9 +22,9 @@
 //!    (tracking) put the boundary, and takes the step found there if its
 //!    contrast is at least [`ExtractOptions::weak_edge_db`]; from a seed,
 //!    a point far off the others' shape is dropped first. A boundary's
-//!    contrast changes along it in real images (measured on SIMUS frames:
-//!    3–4 dB on one arc, 8–11 dB on the other), and one ray's gradient
-//!    does not tell a faint arc from speckle.
+//!    contrast can change along it (measured on SIMUS frames beamformed
+//!    with the whole aperture: 3–4 dB on one arc, 8–11 dB on the other),
+//!    and one ray's gradient does not tell a faint arc from speckle.
 //!
 //! A control loop keeps one [`ContourExtractor`], which makes the look-up
 //! tables and working arrays once; [`extract_contour`] and

@@ -93,8 +93,8 @@ impl Default for ExtractOptions {
 impl ExtractOptions {
     /// The default with the weak-edge second pass on, from a seed and
     /// tracking (2 dB): for frames whose boundary's contrast changes along
-    /// it, as a plane-wave scanner's faint upper arc (SIMUS frames,
-    /// `docs/bmode.md`).
+    /// it, as the faint upper arc of SIMUS's frames beamformed with the
+    /// whole aperture (`docs/simus.md`).
     pub fn weak_edges() -> Self {
         Self {
             weak_edge_db: 2.0,

@@ -3,7 +3,8 @@
 //! put the boundary.
 //!
 //! Why: a boundary's contrast is not the same all round. In SIMUS frames
-//! (`tests/data/simus`) the lesion's upper arc is 3–4 dB above its
+//! beamformed with the whole aperture (`tests/data/simus`, where the
+//! clutter fills the lesions in) the lesion's upper arc is 3–4 dB above its
 //! inside, the lower arc 8–11 dB: the gradient of an 11 × 11 box along
 //! one ray is then no larger than the speckle's, and the strongest-gradient
 //! search drops a run of rays. Averaged across a strip that follows the
