@@ -333,8 +333,8 @@ fn extraction_on_simus_frames() {
     // Coverage: every frame tracked along the sweep; from a seed, at
     // least 80 % of the linear array's extractions (measured: 14 of 16;
     // sweep-3, whose first pass finds 9 rays, and tilt-4 miss). The
-    // convex array's frames, streaked by the whole aperture's grating
-    // lobes, miss (12 and 13 rays; printed, docs/simus.md).
+    // convex array's frames, streaked by the whole aperture's clutter,
+    // miss (12 and 13 rays; printed, docs/simus.md).
     let linear: Vec<_> = s
         .missed
         .iter()
@@ -350,7 +350,7 @@ fn extraction_on_simus_frames() {
     // accuracy count is printed, not asserted (measured lower: it can
     // also bend a frame the ramp did not hurt; docs/simus.md).
     assert!(s.ramps[1] > s.ramps[0], "{:?}", s.ramps);
-    // Measured: 7 of 20 (lesion-1, lesion-4, lesion-5 and sweep-0 from
+    // Measured: 7 of 22 (lesion-1, lesion-4, lesion-5 and sweep-0 from
     // a seed; sweep-0, sweep-2 and sweep-3 along the sweep).
     assert!(
         s.good >= 7,
