@@ -15,7 +15,7 @@ use sonoservo_sim::bmode::BModeOptions;
 
 use crate::registration::errors_swap;
 use crate::simus::{SimusFrame, SimusSet, simus_set};
-use crate::simus_speckle::{matched_to, rendered, simus_like};
+use crate::simus_speckle::{matched_to, rendered};
 
 /// Where the egg sits in the robot's base: the probe was at
 /// `bMs = bMo·sMo⁻¹` for each frame's `sMo`.
@@ -133,7 +133,10 @@ fn b_m_o_from_simus_frames() {
         ("SIMUS", Source::Simus(SimusSet::WholeAperture)),
         ("SIMUS, dynamic aperture", Source::Simus(SimusSet::Dynamic)),
         ("ours, default", Source::Ours(BModeOptions::default())),
-        ("ours, task2-bmode-simus", Source::Ours(simus_like())),
+        (
+            "ours, task2-bmode-simus",
+            Source::Ours(matched_to(SimusSet::WholeAperture).1),
+        ),
         (
             "ours, task2-bmode-simus-dynamic",
             Source::Ours(matched_to(SimusSet::Dynamic).1),

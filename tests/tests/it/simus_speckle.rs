@@ -201,11 +201,6 @@ fn row(what: &str, s: &Speckle) {
     );
 }
 
-/// The synthesiser as `scenarios/task2-bmode-simus.toml` configures it.
-pub(crate) fn simus_like() -> BModeOptions {
-    matched("task2-bmode-simus.toml")
-}
-
 /// The synthesiser matched to a set of SIMUS frames: its scenario file
 /// and that file's options.
 pub(crate) fn matched_to(set: SimusSet) -> (&'static str, BModeOptions) {

@@ -59,10 +59,13 @@ impl BMode {
         convolve_columns(&e2, &mut tmp, rows, wide, &a2);
         // Row by row with that row's lateral kernel (one for all, or one
         // per depth).
+        let l2: Vec<Vec<f32>> = self
+            .lateral
+            .iter()
+            .map(|k| k.iter().map(|v| v * v).collect())
+            .collect();
         for (r, (src, dst)) in tmp.chunks(wide).zip(e2.chunks_mut(wide)).enumerate() {
-            let k = &self.lateral[r.min(self.lateral.len() - 1)];
-            let l2: Vec<f32> = k.iter().map(|v| v * v).collect();
-            convolve_rows(src, dst, 1, wide, &l2);
+            convolve_rows(src, dst, 1, wide, &l2[r.min(l2.len() - 1)]);
         }
         Ok(e2
             .chunks(wide)
