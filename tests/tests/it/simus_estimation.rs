@@ -11,6 +11,7 @@ use sonoservo_estimation::{
 };
 use sonoservo_features::image::{ExtractOptions, GrayImage};
 use sonoservo_geometry::{Egg, Section};
+use sonoservo_sim::Rng;
 use sonoservo_sim::bmode::BModeOptions;
 
 use crate::registration::errors_swap;
@@ -29,8 +30,10 @@ fn b_m_o() -> Isometry3<f64> {
 /// Where the contours come from.
 #[derive(Clone, Copy)]
 enum Source {
-    /// The exact sections, 20 points each: the control.
-    Exact,
+    /// The exact sections, 20 points each, with uniform noise of this
+    /// many pixels (of the frame) per coordinate, seeded: the control,
+    /// and the floor of these views' geometry at a given noise.
+    Exact(f64),
     /// The SIMUS frames of a set.
     Simus(SimusSet),
     /// Our frames of the same views.
@@ -53,6 +56,7 @@ fn views(source: Source) -> (Egg, Vec<RegistrationView>) {
         })
         .collect();
     let mut tracker = crate::simus::tracker(ExtractOptions::weak_edges().weak_edge_db);
+    let mut rng = Rng::new(25);
     let views = frames
         .iter()
         .map(|frame| {
@@ -62,7 +66,15 @@ fn views(source: Source) -> (Egg, Vec<RegistrationView>) {
             let image = GrayImage::new(frame.width, frame.height, &frame.data).unwrap();
             let section = Section::new(&frame.egg, &frame.s_m_o).unwrap();
             let points = match source {
-                Source::Exact => section.contour(20, None).unwrap().positions(),
+                Source::Exact(noise) => {
+                    let px = noise * frame.mapping.sx().abs();
+                    let mut jitter = || rng.range(-px, px);
+                    let points = section.contour(20, None).unwrap().positions();
+                    points
+                        .into_iter()
+                        .map(|p| p + nalgebra::Vector2::new(jitter(), jitter()))
+                        .collect()
+                }
                 _ => tracker
                     .find(&image, &frame.mapping, || {
                         Ok::<_, sonoservo_features::FeatureError>(section.interior_point())
@@ -90,8 +102,9 @@ fn error(estimate: &Isometry3<f64>) -> (f64, f64) {
 
 /// The on-line estimator over every view from `b_m_o0`: the window holds
 /// as many images as there are views, and the views are fed round and
-/// round, so that each update fits all of them (repeating one view would
-/// push the others out of the window).
+/// round, 20 times, so that each update fits all of them (repeating one
+/// view would push the others out of the window, and one plane does not
+/// fix a pose).
 fn online(egg: Egg, views: &[RegistrationView], b_m_o0: &Isometry3<f64>) -> (f64, f64) {
     let opts = EstimatorOptions {
         window: views.len(),
@@ -99,25 +112,21 @@ fn online(egg: Egg, views: &[RegistrationView], b_m_o0: &Isometry3<f64>) -> (f64
         ..EstimatorOptions::default()
     };
     let mut estimator = OnlineContourEstimator::new(egg, b_m_o0, 20, opts).unwrap();
-    for v in views {
+    for v in views.iter().cycle().take(20 * views.len()) {
         estimator.update(&v.b_m_s.inverse(), &v.points).unwrap();
-    }
-    let last = views.last().unwrap();
-    for _ in 0..20 {
-        estimator
-            .update(&last.b_m_s.inverse(), &last.points)
-            .unwrap();
     }
     error(&estimator.estimate())
 }
 
 /// From exact contours both recover `bMo` (a check of the views' poses
 /// and of the symmetries the errors are taken over). From the frames'
-/// contours the goal (0.5 mm, 0.5°) is not met (the orientation is
-/// degrees off, from either set of frames; `docs/simus.md` has the
-/// numbers): the test asserts that both starts of the on-line estimator
-/// end at one estimate, and holds the SIMUS errors under 1 mm and 10° (a
-/// guard at the measured state, not the goal).
+/// contours the goal's position (0.5 mm) is met, from both sets, on line
+/// and registered; its orientation (0.5°) is not: the frames' points
+/// scatter by about a pixel, and the same exact contours with ±1 px of
+/// uniform noise already end 0.6° off on line (`docs/simus.md` has the
+/// numbers). Asserted: both starts of the on-line estimator end at one
+/// estimate; the SIMUS errors under 0.5 mm, and under 3° (a guard at the
+/// measured state, not the goal).
 #[test]
 fn b_m_o_from_simus_frames() {
     let offs = [(1e-3, 2.0f64), (3e-3, 5.0)].map(|(dt, dr)| {
@@ -129,7 +138,8 @@ fn b_m_o_from_simus_frames() {
         )
     });
     for (what, source) in [
-        ("exact contours", Source::Exact),
+        ("exact contours", Source::Exact(0.0)),
+        ("exact contours, ±1 px", Source::Exact(1.0)),
         ("SIMUS", Source::Simus(SimusSet::WholeAperture)),
         ("SIMUS, dynamic aperture", Source::Simus(SimusSet::Dynamic)),
         ("ours, default", Source::Ours(BModeOptions::default())),
@@ -175,8 +185,11 @@ fn b_m_o_from_simus_frames() {
             "{what}: the starts end apart: {ends:?}"
         );
         match source {
-            Source::Exact => assert!(t0 < 1e-3 && r0 < 1e-2 && t < 1e-3 && r < 1e-2, "{what}"),
-            Source::Simus(_) => assert!(t0 < 1.0 && r0 < 10.0 && t < 1.0 && r < 10.0, "{what}"),
+            Source::Exact(0.0) => {
+                assert!(t0 < 1e-3 && r0 < 1e-2 && t < 1e-3 && r < 1e-2, "{what}")
+            }
+            Source::Exact(_) => {}
+            Source::Simus(_) => assert!(t0 < 0.5 && r0 < 3.0 && t < 0.5 && r < 3.0, "{what}"),
             Source::Ours(_) => {}
         }
     }
