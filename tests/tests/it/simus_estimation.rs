@@ -122,8 +122,9 @@ fn online(egg: Egg, views: &[RegistrationView], b_m_o0: &Isometry3<f64>) -> (f64
 /// and of the symmetries the errors are taken over). From the frames'
 /// contours the goal's position (0.5 mm) is met, from both sets, on line
 /// and registered; its orientation (0.5°) is not: the frames' points
-/// scatter by about a pixel, and the same exact contours with ±1 px of
-/// uniform noise already end 0.6° off on line (`docs/simus.md` has the
+/// scatter by about a pixel, with errors correlated along each contour,
+/// and end 1.0–2.7° off, where the same exact contours with ±1 px of
+/// independent noise end 0.41° off on line (`docs/simus.md` has the
 /// numbers). Asserted: both starts of the on-line estimator end at one
 /// estimate; the SIMUS errors under 0.5 mm, and under 3° (a guard at the
 /// measured state, not the goal).
