@@ -12,152 +12,7 @@ use sonoservo_sim::image_io::{GrayFrame, overlay_png, read_image};
 use sonoservo_sim::report::write_atomic;
 
 use crate::args::list;
-
-/// A point deep inside the frame's hypoechoic target: the frame's 2 mm
-/// squares' means on a grid of 4-pixel steps (integral images), the dark
-/// ones (below Otsu's threshold of their histogram: a target of any size;
-/// half-way between the 10th and 90th percentiles put the threshold in the
-/// background's own spread when the target covered less than a tenth of
-/// the frame), their
-/// largest 4-connected region, and its cell farthest from the region's
-/// border. The darkest square alone is a random point of a uniformly dark
-/// target, often next to its edge, where the rays miss the far side.
-/// Squares holding black (0) pixels are skipped: outside a convex probe's
-/// sector, not tissue.
-pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
-    let (w, h) = (frame.width, frame.height);
-    let mut integral = vec![0u64; (w + 1) * (h + 1)];
-    let mut zeros = vec![0u64; (w + 1) * (h + 1)];
-    for r in 0..h {
-        let (mut row, mut zrow) = (0u64, 0u64);
-        for c in 0..w {
-            row += frame.data[r * w + c] as u64;
-            zrow += u64::from(frame.data[r * w + c] == 0);
-            integral[(r + 1) * (w + 1) + c + 1] = integral[r * (w + 1) + c + 1] + row;
-            zeros[(r + 1) * (w + 1) + c + 1] = zeros[r * (w + 1) + c + 1] + zrow;
-        }
-    }
-    let boxed = |t: &[u64], r0: usize, r1: usize, c0: usize, c1: usize| {
-        t[r1 * (w + 1) + c1] + t[r0 * (w + 1) + c0] - t[r0 * (w + 1) + c1] - t[r1 * (w + 1) + c0]
-    };
-    let o = map.to_pixel(&Point2::origin());
-    let one_mm = map.to_pixel(&Point2::new(1e-3, 1e-3)) - o;
-    let (hx, hy) = (
-        (one_mm.x.abs().round() as usize).clamp(1, w / 2),
-        (one_mm.y.abs().round() as usize).clamp(1, h / 2),
-    );
-    // The grid of squares: their means (NaN where a square holds black).
-    let (rows, cols): (Vec<usize>, Vec<usize>) = (
-        (hy..h - hy).step_by(4).collect(),
-        (hx..w - hx).step_by(4).collect(),
-    );
-    let (gh, gw) = (rows.len(), cols.len());
-    let centre = map.to_metric(&Point2::new((w / 2) as f64, (h / 2) as f64));
-    if gh == 0 || gw == 0 {
-        return centre;
-    }
-    let mut mean = vec![f64::NAN; gh * gw];
-    for (i, &r) in rows.iter().enumerate() {
-        for (j, &c) in cols.iter().enumerate() {
-            let (r0, r1, c0, c1) = (r - hy, r + hy, c - hx, c + hx);
-            if boxed(&zeros, r0, r1, c0, c1) == 0 {
-                let s = boxed(&integral, r0, r1, c0, c1);
-                mean[i * gw + j] = s as f64 / ((r1 - r0) * (c1 - c0)) as f64;
-            }
-        }
-    }
-    let mut sorted: Vec<f64> = mean.iter().copied().filter(|v| !v.is_nan()).collect();
-    if sorted.is_empty() {
-        return centre;
-    }
-    sorted.sort_by(f64::total_cmp);
-    let threshold = otsu(&sorted);
-    let dark: Vec<bool> = mean.iter().map(|v| *v < threshold).collect();
-    // The largest 4-connected dark region.
-    let mut label = vec![0u32; gh * gw];
-    let (mut best_label, mut best_size, mut next) = (0u32, 0usize, 0u32);
-    let mut stack = Vec::new();
-    for start in 0..gh * gw {
-        if !dark[start] || label[start] != 0 {
-            continue;
-        }
-        next += 1;
-        label[start] = next;
-        stack.push(start);
-        let mut size = 0;
-        while let Some(k) = stack.pop() {
-            size += 1;
-            let (i, j) = (k / gw, k % gw);
-            let neighbours = [
-                (i > 0).then(|| k - gw),
-                (i + 1 < gh).then(|| k + gw),
-                (j > 0).then(|| k - 1),
-                (j + 1 < gw).then(|| k + 1),
-            ];
-            for n in neighbours.into_iter().flatten() {
-                if dark[n] && label[n] == 0 {
-                    label[n] = next;
-                    stack.push(n);
-                }
-            }
-        }
-        if size > best_size {
-            (best_label, best_size) = (next, size);
-        }
-    }
-    if best_size == 0 {
-        return centre;
-    }
-    // City-block distance to the region's border (two chamfer passes; the
-    // grid's edge counts as border), and its farthest cell.
-    let inside = |k: usize| label[k] == best_label;
-    let mut dist: Vec<u32> = (0..gh * gw)
-        .map(|k| if inside(k) { u32::MAX / 2 } else { 0 })
-        .collect();
-    for i in 0..gh {
-        for j in 0..gw {
-            let k = i * gw + j;
-            if dist[k] == 0 {
-                continue;
-            }
-            let up = if i > 0 { dist[k - gw] } else { 0 };
-            let left = if j > 0 { dist[k - 1] } else { 0 };
-            dist[k] = dist[k].min(up.min(left) + 1);
-        }
-    }
-    for i in (0..gh).rev() {
-        for j in (0..gw).rev() {
-            let k = i * gw + j;
-            let down = if i + 1 < gh { dist[k + gw] } else { 0 };
-            let right = if j + 1 < gw { dist[k + 1] } else { 0 };
-            dist[k] = dist[k].min(down.min(right) + 1);
-        }
-    }
-    let k = (0..gh * gw).max_by_key(|k| dist[*k]).unwrap_or(0);
-    map.to_metric(&Point2::new(cols[k % gw] as f64, rows[k / gw] as f64))
-}
-
-/// Otsu's threshold of sorted values: the split that maximises the
-/// between-class variance, `n₀·n₁·(μ₀ − μ₁)²`, over every split point.
-fn otsu(sorted: &[f64]) -> f64 {
-    let n = sorted.len();
-    let total: f64 = sorted.iter().sum();
-    let (mut best, mut at, mut below) = (f64::NEG_INFINITY, sorted[0], 0.0);
-    for k in 1..n {
-        below += sorted[k - 1];
-        // Equal values stay on one side.
-        if sorted[k] == sorted[k - 1] {
-            continue;
-        }
-        let (n0, n1) = (k as f64, (n - k) as f64);
-        let d = below / n0 - (total - below) / n1;
-        let v = n0 * n1 * d * d;
-        if v > best {
-            (best, at) = (v, 0.5 * (sorted[k - 1] + sorted[k]));
-        }
-    }
-    at
-}
+use crate::seeds::{blob_seeds, dark_seeds};
 
 /// The pixel mapping of `frame` (read from `path`): `--mapping` (mm per
 /// pixel along columns and rows, the probe origin's pixel), else the
@@ -209,9 +64,46 @@ pub(crate) struct ExtractArgs {
     /// whose brightness changes with depth.
     #[arg(long)]
     flatten: bool,
+    /// The first pass alone: no second look, on the rays that found no
+    /// edge, where the other rays put the boundary
+    /// (`ExtractOptions::weak_edge_db`).
+    #[arg(long)]
+    no_weak_edges: bool,
     /// JSON instead of a table.
     #[arg(long)]
     json: bool,
+}
+
+/// The dark regions [`run`] tries a seed in when no `--at` is given
+/// (then the darkest blobs, [`blob_seeds`]).
+const SEED_CANDIDATES: usize = 4;
+
+/// Whole rays from `seed`, again from the contour's centroid (the seed may
+/// sit off centre), then tracked from that contour: the band around it
+/// keeps the rays off speckle edges far inside. The points found and the
+/// rays' last origin.
+fn contour_from(
+    gray: &GrayImage<'_>,
+    mapping: &PixelMapping,
+    seed: &Point2<f64>,
+    opts: &ExtractOptions,
+    points: &mut [Point2<f64>],
+) -> Result<(usize, Point2<f64>), sonoservo_features::FeatureError> {
+    let mut n = extract_contour(gray, mapping, seed, opts, points)?;
+    let mut centre = *seed;
+    if n >= 3 {
+        let c = points[..n]
+            .iter()
+            .fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords)
+            / n as f64;
+        centre = Point2::from(c);
+        n = extract_contour(gray, mapping, &centre, opts, points)?;
+    }
+    if n >= 3 {
+        let previous = points[..n].to_vec();
+        n = sonoservo_features::image::track_contour(gray, mapping, &previous, opts, points)?;
+    }
+    Ok((n, centre))
 }
 
 /// Extracts the contour and writes the overlay.
@@ -223,10 +115,18 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
         rays,
         overlay,
         flatten,
+        no_weak_edges,
         json,
     } = args;
     let at_px = at.map(|v| Point2::new(v[0], v[1]));
-    let mut opts = ExtractOptions::default();
+    // One frame looked at, not a loop: the weak-edge pass finds the rays a
+    // faint arc loses (on the SIMUS frames, docs/simus.md), and adds none
+    // where the first pass found its edges.
+    let mut opts = if no_weak_edges {
+        ExtractOptions::default()
+    } else {
+        ExtractOptions::weak_edges()
+    };
     if let Some(n) = rays {
         opts.rays = usize::from(n);
     }
@@ -243,36 +143,32 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
     } else {
         None
     };
-    let centre = match at_px {
-        Some(p) => mapping.to_metric(&p),
-        None => darkest_point(&frame, &mapping),
-    };
     let gray = GrayImage::new(frame.width, frame.height, &frame.data).map_err(|e| e.to_string())?;
-    // Whole rays from the seed, again from the contour's centroid (the
-    // seed may sit off centre), then tracked from that contour: the band
-    // around it keeps the rays off speckle edges far inside.
     let err = |e: sonoservo_features::FeatureError| format!("{}: {e}", image.display());
+    // From the click, or from each of the largest dark regions' deepest
+    // points, keeping the contour with the most rays (the first of
+    // equals): a band of background darkened by the gain can be the
+    // largest region (convex SIMUS frames, docs/simus.md).
+    let seeds = match at_px {
+        Some(p) => vec![mapping.to_metric(&p)],
+        None => {
+            let mut seeds = dark_seeds(&frame, &mapping, SEED_CANDIDATES);
+            seeds.extend(blob_seeds(&frame, &mapping));
+            seeds
+        }
+    };
     let mut points = vec![Point2::origin(); opts.rays];
-    let mut n = extract_contour(&gray, &mapping, &centre, &opts, &mut points).map_err(err)?;
-    let mut centre = centre;
-    if n >= 3 {
-        let c = points[..n]
-            .iter()
-            .fold(nalgebra::Vector2::zeros(), |s, p| s + p.coords)
-            / n as f64;
-        centre = Point2::from(c);
-        n = extract_contour(&gray, &mapping, &centre, &opts, &mut points).map_err(err)?;
-    }
-    if n >= 3 {
-        let previous = points[..n].to_vec();
-        n = sonoservo_features::image::track_contour(
-            &gray,
-            &mapping,
-            &previous,
-            &opts,
-            &mut points,
-        )
-        .map_err(err)?;
+    let (mut n, mut centre) = (0, seeds[0]);
+    let mut trial = vec![Point2::origin(); opts.rays];
+    for seed in &seeds {
+        let (m, c) = contour_from(&gray, &mapping, seed, &opts, &mut trial).map_err(err)?;
+        if m > n || seed == &seeds[0] {
+            (n, centre) = (m, c);
+            points.copy_from_slice(&trial);
+        }
+        if n == opts.rays {
+            break;
+        }
     }
     points.truncate(n);
     let fit = gradient_one_fit_ordered(&points, &Default::default());
@@ -363,77 +259,4 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
         ));
     }
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// On speckle-like noise, a large dark ellipse and a small darker
-    /// blob: the seed is deep inside the ellipse, not in the blob and not
-    /// at the ellipse's edge.
-    #[test]
-    fn the_seed_is_deep_in_the_largest_dark_region() {
-        let (w, h) = (400, 300);
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut noise = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 58) as i32 - 32
-        };
-        let mut data = vec![0u8; w * h];
-        for r in 0..h {
-            for c in 0..w {
-                let (x, y) = (c as f64 - 150.0, r as f64 - 160.0);
-                let ellipse = (x / 90.0).powi(2) + (y / 60.0).powi(2) < 1.0;
-                let blob = (c as f64 - 330.0).hypot(r as f64 - 60.0) < 12.0;
-                let level = if blob {
-                    30
-                } else if ellipse {
-                    90
-                } else {
-                    170
-                };
-                data[r * w + c] = (level + noise()).clamp(1, 255) as u8;
-            }
-        }
-        let frame = GrayFrame {
-            width: w,
-            height: h,
-            data,
-        };
-        let map = PixelMapping::new(1e-4, -1e-4, 0.0, 0.0).unwrap();
-        let p = map.to_pixel(&darkest_point(&frame, &map));
-        let (x, y) = (p.x - 150.0, p.y - 160.0);
-        let depth = 1.0 - ((x / 90.0).powi(2) + (y / 60.0).powi(2)).sqrt();
-        assert!(
-            depth > 0.6,
-            "seed at ({:.0}, {:.0}), depth {depth:.2}",
-            p.x,
-            p.y
-        );
-    }
-
-    /// Otsu's threshold splits two clusters whatever their sizes: a
-    /// minority of 5 % (a small target) as well as an even split.
-    #[test]
-    fn otsu_splits_a_small_cluster_from_a_large_one() {
-        for dark in [5usize, 50] {
-            let mut v: Vec<f64> = (0..100)
-                .map(|k| {
-                    let wobble = (k as f64 * 0.7).sin();
-                    if k < dark {
-                        60.0 + wobble
-                    } else {
-                        120.0 + 3.0 * wobble
-                    }
-                })
-                .collect();
-            v.sort_by(f64::total_cmp);
-            let t = otsu(&v);
-            assert!(t > 62.0 && t < 116.0, "{dark} %: threshold {t}");
-            assert_eq!(v.iter().filter(|x| **x < t).count(), dark);
-        }
-    }
 }

@@ -34,6 +34,7 @@ mod progress;
 mod register;
 mod render;
 mod run;
+mod seeds;
 mod sweep;
 mod sweep_views;
 mod views;

@@ -163,7 +163,7 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
             Ok(match (last_centre, a.seed) {
                 (Some(c), _) => c,
                 (None, Some(px)) => mapping.to_metric(&Point2::new(px[0], px[1])),
-                (None, None) => crate::extract::darkest_point(frame, mapping),
+                (None, None) => crate::seeds::darkest_point(frame, mapping),
             })
         };
         // A sweep's frames are millimetres apart, beyond a tracking band:
@@ -174,7 +174,7 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
             Ok(p) => p.to_vec(),
             Err(_) if last_centre.is_some() => tracker
                 .find(&image, mapping, || {
-                    Ok::<_, sonoservo_features::FeatureError>(crate::extract::darkest_point(
+                    Ok::<_, sonoservo_features::FeatureError>(crate::seeds::darkest_point(
                         frame, mapping,
                     ))
                 })

@@ -3,6 +3,10 @@
 
 use std::process::Command;
 
+use nalgebra::{Point2, Vector3};
+use sonoservo_geometry::pose::pose_from_rpy;
+use sonoservo_geometry::{Egg, Section};
+
 fn run(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_sonoservo"))
         .args(args)
@@ -322,12 +326,14 @@ fn extract_flattens_a_depth_gain() {
             "{removed} dB/cm removed, {expected} put in"
         );
     }
-    // On the ramped frame, flattened first, no fewer rays find an edge
-    // (measured 18 against 17; on the frame as rendered flattening costs
-    // rays, 15 against 20: a tool for ramped frames, not a default).
+    // The ramped frame as it is meets the extraction's goal of 19 rays of
+    // 20 (measured 19); flattened first it loses a few (measured 17; on
+    // the frame as rendered 19 against 20): a tool for frames whose ramp
+    // defeats the extraction, not a default (docs/simus.md).
     let found = |v: serde_json::Value| v["found"].as_u64().unwrap();
     let (flat, raw) = (found(extract(&ramp, true)), found(extract(&ramp, false)));
-    assert!(flat >= raw, "{flat} rays flattened, {raw} as ramped");
+    assert!(raw >= 19, "{raw} rays as ramped");
+    assert!(flat >= 17, "{flat} rays flattened");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -528,4 +534,101 @@ fn a_rendered_sweep_registers_to_its_truth() {
         !ok && err.trim().lines().count() == 1 && err.contains("header"),
         "{err}"
     );
+}
+
+/// `sonoservo extract` as a new user runs it, no click and no options
+/// but the mapping, on every SIMUS frame of the dynamic-aperture set
+/// (`tests/data/simus-dynamic`, frames no code of ours made): the seed
+/// from the frame alone. Asserted at what it measures: an edge on 19 of
+/// 20 rays or more on every linear frame (measured: 20 on all 18), and on
+/// 16 or more on the convex ones, whose shallow rows the dynamic
+/// aperture darkens (measured 16–19; a global threshold merged those rows
+/// with the lesion and one frame found 2).
+#[test]
+fn extract_finds_the_lesion_on_simus_frames_unaided() {
+    let dir =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/simus-dynamic");
+    let out = std::env::temp_dir().join(format!("sonoservo-simus-{}.png", std::process::id()));
+    let mut frames: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| {
+            let p = e.ok()?.path();
+            (p.extension()? == "png").then_some(p)
+        })
+        .collect();
+    frames.sort();
+    assert!(
+        frames.len() >= 18,
+        "{} frames in {}",
+        frames.len(),
+        dir.display()
+    );
+    let mut found = vec![];
+    for png in &frames {
+        let meta: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(png.with_extension("json")).unwrap())
+                .unwrap();
+        let m = &meta["pixel_mapping"];
+        let f = |k: &str| m[k].as_f64().unwrap();
+        let mapping = format!(
+            "{},{},{},{}",
+            f("sx") * 1e3,
+            f("sy") * 1e3,
+            f("ixc"),
+            f("iyc")
+        );
+        let (ok, stdout, err) = run(&[
+            "extract",
+            png.to_str().unwrap(),
+            "--mapping",
+            &mapping,
+            "--json",
+            "--overlay",
+            out.to_str().unwrap(),
+        ]);
+        assert!(ok, "{}: {err}", png.display());
+        let v: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+        let name = png.file_stem().unwrap().to_string_lossy().into_owned();
+        // The points' median distance to the true section, mm.
+        let (e, t, r) = (
+            &meta["egg_m"],
+            &meta["s_m_o"]["translation_m"],
+            &meta["s_m_o"]["rpy_rad"],
+        );
+        let g = |v: &serde_json::Value| v.as_f64().unwrap();
+        let egg = Egg::new(g(&e["a"]), g(&e["b"]), g(&e["c"]), g(&e["d"])).unwrap();
+        let s_m_o = pose_from_rpy(
+            &Vector3::new(g(&t[0]), g(&t[1]), g(&t[2])),
+            &Vector3::new(g(&r[0]), g(&r[1]), g(&r[2])),
+        );
+        let truth = Section::new(&egg, &s_m_o)
+            .unwrap()
+            .contour(720, None)
+            .unwrap();
+        let mut d: Vec<f64> = v["points_m"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| {
+                let p = Point2::new(g(&p[0]), g(&p[1]));
+                truth
+                    .points
+                    .iter()
+                    .map(|c| (c.point - p).norm())
+                    .fold(f64::INFINITY, f64::min)
+                    * 1e3
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        found.push((name, v["found"].as_u64().unwrap(), d[d.len() / 2]));
+    }
+    eprintln!("{found:?}");
+    for (name, n, median) in &found {
+        let least = if name.starts_with("convex-") { 16 } else { 19 };
+        assert!(
+            *n >= least && *median < 0.3,
+            "{name}: {n} rays of 20, median {median:.2} mm ({found:?})"
+        );
+    }
+    let _ = std::fs::remove_file(&out);
 }

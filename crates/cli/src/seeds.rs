@@ -1,0 +1,354 @@
+//! Where `sonoservo extract` and `sonoservo register` start the rays
+//! when no pixel is given: points deep inside the frame's dark targets.
+
+use nalgebra::Point2;
+use sonoservo_geometry::PixelMapping;
+use sonoservo_sim::image_io::GrayFrame;
+
+/// A point deep inside the frame's hypoechoic target: the frame's 2 mm
+/// squares' means on a grid of 4-pixel steps (integral images), the dark
+/// ones (below Otsu's threshold of their histogram: a target of any size;
+/// half-way between the 10th and 90th percentiles put the threshold in the
+/// background's own spread when the target covered less than a tenth of
+/// the frame), their
+/// largest 4-connected region, and its cell farthest from the region's
+/// border. The darkest square alone is a random point of a uniformly dark
+/// target, often next to its edge, where the rays miss the far side.
+/// Squares holding black (0) pixels are skipped: outside a convex probe's
+/// sector, not tissue.
+pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
+    let mut seeds = dark_seeds(frame, map, 1);
+    seeds.swap_remove(0)
+}
+
+/// [`darkest_point`] of each of the `k` largest dark regions, largest
+/// first (at least one point: the frame's centre when no square is
+/// dark). A frame whose brightness changes with depth can make a band of
+/// background the largest region; the caller tries each.
+pub(crate) fn dark_seeds(frame: &GrayFrame, map: &PixelMapping, k: usize) -> Vec<Point2<f64>> {
+    let (w, h) = (frame.width, frame.height);
+    let (integral, zeros) = integrals(frame);
+    let boxed = |t: &[u64], r0: usize, r1: usize, c0: usize, c1: usize| {
+        t[r1 * (w + 1) + c1] + t[r0 * (w + 1) + c0] - t[r0 * (w + 1) + c1] - t[r1 * (w + 1) + c0]
+    };
+    let o = map.to_pixel(&Point2::origin());
+    let one_mm = map.to_pixel(&Point2::new(1e-3, 1e-3)) - o;
+    let (hx, hy) = (
+        (one_mm.x.abs().round() as usize).clamp(1, w / 2),
+        (one_mm.y.abs().round() as usize).clamp(1, h / 2),
+    );
+    // The grid of squares: their means (NaN where a square holds black).
+    let (rows, cols): (Vec<usize>, Vec<usize>) = (
+        (hy..h - hy).step_by(4).collect(),
+        (hx..w - hx).step_by(4).collect(),
+    );
+    let (gh, gw) = (rows.len(), cols.len());
+    let centre = map.to_metric(&Point2::new((w / 2) as f64, (h / 2) as f64));
+    if gh == 0 || gw == 0 {
+        return vec![centre];
+    }
+    let mut mean = vec![f64::NAN; gh * gw];
+    for (i, &r) in rows.iter().enumerate() {
+        for (j, &c) in cols.iter().enumerate() {
+            let (r0, r1, c0, c1) = (r - hy, r + hy, c - hx, c + hx);
+            if boxed(&zeros, r0, r1, c0, c1) == 0 {
+                let s = boxed(&integral, r0, r1, c0, c1);
+                mean[i * gw + j] = s as f64 / ((r1 - r0) * (c1 - c0)) as f64;
+            }
+        }
+    }
+    let mut sorted: Vec<f64> = mean.iter().copied().filter(|v| !v.is_nan()).collect();
+    if sorted.is_empty() {
+        return vec![centre];
+    }
+    sorted.sort_by(f64::total_cmp);
+    let threshold = otsu(&sorted);
+    let dark: Vec<bool> = mean.iter().map(|v| *v < threshold).collect();
+    // The 4-connected dark regions and their sizes.
+    let mut label = vec![0u32; gh * gw];
+    let mut sizes = vec![0usize];
+    let mut stack = Vec::new();
+    for start in 0..gh * gw {
+        if !dark[start] || label[start] != 0 {
+            continue;
+        }
+        let next = sizes.len() as u32;
+        label[start] = next;
+        stack.push(start);
+        let mut size = 0;
+        while let Some(k) = stack.pop() {
+            size += 1;
+            let (i, j) = (k / gw, k % gw);
+            let neighbours = [
+                (i > 0).then(|| k - gw),
+                (i + 1 < gh).then(|| k + gw),
+                (j > 0).then(|| k - 1),
+                (j + 1 < gw).then(|| k + 1),
+            ];
+            for n in neighbours.into_iter().flatten() {
+                if dark[n] && label[n] == 0 {
+                    label[n] = next;
+                    stack.push(n);
+                }
+            }
+        }
+        sizes.push(size);
+    }
+    // The largest first (ties: the first found).
+    let mut order: Vec<u32> = (1..sizes.len() as u32).collect();
+    order.sort_by_key(|l| std::cmp::Reverse(sizes[*l as usize]));
+    if order.is_empty() {
+        return vec![centre];
+    }
+    let mut dist = vec![0u32; gh * gw];
+    order
+        .iter()
+        .take(k.max(1))
+        .map(|&best| {
+            let k = deepest_cell(&label, best, gh, gw, &mut dist);
+            map.to_metric(&Point2::new(cols[k % gw] as f64, rows[k / gw] as f64))
+        })
+        .collect()
+}
+
+/// The cell of region `best` farthest from its border: city-block
+/// distance by two chamfer passes (the grid's edge counts as border).
+fn deepest_cell(label: &[u32], best: u32, gh: usize, gw: usize, dist: &mut [u32]) -> usize {
+    for (d, l) in dist.iter_mut().zip(label) {
+        *d = if *l == best { u32::MAX / 2 } else { 0 };
+    }
+    for i in 0..gh {
+        for j in 0..gw {
+            let k = i * gw + j;
+            if dist[k] == 0 {
+                continue;
+            }
+            let up = if i > 0 { dist[k - gw] } else { 0 };
+            let left = if j > 0 { dist[k - 1] } else { 0 };
+            dist[k] = dist[k].min(up.min(left) + 1);
+        }
+    }
+    for i in (0..gh).rev() {
+        for j in (0..gw).rev() {
+            let k = i * gw + j;
+            let down = if i + 1 < gh { dist[k + gw] } else { 0 };
+            let right = if j + 1 < gw { dist[k + 1] } else { 0 };
+            dist[k] = dist[k].min(down.min(right) + 1);
+        }
+    }
+    (0..gh * gw).max_by_key(|k| dist[*k]).unwrap_or(0)
+}
+
+/// Otsu's threshold of sorted values: the split that maximises the
+/// between-class variance, `n₀·n₁·(μ₀ − μ₁)²`, over every split point.
+fn otsu(sorted: &[f64]) -> f64 {
+    let n = sorted.len();
+    let total: f64 = sorted.iter().sum();
+    let (mut best, mut at, mut below) = (f64::NEG_INFINITY, sorted[0], 0.0);
+    for k in 1..n {
+        below += sorted[k - 1];
+        // Equal values stay on one side.
+        if sorted[k] == sorted[k - 1] {
+            continue;
+        }
+        let (n0, n1) = (k as f64, (n - k) as f64);
+        let d = below / n0 - (total - below) / n1;
+        let v = n0 * n1 * d * d;
+        if v > best {
+            (best, at) = (v, 0.5 * (sorted[k - 1] + sorted[k]));
+        }
+    }
+    at
+}
+
+/// The centres of the frame's darkest blobs against their surround, one
+/// per scale: boxes of half-size 2.5, 5 and 10 mm, each scored by the
+/// mean of the ring out to twice its size minus its own mean (grey
+/// levels), on a grid of 4-pixel steps, boxes holding black (0) pixels
+/// left out. A gain that changes with depth shifts a box and its ring
+/// alike, so a lesion stands out where a global threshold merges it with
+/// a band of dark rows (the shallow rows of a dynamic aperture's convex
+/// frames, `docs/simus.md`). Largest scale first.
+pub(crate) fn blob_seeds(frame: &GrayFrame, map: &PixelMapping) -> Vec<Point2<f64>> {
+    let (w, h) = (frame.width, frame.height);
+    let (integral, zeros) = integrals(frame);
+    let boxed = |t: &[u64], r0: usize, r1: usize, c0: usize, c1: usize| {
+        t[r1 * (w + 1) + c1] + t[r0 * (w + 1) + c0] - t[r0 * (w + 1) + c1] - t[r1 * (w + 1) + c0]
+    };
+    let o = map.to_pixel(&Point2::origin());
+    let one_mm = map.to_pixel(&Point2::new(1e-3, 1e-3)) - o;
+    let mut out = Vec::new();
+    for mm in [10.0, 5.0, 2.5] {
+        let (hx, hy) = (
+            (one_mm.x.abs() * mm).round().max(1.0) as usize,
+            (one_mm.y.abs() * mm).round().max(1.0) as usize,
+        );
+        // The ring's outer box must fit in the frame.
+        if 4 * hx + 1 > w || 4 * hy + 1 > h {
+            continue;
+        }
+        let mut best: Option<(f64, usize, usize)> = None;
+        for r in (2 * hy..h - 2 * hy).step_by(4) {
+            for c in (2 * hx..w - 2 * hx).step_by(4) {
+                let (i0, i1, j0, j1) = (r - hy, r + hy, c - hx, c + hx);
+                let (o0, o1, p0, p1) = (r - 2 * hy, r + 2 * hy, c - 2 * hx, c + 2 * hx);
+                if boxed(&zeros, o0, o1, p0, p1) > 0 {
+                    continue;
+                }
+                let (inner, outer) = (
+                    boxed(&integral, i0, i1, j0, j1) as f64,
+                    boxed(&integral, o0, o1, p0, p1) as f64,
+                );
+                let (n_in, n_out) = (
+                    ((i1 - i0) * (j1 - j0)) as f64,
+                    ((o1 - o0) * (p1 - p0)) as f64,
+                );
+                let score = (outer - inner) / (n_out - n_in) - inner / n_in;
+                if best.is_none_or(|(b, _, _)| score > b) {
+                    best = Some((score, r, c));
+                }
+            }
+        }
+        if let Some((_, r, c)) = best {
+            out.push(map.to_metric(&Point2::new(c as f64, r as f64)));
+        }
+    }
+    out
+}
+
+/// Summed-area tables of the grey levels and of the black (0) pixels,
+/// `(w + 1) × (h + 1)`.
+fn integrals(frame: &GrayFrame) -> (Vec<u64>, Vec<u64>) {
+    let (w, h) = (frame.width, frame.height);
+    let mut integral = vec![0u64; (w + 1) * (h + 1)];
+    let mut zeros = vec![0u64; (w + 1) * (h + 1)];
+    for r in 0..h {
+        let (mut row, mut zrow) = (0u64, 0u64);
+        for c in 0..w {
+            row += frame.data[r * w + c] as u64;
+            zrow += u64::from(frame.data[r * w + c] == 0);
+            integral[(r + 1) * (w + 1) + c + 1] = integral[r * (w + 1) + c + 1] + row;
+            zeros[(r + 1) * (w + 1) + c + 1] = zeros[r * (w + 1) + c + 1] + zrow;
+        }
+    }
+    (integral, zeros)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On speckle-like noise, a large dark ellipse and a small darker
+    /// blob: the seed is deep inside the ellipse, not in the blob and not
+    /// at the ellipse's edge.
+    #[test]
+    fn the_seed_is_deep_in_the_largest_dark_region() {
+        let (w, h) = (400, 300);
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut noise = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 58) as i32 - 32
+        };
+        let mut data = vec![0u8; w * h];
+        for r in 0..h {
+            for c in 0..w {
+                let (x, y) = (c as f64 - 150.0, r as f64 - 160.0);
+                let ellipse = (x / 90.0).powi(2) + (y / 60.0).powi(2) < 1.0;
+                let blob = (c as f64 - 330.0).hypot(r as f64 - 60.0) < 12.0;
+                let level = if blob {
+                    30
+                } else if ellipse {
+                    90
+                } else {
+                    170
+                };
+                data[r * w + c] = (level + noise()).clamp(1, 255) as u8;
+            }
+        }
+        let frame = GrayFrame {
+            width: w,
+            height: h,
+            data,
+        };
+        let map = PixelMapping::new(1e-4, -1e-4, 0.0, 0.0).unwrap();
+        let p = map.to_pixel(&darkest_point(&frame, &map));
+        let (x, y) = (p.x - 150.0, p.y - 160.0);
+        let depth = 1.0 - ((x / 90.0).powi(2) + (y / 60.0).powi(2)).sqrt();
+        assert!(
+            depth > 0.6,
+            "seed at ({:.0}, {:.0}), depth {depth:.2}",
+            p.x,
+            p.y
+        );
+    }
+
+    /// Under a gain rising with depth by 60 grey levels over the frame
+    /// (most of the lesion's contrast of 70), every blob seed lies inside
+    /// a dark ellipse that reaches up into the dark shallow rows: a box
+    /// and its ring see the gain alike.
+    #[test]
+    fn blob_seeds_lie_in_a_lesion_under_a_depth_gain() {
+        let (w, h) = (400, 400);
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut noise = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 58) as i32 - 32
+        };
+        let inside =
+            |c: f64, r: f64| ((c - 200.0) / 110.0).powi(2) + ((r - 140.0) / 100.0).powi(2) < 1.0;
+        let mut data = vec![0u8; w * h];
+        for r in 0..h {
+            for c in 0..w {
+                // 60 grey levels darker at the top than at the bottom.
+                let gain = -60.0 * (1.0 - r as f64 / h as f64);
+                let tissue = if inside(c as f64, r as f64) {
+                    100.0
+                } else {
+                    170.0
+                };
+                data[r * w + c] = ((tissue + gain) as i32 + noise()).clamp(1, 255) as u8;
+            }
+        }
+        let frame = GrayFrame {
+            width: w,
+            height: h,
+            data,
+        };
+        let map = PixelMapping::new(2e-4, -2e-4, 0.0, 0.0).unwrap();
+        let deep = |p: &Point2<f64>| {
+            let q = map.to_pixel(p);
+            1.0 - (((q.x - 200.0) / 110.0).powi(2) + ((q.y - 140.0) / 100.0).powi(2)).sqrt()
+        };
+        let depths: Vec<f64> = blob_seeds(&frame, &map).iter().map(deep).collect();
+        assert!(
+            depths.len() == 3 && depths.iter().all(|d| *d > 0.0),
+            "blob seeds' depths in the ellipse (1 its centre, 0 its edge): {depths:?}"
+        );
+    }
+
+    /// Otsu's threshold splits two clusters whatever their sizes: a
+    /// minority of 5 % (a small target) as well as an even split.
+    #[test]
+    fn otsu_splits_a_small_cluster_from_a_large_one() {
+        for dark in [5usize, 50] {
+            let mut v: Vec<f64> = (0..100)
+                .map(|k| {
+                    let wobble = (k as f64 * 0.7).sin();
+                    if k < dark {
+                        60.0 + wobble
+                    } else {
+                        120.0 + 3.0 * wobble
+                    }
+                })
+                .collect();
+            v.sort_by(f64::total_cmp);
+            let t = otsu(&v);
+            assert!(t > 62.0 && t < 116.0, "{dark} %: threshold {t}");
+            assert_eq!(v.iter().filter(|x| **x < t).count(), dark);
+        }
+    }
+}
