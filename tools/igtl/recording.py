@@ -76,13 +76,30 @@ def check(what, ok):
 
 check("10 frames paired", len(from_igtl["frames"]) == len(rows) == 10)
 check(f"the image without a pose reported ({warning.strip()})", warning.strip().endswith("left out: 1"))
-for p in "abcd":
-    a, b = from_csv["egg"][p], from_igtl["egg"][p]
-    check(f"egg {p}: {b:.6e} m against {a:.6e} m", abs(a - b) <= 1e-4 * abs(a))
-for i in range(3):
-    a, b = from_csv["b_m_o"]["translation"][i], from_igtl["b_m_o"]["translation"][i]
+# A surface has four descriptions (docs/registration.md, "The egg's
+# symmetry"): the recording's is compared as the one of them whose
+# rotation is closest to the CSV's.
+def described(r):
+    e, t = r["egg"], r["b_m_o"]
+    return [e[p] for p in "abcd"], np.array(t["translation"]), rotation(*t["rpy"])
+
+
+def rpy(m):
+    return np.arctan2(m[2, 1], m[2, 2]), np.arcsin(-m[2, 0]), np.arctan2(m[1, 0], m[0, 0])
+
+
+(ea, ta, ra), (eb, tb, rb) = described(from_csv), described(from_igtl)
+options = []
+for angle, swap in [(0.0, False), (np.pi, False), (np.pi / 2, True), (-np.pi / 2, True)]:
+    egg = [eb[0], eb[2], eb[1], eb[3]] if swap else eb
+    turned = rb @ rotation(angle, 0.0, 0.0)
+    options.append((np.arccos(np.clip((np.trace(turned.T @ ra) - 1) / 2, -1, 1)), egg, turned))
+_, eb, rb = min(options, key=lambda o: o[0])
+for k, p in enumerate("abcd"):
+    check(f"egg {p}: {eb[k]:.6e} m against {ea[k]:.6e} m", abs(ea[k] - eb[k]) <= 1e-4 * abs(ea[k]))
+for i, (a, b) in enumerate(zip(ta, tb)):
     check(f"bMo t{i}: {b:.6e} m against {a:.6e} m", abs(a - b) <= 1e-6)
-    a, b = from_csv["b_m_o"]["rpy"][i], from_igtl["b_m_o"]["rpy"][i]
+for i, (a, b) in enumerate(zip(rpy(ra), rpy(rb))):
     check(f"bMo rpy{i}: {b:.6e} rad against {a:.6e} rad", abs(a - b) <= 1e-5)
 if failures:
     sys.exit(f"recording: {len(failures)} checks failed")

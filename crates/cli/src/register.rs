@@ -48,8 +48,10 @@ pub(crate) struct RegisterArgs {
     /// deepest point of the largest dark region).
     #[arg(long, value_parser = list::<2>, value_name = "COL,ROW")]
     seed: Option<[f64; 2]>,
-    /// Rays per frame.
-    #[arg(long, default_value_t = 20, value_parser = clap::value_parser!(u16).range(10..=360))]
+    /// Rays per frame. Default 40: a registration is offline, and over four
+    /// speckle realisations of 40 random sweeps 40 rays met every goal in
+    /// 56 of 160 against 36 with 20 (and 53 with 60; docs/registration.md).
+    #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u16).range(10..=360))]
     rays: u16,
     /// JSON instead of a table.
     #[arg(long)]

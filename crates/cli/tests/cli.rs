@@ -493,31 +493,43 @@ fn a_rendered_sweep_registers_to_its_truth() {
     let (ok, out, err) = run(&["register", "--igtl", recording.to_str().unwrap(), "--json"]);
     assert!(ok, "{err}");
     let wired: serde_json::Value = serde_json::from_str(&out).unwrap();
-    for k in ["a", "b", "c", "d"] {
-        let (g, w) = (
-            got["egg"][k].as_f64().unwrap(),
-            wired["egg"][k].as_f64().unwrap(),
-        );
+    // Registration returns one of the egg's four descriptions of a surface
+    // (docs/registration.md): compared over them, as the library's tests do.
+    let (g, w) = (described(&got), described(&wired));
+    let (we, wp) = closest(&w, &g.1);
+    for k in 0..4 {
         assert!(
-            (g - w).abs() <= 1e-4 * g,
-            "{k}: {w} from the recording, {g} from the files"
+            (g.0[k] - we[k]).abs() <= 1e-4 * g.0[k],
+            "egg {k}: {:?} from the recording, {:?} from the files",
+            we,
+            g.0
         );
     }
+    assert!((wp.inverse() * g.1).translation.vector.norm() < 1e-6);
+    assert!((wp.inverse() * g.1).rotation.angle() < 1e-5);
     let truth: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
-    for k in ["a", "b", "c", "d"] {
-        let (g, t) = (
-            got["egg"][k].as_f64().unwrap(),
-            truth["egg"][k].as_f64().unwrap(),
+    let t = described(&truth);
+    let (ge, gp) = closest(&g, &t.1);
+    for k in 0..4 {
+        assert!(
+            (ge[k] - t.0[k]).abs() / t.0[k] < 0.05,
+            "egg {k}: {ge:?} against {:?}",
+            t.0
         );
-        assert!((g - t).abs() / t < 0.05, "{k}: {g} against {t}");
     }
-    for i in 0..3 {
-        let g = got["b_m_o"]["translation"][i].as_f64().unwrap();
-        let t = truth["b_m_o"]["translation"][i].as_f64().unwrap();
-        assert!((g - t).abs() < 5e-4, "t{i}: {g} against {t}");
-        let g = got["b_m_o"]["rpy"][i].as_f64().unwrap();
-        let t = truth["b_m_o"]["rpy"][i].as_f64().unwrap();
+    let (gt, tt) = (gp.translation.vector, t.1.translation.vector);
+    let (gr, tr) = (gp.rotation.euler_angles(), t.1.rotation.euler_angles());
+    for (i, (g, t)) in [(gr.0, tr.0), (gr.1, tr.1), (gr.2, tr.2)]
+        .into_iter()
+        .enumerate()
+    {
+        assert!(
+            (gt[i] - tt[i]).abs() < 5e-4,
+            "t{i}: {} against {}",
+            gt[i],
+            tt[i]
+        );
         assert!(
             (g - t).abs() < 2.5f64.to_radians(),
             "rpy{i}: {g} against {t}"
@@ -631,4 +643,47 @@ fn extract_finds_the_lesion_on_simus_frames_unaided() {
         );
     }
     let _ = std::fs::remove_file(&out);
+}
+
+/// A registration's (or truth's) JSON egg `[a, b, c, d]` and `bMo`.
+fn described(v: &serde_json::Value) -> ([f64; 4], nalgebra::Isometry3<f64>) {
+    let f = |x: &serde_json::Value| x.as_f64().unwrap();
+    let (e, t, r) = (&v["egg"], &v["b_m_o"]["translation"], &v["b_m_o"]["rpy"]);
+    (
+        [f(&e["a"]), f(&e["b"]), f(&e["c"]), f(&e["d"])],
+        pose_from_rpy(
+            &Vector3::new(f(&t[0]), f(&t[1]), f(&t[2])),
+            &Vector3::new(f(&r[0]), f(&r[1]), f(&r[2])),
+        ),
+    )
+}
+
+/// Of the four descriptions of `d`'s surface (`(b, c)` and `R`,
+/// `R·Rx(π)`; `(c, b)` and `R·Rx(±π/2)`), the one whose `bMo` turns least
+/// from `to`.
+fn closest(
+    d: &([f64; 4], nalgebra::Isometry3<f64>),
+    to: &nalgebra::Isometry3<f64>,
+) -> ([f64; 4], nalgebra::Isometry3<f64>) {
+    let ([a, b, c, e], m) = *d;
+    let half = std::f64::consts::FRAC_PI_2;
+    [
+        (0.0, false),
+        (2.0 * half, false),
+        (half, true),
+        (-half, true),
+    ]
+    .into_iter()
+    .map(|(angle, swap)| {
+        let egg = if swap { [a, c, b, e] } else { [a, b, c, e] };
+        (
+            egg,
+            m * nalgebra::UnitQuaternion::from_euler_angles(angle, 0.0, 0.0),
+        )
+    })
+    .min_by(|x, y| {
+        let turn = |p: &nalgebra::Isometry3<f64>| (p.inverse() * to).rotation.angle();
+        turn(&x.1).total_cmp(&turn(&y.1))
+    })
+    .unwrap()
 }

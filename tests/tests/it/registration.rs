@@ -308,7 +308,12 @@ pub(crate) fn bmode_views(
     })
     .unwrap();
     let mut frame = synth.frame();
-    let mut tracker = ContourTracker::new(ExtractOptions::default()).unwrap();
+    // 40 rays, as `sonoservo register` extracts them.
+    let mut tracker = ContourTracker::new(ExtractOptions {
+        rays: 40,
+        ..ExtractOptions::default()
+    })
+    .unwrap();
     let b_m_s0 = b_m_o * s_m_o.inverse();
     let mut views = Vec::new();
     for k in 0..10 {
@@ -387,9 +392,9 @@ fn bmode_sweeps_register_random_eggs() {
 /// sweep through its desired view, then task 2 on B-mode frames with that
 /// model (its egg, the desired features it gives at the desired probe
 /// pose, its `bMo` as the on-line estimator's start). The goal is the
-/// paper's 0.05 cm and 0.5° from the true desired view; it ends at 0.037
-/// cm and 0.78° (with the true model, 0.027 cm and 0.50°), so this guards
-/// 0.05 cm and 1° and `docs/registration.md` says the goal is not met.
+/// paper's 0.05 cm and 0.5° from the true desired view; it ends at 0.029
+/// cm and 0.43° on this phantom, 0.037 cm and 0.78° on another speckle
+/// realisation (`docs/registration.md`), so this guards 0.05 cm and 1°.
 /// (About 20 s: in the long studies.)
 #[test]
 #[ignore]
