@@ -27,12 +27,8 @@ pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64
 /// background the largest region; the caller tries each.
 pub(crate) fn dark_seeds(frame: &GrayFrame, map: &PixelMapping, k: usize) -> Vec<Point2<f64>> {
     let (w, h) = (frame.width, frame.height);
-    let (integral, zeros) = integrals(frame);
-    let boxed = |t: &[u64], r0: usize, r1: usize, c0: usize, c1: usize| {
-        t[r1 * (w + 1) + c1] + t[r0 * (w + 1) + c0] - t[r0 * (w + 1) + c1] - t[r1 * (w + 1) + c0]
-    };
-    let o = map.to_pixel(&Point2::origin());
-    let one_mm = map.to_pixel(&Point2::new(1e-3, 1e-3)) - o;
+    let sums = Sums::of(frame);
+    let one_mm = pixels_per_mm(map);
     let (hx, hy) = (
         (one_mm.x.abs().round() as usize).clamp(1, w / 2),
         (one_mm.y.abs().round() as usize).clamp(1, h / 2),
@@ -51,8 +47,8 @@ pub(crate) fn dark_seeds(frame: &GrayFrame, map: &PixelMapping, k: usize) -> Vec
     for (i, &r) in rows.iter().enumerate() {
         for (j, &c) in cols.iter().enumerate() {
             let (r0, r1, c0, c1) = (r - hy, r + hy, c - hx, c + hx);
-            if boxed(&zeros, r0, r1, c0, c1) == 0 {
-                let s = boxed(&integral, r0, r1, c0, c1);
+            if sums.zeros(r0, r1, c0, c1) == 0 {
+                let s = sums.grey(r0, r1, c0, c1);
                 mean[i * gw + j] = s as f64 / ((r1 - r0) * (c1 - c0)) as f64;
             }
         }
@@ -171,12 +167,8 @@ fn otsu(sorted: &[f64]) -> f64 {
 /// frames, `docs/simus.md`). Largest scale first.
 pub(crate) fn blob_seeds(frame: &GrayFrame, map: &PixelMapping) -> Vec<Point2<f64>> {
     let (w, h) = (frame.width, frame.height);
-    let (integral, zeros) = integrals(frame);
-    let boxed = |t: &[u64], r0: usize, r1: usize, c0: usize, c1: usize| {
-        t[r1 * (w + 1) + c1] + t[r0 * (w + 1) + c0] - t[r0 * (w + 1) + c1] - t[r1 * (w + 1) + c0]
-    };
-    let o = map.to_pixel(&Point2::origin());
-    let one_mm = map.to_pixel(&Point2::new(1e-3, 1e-3)) - o;
+    let sums = Sums::of(frame);
+    let one_mm = pixels_per_mm(map);
     let mut out = Vec::new();
     for mm in [10.0, 5.0, 2.5] {
         let (hx, hy) = (
@@ -192,12 +184,12 @@ pub(crate) fn blob_seeds(frame: &GrayFrame, map: &PixelMapping) -> Vec<Point2<f6
             for c in (2 * hx..w - 2 * hx).step_by(4) {
                 let (i0, i1, j0, j1) = (r - hy, r + hy, c - hx, c + hx);
                 let (o0, o1, p0, p1) = (r - 2 * hy, r + 2 * hy, c - 2 * hx, c + 2 * hx);
-                if boxed(&zeros, o0, o1, p0, p1) > 0 {
+                if sums.zeros(o0, o1, p0, p1) > 0 {
                     continue;
                 }
                 let (inner, outer) = (
-                    boxed(&integral, i0, i1, j0, j1) as f64,
-                    boxed(&integral, o0, o1, p0, p1) as f64,
+                    sums.grey(i0, i1, j0, j1) as f64,
+                    sums.grey(o0, o1, p0, p1) as f64,
                 );
                 let (n_in, n_out) = (
                     ((i1 - i0) * (j1 - j0)) as f64,
@@ -216,27 +208,65 @@ pub(crate) fn blob_seeds(frame: &GrayFrame, map: &PixelMapping) -> Vec<Point2<f6
     out
 }
 
-/// Summed-area tables of the grey levels and of the black (0) pixels,
-/// `(w + 1) × (h + 1)`.
-fn integrals(frame: &GrayFrame) -> (Vec<u64>, Vec<u64>) {
-    let (w, h) = (frame.width, frame.height);
-    let mut integral = vec![0u64; (w + 1) * (h + 1)];
-    let mut zeros = vec![0u64; (w + 1) * (h + 1)];
-    for r in 0..h {
-        let (mut row, mut zrow) = (0u64, 0u64);
-        for c in 0..w {
-            row += frame.data[r * w + c] as u64;
-            zrow += u64::from(frame.data[r * w + c] == 0);
-            integral[(r + 1) * (w + 1) + c + 1] = integral[r * (w + 1) + c + 1] + row;
-            zeros[(r + 1) * (w + 1) + c + 1] = zeros[r * (w + 1) + c + 1] + zrow;
+/// Summed-area tables of a frame's grey levels and of its black (0)
+/// pixels, `(w + 1) × (h + 1)`: any box's sum in four look-ups.
+struct Sums {
+    w: usize,
+    grey: Vec<u64>,
+    zeros: Vec<u64>,
+}
+
+impl Sums {
+    fn of(frame: &GrayFrame) -> Self {
+        let (w, h) = (frame.width, frame.height);
+        let mut grey = vec![0u64; (w + 1) * (h + 1)];
+        let mut zeros = vec![0u64; (w + 1) * (h + 1)];
+        for r in 0..h {
+            let (mut row, mut zrow) = (0u64, 0u64);
+            for c in 0..w {
+                row += frame.data[r * w + c] as u64;
+                zrow += u64::from(frame.data[r * w + c] == 0);
+                grey[(r + 1) * (w + 1) + c + 1] = grey[r * (w + 1) + c + 1] + row;
+                zeros[(r + 1) * (w + 1) + c + 1] = zeros[r * (w + 1) + c + 1] + zrow;
+            }
         }
+        Self { w, grey, zeros }
     }
-    (integral, zeros)
+
+    fn boxed(&self, t: &[u64], r0: usize, r1: usize, c0: usize, c1: usize) -> u64 {
+        let w = self.w + 1;
+        t[r1 * w + c1] + t[r0 * w + c0] - t[r0 * w + c1] - t[r1 * w + c0]
+    }
+
+    /// The grey levels' sum over rows `r0..r1`, columns `c0..c1`.
+    fn grey(&self, r0: usize, r1: usize, c0: usize, c1: usize) -> u64 {
+        self.boxed(&self.grey, r0, r1, c0, c1)
+    }
+
+    /// The black pixels in rows `r0..r1`, columns `c0..c1`.
+    fn zeros(&self, r0: usize, r1: usize, c0: usize, c1: usize) -> u64 {
+        self.boxed(&self.zeros, r0, r1, c0, c1)
+    }
+}
+
+/// Pixels per millimetre along columns and rows (signed as the mapping).
+fn pixels_per_mm(map: &PixelMapping) -> nalgebra::Vector2<f64> {
+    map.to_pixel(&Point2::new(1e-3, 1e-3)) - map.to_pixel(&Point2::origin())
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Grey-level noise in −32..32 from a xorshift of `state`.
+    fn speckle_like(mut state: u64) -> impl FnMut() -> i32 {
+        move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 58) as i32 - 32
+        }
+    }
 
     /// On speckle-like noise, a large dark ellipse and a small darker
     /// blob: the seed is deep inside the ellipse, not in the blob and not
@@ -244,13 +274,7 @@ mod tests {
     #[test]
     fn the_seed_is_deep_in_the_largest_dark_region() {
         let (w, h) = (400, 300);
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut noise = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 58) as i32 - 32
-        };
+        let mut noise = speckle_like(0x9E37_79B9_7F4A_7C15u64);
         let mut data = vec![0u8; w * h];
         for r in 0..h {
             for c in 0..w {
@@ -291,13 +315,7 @@ mod tests {
     #[test]
     fn blob_seeds_lie_in_a_lesion_under_a_depth_gain() {
         let (w, h) = (400, 400);
-        let mut state = 0x2545_F491_4F6C_DD1Du64;
-        let mut noise = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 58) as i32 - 32
-        };
+        let mut noise = speckle_like(0x2545_F491_4F6C_DD1Du64);
         let inside =
             |c: f64, r: f64| ((c - 200.0) / 110.0).powi(2) + ((r - 140.0) / 100.0).powi(2) < 1.0;
         let mut data = vec![0u8; w * h];

@@ -658,32 +658,19 @@ fn described(v: &serde_json::Value) -> ([f64; 4], nalgebra::Isometry3<f64>) {
     )
 }
 
-/// Of the four descriptions of `d`'s surface (`(b, c)` and `R`,
-/// `R·Rx(π)`; `(c, b)` and `R·Rx(±π/2)`), the one whose `bMo` turns least
-/// from `to`.
+/// Of the four descriptions of `d`'s surface (`Egg::descriptions`), the
+/// one whose `bMo` turns least from `to`.
 fn closest(
     d: &([f64; 4], nalgebra::Isometry3<f64>),
     to: &nalgebra::Isometry3<f64>,
 ) -> ([f64; 4], nalgebra::Isometry3<f64>) {
     let ([a, b, c, e], m) = *d;
-    let half = std::f64::consts::FRAC_PI_2;
-    [
-        (0.0, false),
-        (2.0 * half, false),
-        (half, true),
-        (-half, true),
-    ]
-    .into_iter()
-    .map(|(angle, swap)| {
-        let egg = if swap { [a, c, b, e] } else { [a, b, c, e] };
-        (
-            egg,
-            m * nalgebra::UnitQuaternion::from_euler_angles(angle, 0.0, 0.0),
-        )
-    })
-    .min_by(|x, y| {
-        let turn = |p: &nalgebra::Isometry3<f64>| (p.inverse() * to).rotation.angle();
-        turn(&x.1).total_cmp(&turn(&y.1))
-    })
-    .unwrap()
+    let turn = |p: &nalgebra::Isometry3<f64>| (p.inverse() * to).rotation.angle();
+    let (egg, pose) = Egg::new(a, b, c, e)
+        .unwrap()
+        .descriptions(&m)
+        .into_iter()
+        .min_by(|x, y| turn(&x.1).total_cmp(&turn(&y.1)))
+        .unwrap();
+    ([egg.a(), egg.b(), egg.c(), egg.d()], pose)
 }

@@ -1,6 +1,6 @@
 //! The egg-shaped object of eq. 5.
 
-use nalgebra::{Point3, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{GeometryError, finite};
@@ -162,6 +162,42 @@ impl Egg {
         )
     }
 
+    /// The four descriptions of this egg placed at `b_m_o` (its frame in a
+    /// base frame) that give one surface: the egg is symmetric under a half
+    /// turn about its `x` axis, and `(a, c, b, d)` turned a quarter turn
+    /// about `x` is the same egg. In order: `(b, c)` at `R` and `R·Rx(π)`,
+    /// then `(c, b)` at `R·Rx(π/2)` and `R·Rx(−π/2)`. A fit of shape and
+    /// pose may end at any of them; compare fits over the four.
+    ///
+    /// ```
+    /// use nalgebra::{Isometry3, Point3};
+    /// use sonoservo_geometry::Egg;
+    /// let (egg, pose) = (Egg::paper(), Isometry3::translation(0.01, 0.0, 0.0));
+    /// let p = Point3::new(0.0, 0.03, 0.01);
+    /// for (e, m) in egg.descriptions(&pose) {
+    ///     let (f, g) = (egg.value(&(pose.inverse() * p)), e.value(&(m.inverse() * p)));
+    ///     assert!((f - g).abs() < 1e-12);
+    /// }
+    /// ```
+    pub fn descriptions(&self, b_m_o: &Isometry3<f64>) -> [(Egg, Isometry3<f64>); 4] {
+        let turn = |angle: f64| b_m_o * UnitQuaternion::from_euler_angles(angle, 0.0, 0.0);
+        // A point p' of the quarter-turned frame is Rx(π/2)·p' in this one:
+        // y = −z', z = y', so y²/b² + z²/c² = y'²/c² + z'²/b².
+        let swapped = Egg {
+            b: self.c,
+            c: self.b,
+            inv2: [self.inv2[0], self.inv2[2], self.inv2[1]],
+            ..*self
+        };
+        let half = std::f64::consts::FRAC_PI_2;
+        [
+            (*self, *b_m_o),
+            (*self, turn(2.0 * half)),
+            (swapped, turn(half)),
+            (swapped, turn(-half)),
+        ]
+    }
+
     /// Whether `P` lies strictly inside the egg (not in the region beyond the
     /// surface's second sheet, where `f < 0` too).
     #[inline]
@@ -184,6 +220,33 @@ impl Egg {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The four descriptions give one implicit function at every point,
+    /// the last two with `b` and `c` swapped.
+    #[test]
+    fn the_four_descriptions_are_one_surface() {
+        let egg = Egg::new(0.02, 0.025, 0.03, 0.007).unwrap();
+        let pose = Isometry3::from_parts(
+            nalgebra::Translation3::new(0.01, -0.02, 0.03),
+            UnitQuaternion::from_euler_angles(2.9, -0.4, 0.7),
+        );
+        let all = egg.descriptions(&pose);
+        assert_eq!((all[2].0.b(), all[2].0.c()), (egg.c(), egg.b()));
+        assert_eq!(all[2].0, Egg::new(0.02, 0.03, 0.025, 0.007).unwrap());
+        for k in 0..40 {
+            let t = k as f64;
+            let p = Point3::new(
+                0.01 + 0.03 * (0.7 * t).sin(),
+                -0.02 + 0.04 * (1.3 * t).cos(),
+                0.03 + 0.035 * (0.4 * t).sin(),
+            );
+            let f = egg.value(&(pose.inverse() * p));
+            for (e, m) in &all {
+                let g = e.value(&(m.inverse() * p));
+                assert!((f - g).abs() < 1e-12 * (1.0 + f.abs()), "{f} against {g}");
+            }
+        }
+    }
     use approx::assert_relative_eq;
 
     #[test]

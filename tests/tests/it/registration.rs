@@ -87,32 +87,27 @@ pub(crate) fn errors_swap(
     b_m_o: &Isometry3<f64>,
 ) -> ([f64; 4], f64, f64, bool) {
     let rel = |x: f64, y: f64| (x - y).abs() / y;
-    let half_pi = std::f64::consts::FRAC_PI_2;
-    [
-        (0.0, false),
-        (2.0 * half_pi, false),
-        (half_pi, true),
-        (-half_pi, true),
-    ]
-    .into_iter()
-    .map(|(angle, swap)| {
-        let (b, c) = if swap {
-            (r.egg.c(), r.egg.b())
-        } else {
-            (r.egg.b(), r.egg.c())
-        };
-        let shape = [
-            rel(r.egg.a(), egg.a()),
-            rel(b, egg.b()),
-            rel(c, egg.c()),
-            rel(r.egg.d(), egg.d()),
-        ];
-        let pose = r.b_m_o * UnitQuaternion::from_euler_angles(angle, 0.0, 0.0);
-        let d = pose.inverse() * b_m_o;
-        (shape, d.translation.vector.norm(), d.rotation.angle(), swap)
-    })
-    .min_by(|x, y| x.2.total_cmp(&y.2))
-    .unwrap()
+    r.egg
+        .descriptions(&r.b_m_o)
+        .into_iter()
+        .enumerate()
+        .map(|(k, (e, pose))| {
+            let shape = [
+                rel(e.a(), egg.a()),
+                rel(e.b(), egg.b()),
+                rel(e.c(), egg.c()),
+                rel(e.d(), egg.d()),
+            ];
+            let d = pose.inverse() * b_m_o;
+            (
+                shape,
+                d.translation.vector.norm(),
+                d.rotation.angle(),
+                k >= 2,
+            )
+        })
+        .min_by(|x, y| x.2.total_cmp(&y.2))
+        .unwrap()
 }
 
 fn errors(r: &Registration, egg: &Egg, b_m_o: &Isometry3<f64>) -> ([f64; 4], f64, f64) {
