@@ -12,7 +12,7 @@ use sonoservo_sim::image_io::{GrayFrame, overlay_png, read_image};
 use sonoservo_sim::report::write_atomic;
 
 use crate::args::list;
-use crate::seeds::{blob_seeds, dark_seeds};
+use crate::seeds::candidates;
 
 /// The pixel mapping of `frame` (read from `path`): `--mapping` (mm per
 /// pixel along columns and rows, the probe origin's pixel), else the
@@ -49,8 +49,8 @@ pub(crate) struct ExtractArgs {
     /// frame).
     #[arg(long, value_parser = list::<4>, value_name = "SX,SY,IXC,IYC", allow_hyphen_values = true)]
     mapping: Option<[f64; 4]>,
-    /// The pixel the rays start from (default: the deepest point of the
-    /// largest dark region).
+    /// The pixel the rays start from (default: the frame's own seeds, the
+    /// contour with the most rays kept; docs/bmode.md).
     #[arg(long, value_parser = list::<2>, value_name = "COL,ROW")]
     at: Option<[f64; 2]>,
     /// Rays, 10 to 360.
@@ -73,10 +73,6 @@ pub(crate) struct ExtractArgs {
     #[arg(long)]
     json: bool,
 }
-
-/// The dark regions [`run`] tries a seed in when no `--at` is given
-/// (then the darkest blobs, [`blob_seeds`]).
-const SEED_CANDIDATES: usize = 4;
 
 /// Whole rays from `seed`, again from the contour's centroid (the seed may
 /// sit off centre), then tracked from that contour: the band around it
@@ -151,11 +147,7 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
     // largest region (convex SIMUS frames, docs/simus.md).
     let seeds = match at_px {
         Some(p) => vec![mapping.to_metric(&p)],
-        None => {
-            let mut seeds = dark_seeds(&frame, &mapping, SEED_CANDIDATES);
-            seeds.extend(blob_seeds(&frame, &mapping));
-            seeds
-        }
+        None => candidates(&frame, &mapping),
     };
     let mut points = vec![Point2::origin(); opts.rays];
     let (mut n, mut centre) = (0, seeds[0]);

@@ -44,8 +44,9 @@ pub(crate) struct RegisterArgs {
     /// frames of its size; a recording's images carry theirs).
     #[arg(long, value_parser = list::<4>, value_name = "SX,SY,IXC,IYC", allow_hyphen_values = true, conflicts_with = "igtl")]
     mapping: Option<[f64; 4]>,
-    /// The first frame's seed pixel inside the section (default: the
-    /// deepest point of the largest dark region).
+    /// The first frame's seed pixel inside the section (default: of the
+    /// frame's own seeds, as `extract` tries them, the one whose rays find
+    /// the most edges).
     #[arg(long, value_parser = list::<2>, value_name = "COL,ROW")]
     seed: Option<[f64; 2]>,
     /// Rays per frame. Default 40: a registration is offline, and over four
@@ -148,11 +149,11 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
         (Some(poses), None) => frames_of_csv(poses, a.mapping)?,
         (None, None) => return Err("a pose CSV or --igtl FILE is needed".into()),
     };
-    let mut tracker = ContourTracker::new(ExtractOptions {
+    let opts = ExtractOptions {
         rays: usize::from(a.rays),
         ..ExtractOptions::default()
-    })
-    .map_err(|e| e.to_string())?;
+    };
+    let mut tracker = ContourTracker::new(opts).map_err(|e| e.to_string())?;
     let mut views = Vec::new();
     let mut files = Vec::new();
     let mut last_centre: Option<Point2<f64>> = None;
@@ -165,19 +166,19 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
             Ok(match (last_centre, a.seed) {
                 (Some(c), _) => c,
                 (None, Some(px)) => mapping.to_metric(&Point2::new(px[0], px[1])),
-                (None, None) => crate::seeds::darkest_point(frame, mapping),
+                (None, None) => crate::seeds::best_seed(frame, &image, mapping, &opts),
             })
         };
         // A sweep's frames are millimetres apart, beyond a tracking band:
         // each is detected afresh, from the last frame's centre, or from
-        // the darkest region where that fails.
+        // the best of the frame's own seeds where that fails.
         tracker.forget();
         let points = match tracker.find(&image, mapping, seed) {
             Ok(p) => p.to_vec(),
             Err(_) if last_centre.is_some() => tracker
                 .find(&image, mapping, || {
-                    Ok::<_, sonoservo_features::FeatureError>(crate::seeds::darkest_point(
-                        frame, mapping,
+                    Ok::<_, sonoservo_features::FeatureError>(crate::seeds::best_seed(
+                        frame, &image, mapping, &opts,
                     ))
                 })
                 .map_err(|e| at(e.to_string()))?

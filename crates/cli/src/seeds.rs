@@ -2,29 +2,58 @@
 //! when no pixel is given: points deep inside the frame's dark targets.
 
 use nalgebra::Point2;
+use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
 use sonoservo_geometry::PixelMapping;
 use sonoservo_sim::image_io::GrayFrame;
 
-/// A point deep inside the frame's hypoechoic target: the frame's 2 mm
+/// Seeds to try, in order: the deepest points of the four largest dark
+/// regions ([`dark_seeds`]), then the centres of the darkest blobs
+/// ([`blob_seeds`]).
+pub(crate) fn candidates(frame: &GrayFrame, map: &PixelMapping) -> Vec<Point2<f64>> {
+    let mut seeds = dark_seeds(frame, map, DARK_REGIONS);
+    seeds.extend(blob_seeds(frame, map));
+    seeds
+}
+
+/// The dark regions [`candidates`] takes a seed in.
+const DARK_REGIONS: usize = 4;
+
+/// Of [`candidates`], the one whose search along whole rays
+/// (`extract_contour` with `opts`) finds the most edges, the first of
+/// equals.
+pub(crate) fn best_seed(
+    frame: &GrayFrame,
+    image: &GrayImage<'_>,
+    map: &PixelMapping,
+    opts: &ExtractOptions,
+) -> Point2<f64> {
+    let mut points = vec![Point2::origin(); opts.rays];
+    let mut best = (0, None);
+    for seed in candidates(frame, map) {
+        let n = extract_contour(image, map, &seed, opts, &mut points).unwrap_or(0);
+        if best.1.is_none() || n > best.0 {
+            best = (n, Some(seed));
+        }
+        if n == opts.rays {
+            break;
+        }
+    }
+    best.1
+        .unwrap_or_else(|| map.to_metric(&Point2::new(0.0, 0.0)))
+}
+
+/// Points deep inside the frame's dark targets: the frame's 2 mm
 /// squares' means on a grid of 4-pixel steps (integral images), the dark
 /// ones (below Otsu's threshold of their histogram: a target of any size;
 /// half-way between the 10th and 90th percentiles put the threshold in the
 /// background's own spread when the target covered less than a tenth of
 /// the frame), their
-/// largest 4-connected region, and its cell farthest from the region's
-/// border. The darkest square alone is a random point of a uniformly dark
+/// `k` largest 4-connected regions (largest first), and each one's cell
+/// farthest from its border; at least one point, the frame's centre
+/// when no square is dark. The darkest square alone is a random point of a uniformly dark
 /// target, often next to its edge, where the rays miss the far side.
 /// Squares holding black (0) pixels are skipped: outside a convex probe's
 /// sector, not tissue.
-pub(crate) fn darkest_point(frame: &GrayFrame, map: &PixelMapping) -> Point2<f64> {
-    let mut seeds = dark_seeds(frame, map, 1);
-    seeds.swap_remove(0)
-}
-
-/// [`darkest_point`] of each of the `k` largest dark regions, largest
-/// first (at least one point: the frame's centre when no square is
-/// dark). A frame whose brightness changes with depth can make a band of
-/// background the largest region; the caller tries each.
 pub(crate) fn dark_seeds(frame: &GrayFrame, map: &PixelMapping, k: usize) -> Vec<Point2<f64>> {
     let (w, h) = (frame.width, frame.height);
     let sums = Sums::of(frame);
@@ -297,7 +326,7 @@ mod tests {
             data,
         };
         let map = PixelMapping::new(1e-4, -1e-4, 0.0, 0.0).unwrap();
-        let p = map.to_pixel(&darkest_point(&frame, &map));
+        let p = map.to_pixel(&dark_seeds(&frame, &map, 1)[0]);
         let (x, y) = (p.x - 150.0, p.y - 160.0);
         let depth = 1.0 - ((x / 90.0).powi(2) + (y / 60.0).powi(2)).sqrt();
         assert!(
