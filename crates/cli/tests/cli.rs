@@ -554,8 +554,9 @@ fn a_rendered_sweep_registers_to_its_truth() {
 /// from the frame alone. Asserted at what it measures: an edge on 19 of
 /// 20 rays or more on every linear frame (measured: 20 on all 18), and on
 /// 16 or more on the convex ones, whose shallow rows the dynamic
-/// aperture darkens (measured 16–19; a global threshold merged those rows
-/// with the lesion and one frame found 2).
+/// aperture darkens (measured 16–20; from the largest dark region's seed
+/// alone one of them finds 2, docs/simus.md); the points' median
+/// distance to the true section under 0.3 mm (measured 0.05–0.2 mm).
 #[test]
 fn extract_finds_the_lesion_on_simus_frames_unaided() {
     let dir =
