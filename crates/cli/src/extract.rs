@@ -152,9 +152,9 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
     let mut points = vec![Point2::origin(); opts.rays];
     let (mut n, mut centre) = (0, seeds[0]);
     let mut trial = vec![Point2::origin(); opts.rays];
-    for seed in &seeds {
+    for (k, seed) in seeds.iter().enumerate() {
         let (m, c) = contour_from(&gray, &mapping, seed, &opts, &mut trial).map_err(err)?;
-        if m > n || seed == &seeds[0] {
+        if k == 0 || m > n {
             (n, centre) = (m, c);
             points.copy_from_slice(&trial);
         }
