@@ -4,7 +4,9 @@
 use std::path::{Path, PathBuf};
 
 use nalgebra::Point2;
-use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour, flatten_depth_gain};
+use sonoservo_features::image::{
+    ExtractOptions, GrayImage, extract_contour, flatten_depth_gain, seed_candidates,
+};
 use sonoservo_features::{FEATURE_NAMES, convert_length_unit, features, gradient_one_fit_ordered};
 use sonoservo_geometry::PixelMapping;
 use sonoservo_sim::bmode::{BMode, BModeOptions};
@@ -12,7 +14,6 @@ use sonoservo_sim::image_io::{GrayFrame, overlay_png, read_image};
 use sonoservo_sim::report::write_atomic;
 
 use crate::args::list;
-use crate::seeds::candidates;
 
 /// The pixel mapping of `frame` (read from `path`): `--mapping` (mm per
 /// pixel along columns and rows, the probe origin's pixel), else the
@@ -147,7 +148,7 @@ pub(crate) fn run(args: ExtractArgs) -> Result<(), String> {
     // largest region (convex SIMUS frames, docs/simus.md).
     let seeds = match at_px {
         Some(p) => vec![mapping.to_metric(&p)],
-        None => candidates(&frame, &mapping),
+        None => seed_candidates(&gray, &mapping),
     };
     let mut points = vec![Point2::origin(); opts.rays];
     let (mut n, mut centre) = (0, seeds[0]);

@@ -34,7 +34,6 @@ mod progress;
 mod register;
 mod render;
 mod run;
-mod seeds;
 mod sweep;
 mod sweep_views;
 mod views;

@@ -166,7 +166,7 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
             Ok(match (last_centre, a.seed) {
                 (Some(c), _) => c,
                 (None, Some(px)) => mapping.to_metric(&Point2::new(px[0], px[1])),
-                (None, None) => crate::seeds::best_seed(frame, &image, mapping, &opts),
+                (None, None) => sonoservo_features::image::best_seed(&image, mapping, &opts),
             })
         };
         // A sweep's frames are millimetres apart, beyond a tracking band:
@@ -177,8 +177,8 @@ pub(crate) fn run(a: RegisterArgs) -> Result<(), String> {
             Ok(p) => p.to_vec(),
             Err(_) if last_centre.is_some() => tracker
                 .find(&image, mapping, || {
-                    Ok::<_, sonoservo_features::FeatureError>(crate::seeds::best_seed(
-                        frame, &image, mapping, &opts,
+                    Ok::<_, sonoservo_features::FeatureError>(sonoservo_features::image::best_seed(
+                        &image, mapping, &opts,
                     ))
                 })
                 .map_err(|e| at(e.to_string()))?

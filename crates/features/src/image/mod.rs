@@ -35,7 +35,8 @@
 //! `extractor` (the entry points), `shape` (the previous contour's shape),
 //! `rays` (the search and the refinement), `weak` (the second pass for
 //! rays without a clear edge), `edge` (the step models and the
-//! speckle likelihood), `tests`.
+//! speckle likelihood), `seeds` (where to start without a click),
+//! `tests`.
 
 use crate::error::FeatureError;
 
@@ -45,6 +46,7 @@ mod flatten;
 mod gray;
 mod options;
 mod rays;
+mod seeds;
 mod shape;
 #[cfg(test)]
 mod tests;
@@ -56,5 +58,6 @@ pub use self::extractor::{ContourExtractor, extract_contour, track_contour};
 pub use self::flatten::flatten_depth_gain;
 pub use self::gray::GrayImage;
 pub use self::options::ExtractOptions;
+pub use self::seeds::{best_seed, seed_candidates};
 pub use self::tracker::{ContourTracker, MAX_RAYS};
 use self::{edge::*, rays::*, shape::*, weak::*};

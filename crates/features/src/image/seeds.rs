@@ -1,35 +1,56 @@
-//! Where `sonoservo extract` and `sonoservo register` start the rays
-//! when no pixel is given: points deep inside the frame's dark targets.
+//! Where to start the rays when no one clicked: points deep inside the
+//! frame's dark targets (`sonoservo extract` and `sonoservo register` use
+//! them). They allocate; a loop seeds once, then tracks.
 
 use nalgebra::Point2;
-use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour};
 use sonoservo_geometry::PixelMapping;
-use sonoservo_sim::image_io::GrayFrame;
 
-/// Seeds to try, in order: the deepest points of the four largest dark
-/// regions ([`dark_seeds`]), then the centres of the darkest blobs
-/// ([`blob_seeds`]).
-pub(crate) fn candidates(frame: &GrayFrame, map: &PixelMapping) -> Vec<Point2<f64>> {
+use super::{ExtractOptions, GrayImage, extract_contour};
+
+/// Seeds (image plane, m) to try, in order: the deepest points of the
+/// four largest dark regions (2 × 2 mm squares below Otsu's threshold of
+/// their histogram, 4-connected, each one's cell farthest from its
+/// border), then the centres of the darkest blobs against their surround
+/// (boxes of half-size 10, 5 and 2.5 mm against the ring out to twice
+/// their size, which a gain changing with depth shifts alike). Squares
+/// and boxes holding black (0) pixels, outside a convex probe's sector,
+/// are left out. At least one point.
+pub fn seed_candidates(frame: &GrayImage<'_>, map: &PixelMapping) -> Vec<Point2<f64>> {
     let mut seeds = dark_seeds(frame, map, DARK_REGIONS);
     seeds.extend(blob_seeds(frame, map));
     seeds
 }
 
-/// The dark regions [`candidates`] takes a seed in.
+/// The dark regions [`seed_candidates`] takes a seed in.
 const DARK_REGIONS: usize = 4;
 
-/// Of [`candidates`], the one whose search along whole rays
-/// (`extract_contour` with `opts`) finds the most edges, the first of
+/// Of [`seed_candidates`], the one whose search along whole rays
+/// ([`extract_contour`] with `opts`) finds the most edges, the first of
 /// equals.
-pub(crate) fn best_seed(
-    frame: &GrayFrame,
-    image: &GrayImage<'_>,
-    map: &PixelMapping,
-    opts: &ExtractOptions,
-) -> Point2<f64> {
+///
+/// ```
+/// use nalgebra::Point2;
+/// use sonoservo_features::image::{ExtractOptions, GrayImage, best_seed};
+/// use sonoservo_geometry::PixelMapping;
+/// // A dark disc of radius 1 cm off the centre of a bright frame, 0.1 mm
+/// // pixels.
+/// let map = PixelMapping::new(1e-4, -1e-4, 200.0, 200.0)?;
+/// let data: Vec<u8> = (0..400 * 400)
+///     .map(|i| {
+///         let p = map.to_metric(&Point2::new((i % 400) as f64, (i / 400) as f64));
+///         let inside = (p - Point2::new(0.005, -0.004)).norm() < 0.01;
+///         if inside { 60 } else { 180 }
+///     })
+///     .collect();
+/// let image = GrayImage::new(400, 400, &data)?;
+/// let seed = best_seed(&image, &map, &ExtractOptions::default());
+/// assert!((seed - Point2::new(0.005, -0.004)).norm() < 0.005);
+/// # Ok::<(), sonoservo_features::FeatureError>(())
+/// ```
+pub fn best_seed(image: &GrayImage<'_>, map: &PixelMapping, opts: &ExtractOptions) -> Point2<f64> {
     let mut points = vec![Point2::origin(); opts.rays];
     let mut best = (0, None);
-    for seed in candidates(frame, map) {
+    for seed in seed_candidates(image, map) {
         let n = extract_contour(image, map, &seed, opts, &mut points).unwrap_or(0);
         if best.1.is_none() || n > best.0 {
             best = (n, Some(seed));
@@ -54,7 +75,7 @@ pub(crate) fn best_seed(
 /// target, often next to its edge, where the rays miss the far side.
 /// Squares holding black (0) pixels are skipped: outside a convex probe's
 /// sector, not tissue.
-pub(crate) fn dark_seeds(frame: &GrayFrame, map: &PixelMapping, k: usize) -> Vec<Point2<f64>> {
+pub(crate) fn dark_seeds(frame: &GrayImage<'_>, map: &PixelMapping, k: usize) -> Vec<Point2<f64>> {
     let (w, h) = (frame.width, frame.height);
     let sums = Sums::of(frame);
     let one_mm = pixels_per_mm(map);
@@ -194,20 +215,22 @@ fn otsu(sorted: &[f64]) -> f64 {
 /// alike, so a lesion stands out where a global threshold merges it with
 /// a band of dark rows (the shallow rows of a dynamic aperture's convex
 /// frames, `docs/simus.md`). Largest scale first.
-pub(crate) fn blob_seeds(frame: &GrayFrame, map: &PixelMapping) -> Vec<Point2<f64>> {
+pub(crate) fn blob_seeds(frame: &GrayImage<'_>, map: &PixelMapping) -> Vec<Point2<f64>> {
     let (w, h) = (frame.width, frame.height);
     let sums = Sums::of(frame);
     let one_mm = pixels_per_mm(map);
     let mut out = Vec::new();
     for mm in [10.0, 5.0, 2.5] {
-        let (hx, hy) = (
-            (one_mm.x.abs() * mm).round().max(1.0) as usize,
-            (one_mm.y.abs() * mm).round().max(1.0) as usize,
+        let (fx, fy) = (
+            (one_mm.x.abs() * mm).round().max(1.0),
+            (one_mm.y.abs() * mm).round().max(1.0),
         );
-        // The ring's outer box must fit in the frame.
-        if 4 * hx + 1 > w || 4 * hy + 1 > h {
+        // The ring's outer box must fit in the frame (in f64 first: a
+        // mapping of tiny pixels must not overflow the sizes).
+        if !(4.0 * fx < w as f64 && 4.0 * fy < h as f64) {
             continue;
         }
+        let (hx, hy) = (fx as usize, fy as usize);
         let mut best: Option<(f64, usize, usize)> = None;
         for r in (2 * hy..h - 2 * hy).step_by(4) {
             for c in (2 * hx..w - 2 * hx).step_by(4) {
@@ -246,7 +269,7 @@ struct Sums {
 }
 
 impl Sums {
-    fn of(frame: &GrayFrame) -> Self {
+    fn of(frame: &GrayImage<'_>) -> Self {
         let (w, h) = (frame.width, frame.height);
         let mut grey = vec![0u64; (w + 1) * (h + 1)];
         let mut zeros = vec![0u64; (w + 1) * (h + 1)];
@@ -320,11 +343,7 @@ mod tests {
                 data[r * w + c] = (level + noise()).clamp(1, 255) as u8;
             }
         }
-        let frame = GrayFrame {
-            width: w,
-            height: h,
-            data,
-        };
+        let frame = GrayImage::new(w, h, &data).unwrap();
         let map = PixelMapping::new(1e-4, -1e-4, 0.0, 0.0).unwrap();
         let p = map.to_pixel(&dark_seeds(&frame, &map, 1)[0]);
         let (x, y) = (p.x - 150.0, p.y - 160.0);
@@ -360,11 +379,7 @@ mod tests {
                 data[r * w + c] = ((tissue + gain) as i32 + noise()).clamp(1, 255) as u8;
             }
         }
-        let frame = GrayFrame {
-            width: w,
-            height: h,
-            data,
-        };
+        let frame = GrayImage::new(w, h, &data).unwrap();
         let map = PixelMapping::new(2e-4, -2e-4, 0.0, 0.0).unwrap();
         let deep = |p: &Point2<f64>| {
             let q = map.to_pixel(p);
@@ -375,6 +390,31 @@ mod tests {
             depths.len() == 3 && depths.iter().all(|d| *d > 0.0),
             "blob seeds' depths in the ellipse (1 its centre, 0 its edge): {depths:?}"
         );
+    }
+
+    /// Frames with nothing to find, the smallest frame and mappings of
+    /// absurd scale give finite seeds, not a panic.
+    #[test]
+    fn degenerate_frames_give_finite_seeds() {
+        let flat = vec![128u8; 50 * 40];
+        let tiny = [0u8, 10, 20, 30, 40, 50, 60, 70, 80];
+        let black = vec![0u8; 30 * 30];
+        let frames = [
+            GrayImage::new(50, 40, &flat).unwrap(),
+            GrayImage::new(3, 3, &tiny).unwrap(),
+            GrayImage::new(30, 30, &black).unwrap(),
+        ];
+        for scale in [1e-12, 1e-4, 10.0] {
+            let map = PixelMapping::new(scale, -scale, 1.0, 1.0).unwrap();
+            for f in &frames {
+                let opts = ExtractOptions::default();
+                let all = seed_candidates(f, &map);
+                assert!(!all.is_empty());
+                for p in all.iter().chain([best_seed(f, &map, &opts)].iter()) {
+                    assert!(p.x.is_finite() && p.y.is_finite(), "{p:?} at scale {scale}");
+                }
+            }
+        }
     }
 
     /// Otsu's threshold splits two clusters whatever their sizes: a
