@@ -49,18 +49,18 @@ const DARK_REGIONS: usize = 4;
 /// ```
 pub fn best_seed(image: &GrayImage<'_>, map: &PixelMapping, opts: &ExtractOptions) -> Point2<f64> {
     let mut points = vec![Point2::origin(); opts.rays];
-    let mut best = (0, None);
+    // The candidates are never empty: the first is the seed of equals.
+    let (mut best, mut found) = (Point2::origin(), None);
     for seed in seed_candidates(image, map) {
         let n = extract_contour(image, map, &seed, opts, &mut points).unwrap_or(0);
-        if best.1.is_none() || n > best.0 {
-            best = (n, Some(seed));
+        if found.is_none_or(|f| n > f) {
+            (best, found) = (seed, Some(n));
         }
         if n == opts.rays {
             break;
         }
     }
-    best.1
-        .unwrap_or_else(|| map.to_metric(&Point2::new(0.0, 0.0)))
+    best
 }
 
 /// Points deep inside the frame's dark targets: the frame's 2 mm
