@@ -170,6 +170,14 @@ impl OnlineContourEstimator {
         pose_from_params(&self.x)
     }
 
+    /// Keeps the views the window holds now for good, up to three
+    /// quarters of its length: later images replace only each other. For
+    /// views that should not age out, such as an exploration's
+    /// (`sonoservo_control::Exploration`). Returns how many are kept.
+    pub fn pin_views(&mut self) -> usize {
+        self.window.pin()
+    }
+
     /// The report of the last successful update.
     pub fn last_report(&self) -> Option<&PoseEstimate> {
         self.last.as_ref()

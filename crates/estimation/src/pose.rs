@@ -368,11 +368,13 @@ pub fn views_from(
 /// The sliding window of the on-line estimators: the last `capacity` views
 /// in a ring, and one solver workspace per window length, made when the
 /// window first reaches it (so a full window's update allocates nothing).
+/// The first `pinned` slots are out of the ring ([`Window::pin`]).
 #[derive(Debug, Clone)]
 pub(crate) struct Window<V> {
     views: Vec<V>,
     next: usize,
     capacity: usize,
+    pinned: usize,
     workspaces: Vec<Option<Workspace<U6, Dyn>>>,
 }
 
@@ -382,6 +384,7 @@ impl<V> Window<V> {
             views: Vec::with_capacity(capacity),
             next: 0,
             capacity,
+            pinned: 0,
             workspaces: (0..capacity).map(|_| None).collect(),
         }
     }
@@ -391,19 +394,58 @@ impl<V> Window<V> {
         &mut self.views
     }
 
+    /// Keeps the views held now, up to all but a quarter of the capacity
+    /// (at least one slot stays in the ring), out of the ring for good:
+    /// later views replace only each other. Returns how many are kept.
+    pub(crate) fn pin(&mut self) -> usize {
+        if self.pinned > 0 {
+            return self.pinned;
+        }
+        let ring = (self.capacity / 4).max(1);
+        if self.views.len() == self.capacity {
+            // Oldest first, so that the ring is the newest views at the
+            // end and its next slot the oldest of them.
+            self.views.rotate_left(self.next);
+            self.pinned = self.capacity - ring;
+            self.next = self.pinned;
+        } else {
+            self.pinned = self.views.len().min(self.capacity - ring);
+        }
+        self.pinned
+    }
+
+    /// The ring slot after and before `slot` (a full window).
+    fn after(&self, slot: usize) -> usize {
+        if slot + 1 >= self.capacity {
+            self.pinned
+        } else {
+            slot + 1
+        }
+    }
+    fn before(&self, slot: usize) -> usize {
+        if slot <= self.pinned {
+            self.capacity - 1
+        } else {
+            slot - 1
+        }
+    }
+
     /// The newest and the one before it, if any.
     fn last_two(&self) -> (Option<&V>, Option<&V>) {
         let len = self.views.len();
         if len == 0 {
             return (None, None);
         }
-        let newest = (self.next + self.capacity - 1) % self.capacity;
-        let newest = if len < self.capacity { len - 1 } else { newest };
+        let newest = if len < self.capacity {
+            len - 1
+        } else {
+            self.before(self.next)
+        };
         let before = (len >= 2).then(|| {
             if len < self.capacity {
                 len - 2
             } else {
-                (newest + self.capacity - 1) % self.capacity
+                self.before(newest)
             }
         });
         (Some(&self.views[newest]), before.map(|i| &self.views[i]))
@@ -427,7 +469,7 @@ impl<V> Window<V> {
             let slot = if len < self.capacity {
                 len - 1
             } else {
-                (self.next + self.capacity - 1) % self.capacity
+                self.before(self.next)
             };
             return (&mut self.views[slot], true);
         }
@@ -435,7 +477,7 @@ impl<V> Window<V> {
     }
 
     /// The slot of the newest view: a new one made by `make` while the
-    /// window grows, else the oldest, overwritten by the caller.
+    /// window grows, else the oldest in the ring, overwritten by the caller.
     pub(crate) fn newest(&mut self, make: impl FnOnce() -> V) -> &mut V {
         let slot = if self.views.len() < self.capacity {
             self.views.push(make());
@@ -443,7 +485,7 @@ impl<V> Window<V> {
         } else {
             self.next
         };
-        self.next = (slot + 1) % self.capacity;
+        self.next = self.after(slot);
         &mut self.views[slot]
     }
 
@@ -495,6 +537,14 @@ impl OnlineEstimator {
             models: vec![None; opts.window],
             opts,
         })
+    }
+
+    /// Keeps the views the window holds now for good, up to three
+    /// quarters of its length: later images replace only each other. For
+    /// views that should not age out, such as an exploration's
+    /// (`sonoservo_control::Exploration`). Returns how many are kept.
+    pub fn pin_views(&mut self) -> usize {
+        self.window.pin()
     }
 
     /// The current estimate of `bMo`.

@@ -42,3 +42,54 @@ fn keyframes_keep_poses_apart_and_the_newest() {
     }
     assert_eq!(w.views.len(), 3);
 }
+
+#[test]
+fn pinned_views_stay_and_the_rest_of_the_window_rotates() {
+    let held = |w: &Window<u32>| {
+        let mut v = w.views.clone();
+        v.sort_unstable();
+        v
+    };
+    // Pinned while the window grows: the first three stay, the other
+    // five slots take the newest images.
+    let mut w: Window<u32> = Window::new(8);
+    for k in 1..=3 {
+        *w.newest(|| 0) = k;
+    }
+    assert_eq!(w.pin(), 3);
+    for k in 4..=20 {
+        *w.newest(|| 0) = k;
+    }
+    assert_eq!(held(&w), [1, 2, 3, 16, 17, 18, 19, 20]);
+    // Pinned when full, after the ring has turned: the six newest stay,
+    // the ring keeps two slots (a quarter), the newest last.
+    let mut w: Window<u32> = Window::new(8);
+    for k in 1..=11 {
+        *w.newest(|| 0) = k;
+    }
+    assert_eq!(w.pin(), 6);
+    assert_eq!(w.pin(), 6, "pinning again changes nothing");
+    assert_eq!(held(&w), (4..=11).collect::<Vec<_>>());
+    for k in 12..=15 {
+        *w.newest(|| 0) = k;
+    }
+    assert_eq!(held(&w), [4, 5, 6, 7, 8, 9, 14, 15]);
+    assert_eq!(w.last_two(), (Some(&15), Some(&14)));
+    // Keyframes: the newest slot is replaced while the pose stays, in the
+    // ring, never a pinned one.
+    let spacing = Some(KeyframeSpacing {
+        translation: 1.0,
+        rotation: 1.0,
+    });
+    let mut w: Window<u32> = Window::new(4);
+    for k in 1..=2 {
+        *w.newest(|| 0) = k;
+    }
+    w.pin();
+    let pose =
+        |v: &u32| Isometry3::translation(if *v < 3 { *v as f64 * 10.0 } else { 100.0 }, 0.0, 0.0);
+    for k in 3..=9 {
+        *w.newest_keyframed(spacing, pose, || 0).0 = k;
+    }
+    assert_eq!(held(&w)[..2], [1, 2]);
+}
