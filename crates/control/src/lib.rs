@@ -8,6 +8,8 @@
 //! convergence test.
 //!
 //! It owns:
+//! - [`explore`]: the exploration before the servo ([`Exploration`]), a
+//!   motion out of the image plane that shows the estimator other speckle;
 //! - [`law`]: the pure functions (`combination_matrix`, `twist`, gains, limits);
 //! - [`moments`]: the moments servo ([`moments::MomentServo`]), six moment
 //!   features to six degrees of freedom with the same limits and watchdog;
@@ -22,11 +24,13 @@
 //! `bMs ← bMs·exp(dt·v)`.
 #![deny(missing_docs)]
 
+pub mod explore;
 pub mod law;
 pub mod moments;
 pub mod path;
 mod servo;
 
+pub use explore::Exploration;
 pub use law::{AccelerationLimit, Gain, InteractionChoice, Saturation};
 pub use path::Strategy;
 pub use servo::{

@@ -11,6 +11,7 @@ use sonoservo_geometry::Egg;
 use sonoservo_interaction::{InteractionMatrix, SectionModel};
 
 use crate::ControlError;
+use crate::explore::Exploration;
 use crate::law::{
     AccelerationLimit, Gain, InteractionChoice, Saturation, combination_matrix, task_function,
     twist,
@@ -108,6 +109,13 @@ pub struct ServoOptions {
     /// (default, [`Strategy::PLANNED_PATH`]) or the paper's direct law
     /// ([`Strategy::Direct`]).
     pub strategy: Strategy,
+    /// A motion out of the image plane before the law takes over, that
+    /// shows the on-line estimator views of other speckle (default: none;
+    /// [`Exploration::IMAGES`] for B-mode frames). The estimator runs on
+    /// its frames as on any, and keeps them to the end (pinned in its
+    /// window, up to three quarters of it); the path is planned from
+    /// where it ends.
+    pub exploration: Option<Exploration>,
 }
 
 impl Default for ServoOptions {
@@ -128,6 +136,7 @@ impl Default for ServoOptions {
             watchdog: Watchdog::default(),
             section_guard: None,
             strategy: Strategy::PLANNED_PATH,
+            exploration: None,
         }
     }
 }
@@ -228,6 +237,10 @@ pub struct Servo {
     /// `‖e‖` of the last step and how many steps in a row it grew.
     last_e: Option<f64>,
     growth: usize,
+    /// Steps of the exploration made ([`ServoOptions::exploration`]).
+    explored: usize,
+    /// Its views are pinned in the estimator's window.
+    pinned: bool,
     stopped: bool,
     /// Consecutive frames held after failed steps.
     held: usize,
@@ -256,6 +269,9 @@ impl Servo {
         opts.strategy.validate()?;
         if let Some(a) = &opts.acceleration {
             a.validate()?;
+        }
+        if let Some(x) = &opts.exploration {
+            x.validate()?;
         }
         if !(opts.convergence_threshold.is_finite() && opts.convergence_threshold >= 0.0) {
             return Err(ControlError::InvalidOption {
@@ -301,6 +317,8 @@ impl Servo {
             last_twist: Vector6::zeros(),
             last_e: None,
             growth: 0,
+            explored: 0,
+            pinned: false,
             stopped: false,
             held: 0,
             path: PathState::Unplanned,
@@ -540,22 +558,42 @@ impl Servo {
                 d
             }
         };
+        // The exploration's twist while it lasts; the path is planned
+        // from where it ends.
+        let exploring = self
+            .opts
+            .exploration
+            .filter(|x| self.explored < x.steps())
+            .map(|x| x.twist(self.explored));
+        if exploring.is_some() {
+            self.explored += 1;
+        } else if self.opts.exploration.is_some() && !self.pinned {
+            // The exploration's views stay in the estimator's window to
+            // the goal; images taken at rest there would push them out.
+            self.pinned = true;
+            match &mut self.pose {
+                Pose::Estimated(e) => _ = e.pin_views(),
+                Pose::FromContour(e) => _ = e.pin_views(),
+                Pose::Known(_) => {}
+            }
+        }
         // The planned path's point, when one is active: its features, L*
         // and C there, and its twist fed forward. A point whose section or
         // law does not exist (the plane off the egg, a30 ≈ 0 there) is
         // skipped for s* itself.
-        if let PathState::Unplanned = self.path {
+        if let (PathState::Unplanned, None) = (self.path, exploring) {
             self.path = match Path::plan(&self.opts.strategy, &s_m_b.inverse(), &self.desired.b_m_s)
             {
                 Some(p) => PathState::Active(p),
                 None => PathState::Done,
             };
         }
-        let point = match &mut self.path {
-            PathState::Active(p) => p.next(&s_m_b.inverse()),
+        let point = match (&mut self.path, exploring) {
+            (_, Some(_)) => None,
+            (PathState::Active(p), None) => p.next(&s_m_b.inverse()),
             _ => None,
         };
-        if point.is_none() {
+        if point.is_none() && exploring.is_none() {
             self.path = PathState::Done;
         }
         let on_path = point.and_then(|pt| {
@@ -577,14 +615,19 @@ impl Servo {
         let s_k = Features::from_fn(|r, _| s_used[r] * w[r]);
         let e = task_function(&c, &s_k, &s_star_k);
         let lambda = self.opts.gain.value(e.norm());
-        let unlimited = twist(
-            &c,
-            &l_current,
-            &l_desired,
-            self.opts.interaction,
-            lambda,
-            &e,
-        )? + feedforward;
+        let unlimited = match exploring {
+            Some(t) => t,
+            None => {
+                twist(
+                    &c,
+                    &l_current,
+                    &l_desired,
+                    self.opts.interaction,
+                    lambda,
+                    &e,
+                )? + feedforward
+            }
+        };
         let (twist, saturation_factor, acceleration_factor, section_factor) =
             self.limited(&unlimited, s_m_b, Some(&b_m_o));
         Ok(StepOutput {
@@ -593,7 +636,9 @@ impl Servo {
             saturation_factor,
             section_factor,
             acceleration_factor,
-            converged: on_path.is_none() && e.norm() <= self.opts.convergence_threshold,
+            converged: exploring.is_none()
+                && on_path.is_none()
+                && e.norm() <= self.opts.convergence_threshold,
             on_path: on_path.is_some(),
             e,
             lambda,

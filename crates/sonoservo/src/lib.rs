@@ -60,8 +60,8 @@ pub use sonoservo_sim as sim;
 /// The names most programs need.
 pub mod prelude {
     pub use sonoservo_control::{
-        Command, ControlError, Desired, Gain, InteractionChoice, Residuals, Saturation, Servo,
-        ServoOptions, StopReason, TaskFeatures, Watchdog,
+        Command, ControlError, Desired, Exploration, Gain, InteractionChoice, Residuals,
+        Saturation, Servo, ServoOptions, StopReason, TaskFeatures, Watchdog,
     };
     pub use sonoservo_estimation::{
         EstimationError, EstimatorOptions, LeastSquaresProblem, LmOptions, OnlineContourEstimator,

@@ -1,0 +1,176 @@
+//! An exploration before the servo: a short motion out of the image plane
+//! that shows the on-line estimator views of other speckle.
+//!
+//! On B-mode frames the speckle is fixed in the tissue, so every frame of
+//! one pose repeats one contour error, and views a fraction of the
+//! elevation beam apart repeat much of it. The loop's end is the estimate's
+//! error, and the views a path to the goal gives are too few and too alike
+//! to average it (`docs/bmode.md`, "The basin on images"). Identification
+//! by a motion that excites what is to be estimated is the robot
+//! engineer's usual answer: here the probe translates along its elevation
+//! axis and tilts about its lateral and beam axes, each by a smooth profile
+//! that starts and ends at rest at the start pose, and the servo plans its
+//! path from where the exploration ends. The exploration's views are then
+//! pinned in the estimator's window (`OnlineContourEstimator::pin_views`):
+//! the images of a probe at rest at the goal would otherwise push them out
+//! one by one, and the estimate, and the probe with it, would drift back
+//! to the bias of the path's views.
+
+use nalgebra::Vector6;
+use serde::{Deserialize, Serialize};
+
+use crate::ControlError;
+
+/// The exploration's size and duration ([`crate::ServoOptions::exploration`]).
+///
+/// Each axis follows `p_k(t) = sin(kωt) − sin(2kωt)/2` with `ω = 2π/T`
+/// (`k` = 1 for the elevation translation, 2 and 3 for the tilts about
+/// the lateral and the beam axis): zero velocity at both ends, back at
+/// zero at `T`, and a peak of about 1.3 times the amplitude. The twists
+/// stay within [`crate::Saturation::PROBE_ON_TISSUE`] and
+/// [`crate::AccelerationLimit::PROBE_ON_TISSUE`] for [`Exploration::IMAGES`]
+/// (peaks 6.3 mm/s and 18.8°/s in norm, changes of 6.8 mm/s² and 64°/s²), and the servo applies its
+/// limits and section guard to them as to any twist.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Exploration {
+    /// The elevation translation's amplitude, m.
+    pub translation: f64,
+    /// The tilts' amplitude, rad.
+    pub rotation: f64,
+    /// How long it lasts, s.
+    pub duration: f64,
+    /// The control period the twists are held for, s.
+    pub period: f64,
+}
+
+impl Exploration {
+    /// For B-mode frames: 4 mm and 4° over 8 s at 25 frames a second,
+    /// about five elevation beam widths (the synthesiser's σ is 0.8 mm),
+    /// measured on the image sweep (`docs/bmode.md`).
+    pub const IMAGES: Self = Self {
+        translation: 4e-3,
+        rotation: 4.0 * std::f64::consts::PI / 180.0,
+        duration: 8.0,
+        period: 0.04,
+    };
+
+    /// Checks that the amplitudes are finite and non-negative and the
+    /// duration and period positive and finite.
+    pub fn validate(&self) -> Result<(), ControlError> {
+        for (name, v, positive) in [
+            ("exploration.translation", self.translation, false),
+            ("exploration.rotation", self.rotation, false),
+            ("exploration.duration", self.duration, true),
+            ("exploration.period", self.period, true),
+        ] {
+            let ok = v.is_finite() && if positive { v > 0.0 } else { v >= 0.0 };
+            if !ok {
+                return Err(ControlError::InvalidOption {
+                    name,
+                    value: v,
+                    reason: if positive {
+                        "must be positive and finite"
+                    } else {
+                        "must be non-negative and finite"
+                    },
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The control steps it takes.
+    pub fn steps(&self) -> usize {
+        (self.duration / self.period).round() as usize
+    }
+
+    /// The twist (probe frame, m/s and rad/s) of step `k`: the profiles'
+    /// velocity at the middle of its period, zero from
+    /// [`Exploration::steps`] on.
+    pub fn twist(&self, k: usize) -> Vector6<f64> {
+        if k >= self.steps() {
+            return Vector6::zeros();
+        }
+        let w = std::f64::consts::TAU / self.duration;
+        let t = (k as f64 + 0.5) * self.period;
+        let rate = |n: f64| n * w * ((n * w * t).cos() - (2.0 * n * w * t).cos());
+        Vector6::new(
+            0.0,
+            0.0,
+            self.translation * rate(1.0),
+            self.rotation * rate(2.0),
+            self.rotation * rate(3.0),
+            0.0,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{AccelerationLimit, Saturation};
+
+    #[test]
+    fn it_returns_to_the_start_at_rest_within_the_limits() {
+        let x = Exploration::IMAGES;
+        let n = x.steps();
+        assert_eq!(n, 200);
+        let mut sum = Vector6::zeros();
+        let mut prev = Vector6::zeros();
+        let (mut lin, mut ang, mut dv, mut dw) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for k in 0..=n {
+            let v = x.twist(k);
+            sum += v * x.period;
+            lin = lin.max(v.fixed_rows::<3>(0).norm());
+            ang = ang.max(v.fixed_rows::<3>(3).norm());
+            dv = dv.max((v - prev).fixed_rows::<3>(0).norm() / x.period);
+            dw = dw.max((v - prev).fixed_rows::<3>(3).norm() / x.period);
+            prev = v;
+        }
+        // The midpoint rule integrates these trigonometric profiles
+        // exactly over whole periods.
+        assert!(sum.norm() < 1e-12, "{sum:?}");
+        assert_eq!(x.twist(n), Vector6::zeros());
+        let (s, a) = (
+            Saturation::PROBE_ON_TISSUE,
+            AccelerationLimit::PROBE_ON_TISSUE,
+        );
+        assert!(
+            lin < s.max_linear_norm && ang < s.max_angular_norm,
+            "{lin} {ang}"
+        );
+        assert!(dv < a.max_linear && dw < a.max_angular, "{dv} {dw}");
+        // A peak of about 1.3 amplitudes: the excursion is the size asked.
+        let mut z = 0.0f64;
+        let mut zmax = 0.0f64;
+        for k in 0..n {
+            z += x.twist(k)[2] * x.period;
+            zmax = zmax.max(z.abs());
+        }
+        assert!((zmax / x.translation - 1.299).abs() < 0.01, "{zmax}");
+    }
+
+    #[test]
+    fn bad_sizes_are_refused() {
+        let x = Exploration::IMAGES;
+        assert!(x.validate().is_ok());
+        for bad in [
+            Exploration {
+                translation: -1e-3,
+                ..x
+            },
+            Exploration {
+                rotation: f64::NAN,
+                ..x
+            },
+            Exploration { duration: 0.0, ..x },
+            Exploration {
+                period: f64::INFINITY,
+                ..x
+            },
+        ] {
+            assert!(bad.validate().is_err(), "{bad:?}");
+        }
+    }
+}
