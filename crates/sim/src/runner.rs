@@ -193,6 +193,7 @@ pub fn setup(scenario: &Scenario) -> Result<Setup, SimError> {
         residuals: scenario.residuals(),
         watchdog: scenario.control.watchdog.unwrap_or_default(),
         section_guard: scenario.section_guard(),
+        exploration: scenario.exploration(),
         contour_points: match scenario.measurement {
             MeasurementSpec::NoisyContour { rays, .. } | MeasurementSpec::Bmode { rays, .. } => {
                 rays.get()

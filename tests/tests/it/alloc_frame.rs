@@ -1,10 +1,12 @@
 //! The control step from a B-mode frame allocates nothing once warmed up:
 //! contour tracking in a caller-owned frame, the contour estimator (window
 //! of 10 keyframes and Huber weights, as `scenarios/task2-bmode.toml`) and the law, 1000
-//! steps under a counting global allocator.
+//! steps under a counting global allocator. An exploration runs through
+//! the first 80 steps, so that its end and the pinning of its views in the
+//! window fall within the counted steps.
 
 use nalgebra::{Isometry3, Point2};
-use sonoservo_control::{Residuals, ServoOptions, TaskFeatures};
+use sonoservo_control::{Exploration, Residuals, ServoOptions, TaskFeatures};
 use sonoservo_estimation::{Damping, KeyframeSpacing};
 use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour, track_contour};
 use sonoservo_geometry::{Egg, Section};
@@ -19,6 +21,12 @@ fn a_thousand_steps_from_frames_allocate_nothing() {
         residuals: Residuals::Contour,
         task_features: TaskFeatures::Predicted,
         contour_points: 20,
+        // The test's poses are fixed: the exploration's twists are not
+        // applied, only its code runs.
+        exploration: Some(Exploration {
+            duration: 3.2,
+            ..Exploration::IMAGES
+        }),
         ..ServoOptions::default()
     };
     opts.estimator.window = 10;

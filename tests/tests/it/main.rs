@@ -16,6 +16,7 @@ mod bmode_bodies;
 mod bmode_loop;
 mod bmode_motion;
 mod estimation;
+mod exploration;
 mod features;
 mod geometry;
 mod hostile;

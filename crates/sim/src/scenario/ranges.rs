@@ -144,6 +144,31 @@ impl Scenario {
                 v.push((r_key, s.rotation.0 * a, 0.0, 10.0, false));
             }
         }
+        if let Some(OrNone::Some(x)) = c.exploration {
+            // A few centimetres and tens of degrees are already a new view,
+            // not an exploration of this one.
+            v.push((
+                "control.exploration.translation",
+                x.translation.0 * k,
+                0.0,
+                0.02,
+                false,
+            ));
+            v.push((
+                "control.exploration.rotation",
+                x.rotation.0 * a,
+                0.0,
+                0.35,
+                false,
+            ));
+            v.push((
+                "control.exploration.duration",
+                x.duration.0,
+                0.0,
+                60.0,
+                false,
+            ));
+        }
         if let Some(OrNone::Some(g)) = c.section_guard {
             v.push((
                 "control.section_guard.min_depth",

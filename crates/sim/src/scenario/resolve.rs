@@ -2,7 +2,7 @@
 //! for every key the file leaves out.
 
 use sonoservo_control::{
-    AccelerationLimit, Gain, Residuals, Saturation, SectionGuard, TaskFeatures,
+    AccelerationLimit, Exploration, Gain, Residuals, Saturation, SectionGuard, TaskFeatures,
 };
 use sonoservo_estimation::{KeyframeAverage, KeyframeSpacing, MultiStart};
 use sonoservo_geometry::Egg;
@@ -39,6 +39,8 @@ pub struct Resolved {
     pub multi_start: Option<MultiStart>,
     /// The contour estimator's averaging of the images of each keyframe.
     pub keyframe_average: Option<KeyframeAverage>,
+    /// The exploration before the law.
+    pub exploration: Option<Exploration>,
 }
 
 impl Scenario {
@@ -58,18 +60,19 @@ impl Scenario {
             pixel_size: self.pixel_size(),
             multi_start: self.multi_start(),
             keyframe_average: self.keyframe_average(),
+            exploration: self.exploration(),
         }
     }
 
     /// The scenario with every key that chooses the method left to the
     /// recommended defaults: the strategy, limits, acceleration bound,
-    /// watchdog, section guard, the estimator's window, keyframes,
-    /// restarts and averaging. The object, views, start, initial estimate,
+    /// watchdog, section guard, exploration, the estimator's window,
+    /// keyframes, restarts and averaging. The object, views, start, initial estimate,
     /// measurement, law, gain and iteration counts stay as stated.
     pub fn recommended(mut self) -> Self {
         let (c, e) = (&mut self.control, &mut self.estimation);
         (c.strategy, c.limits, c.acceleration) = (None, None, None);
-        (c.watchdog, c.section_guard) = (None, None);
+        (c.watchdog, c.section_guard, c.exploration) = (None, None, None);
         (e.window, e.keyframes) = (None, None);
         (e.multi_start, e.keyframe_average) = (None, None);
         self
@@ -98,10 +101,13 @@ impl Scenario {
     }
 
     /// Images in the estimator's window: as stated, or else 20 with
-    /// contour residuals and 2 (the paper's) with feature residuals.
+    /// contour residuals (60 with an exploration, so that its views stay
+    /// in the window all the way to the goal) and 2 (the paper's) with
+    /// feature residuals.
     pub fn window(&self) -> usize {
         self.estimation.window.map_or(
             match self.residuals() {
+                Residuals::Contour if self.exploration().is_some() => 60,
                 Residuals::Contour => 20,
                 Residuals::Features => 2,
             },
@@ -171,6 +177,28 @@ impl Scenario {
                 period,
                 min_depth: 0.05,
                 halvings: 6,
+            }),
+        }
+    }
+
+    /// The exploration before the law, in SI units: as stated, or else
+    /// [`Exploration::IMAGES`] on B-mode frames with the contour estimator.
+    pub fn exploration(&self) -> Option<Exploration> {
+        let period = self.control.dt.0;
+        match self.control.exploration {
+            Some(OrNone::None) => None,
+            Some(OrNone::Some(x)) => Some(Exploration {
+                translation: x.translation.0 * self.units.length.metres(),
+                rotation: x.rotation.0 * self.units.angle.radians(),
+                duration: x.duration.0,
+                period,
+            }),
+            None => (self.online()
+                && self.residuals() == Residuals::Contour
+                && matches!(self.measurement, MeasurementSpec::Bmode { .. }))
+            .then_some(Exploration {
+                period,
+                ..Exploration::IMAGES
             }),
         }
     }

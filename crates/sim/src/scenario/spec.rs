@@ -367,6 +367,26 @@ pub struct ControlSpec {
     /// away is a false convergence, not a success.
     #[serde(default)]
     pub arrival: Option<ArrivalSpec>,
+    /// A motion out of the image plane and back before the law takes over
+    /// (`sonoservo_control::Exploration`): the elevation translation's and
+    /// the tilts' amplitudes in the file's length and angle units, the
+    /// duration in seconds. Absent: `Exploration::IMAGES` (4 mm, 4°, 8 s)
+    /// on B-mode frames with the contour estimator, none otherwise;
+    /// `"none"`: none.
+    #[serde(default)]
+    pub exploration: Option<OrNone<ExplorationSpec>>,
+}
+
+/// `control.exploration`: its amplitudes and duration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExplorationSpec {
+    /// The elevation translation's amplitude, file length unit.
+    pub translation: Positive,
+    /// The tilts' amplitude, file angle unit.
+    pub rotation: Positive,
+    /// Its duration, s.
+    pub duration: Positive,
 }
 
 impl Default for ControlSpec {
@@ -386,6 +406,7 @@ impl Default for ControlSpec {
             strategy: None,
             path_speed: None,
             arrival: None,
+            exploration: None,
         }
     }
 }

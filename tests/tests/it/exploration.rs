@@ -1,0 +1,193 @@
+//! The exploration before the servo (`sonoservo_control::Exploration`):
+//! its twists come first and within the limits, the law takes over from
+//! where it ends, scenarios resolve it, and on B-mode frames it is what
+//! brings the recommended method's end within the goal.
+
+use nalgebra::{Isometry3, Point2};
+use sonoservo_control::{Exploration, Residuals, ServoOptions, TaskFeatures};
+use sonoservo_geometry::{Egg, Section, pose::se3_exp};
+use sonoservo_sim::scenario::{MeasurementSpec, OrNone};
+use sonoservo_sim::{Outcome, Scenario, Summary, run};
+use sonoservo_tests::o_m_b;
+
+fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    let d = a.inverse() * b;
+    (d.translation.vector.norm(), d.rotation.angle())
+}
+
+fn contour(b_m_s: &Isometry3<f64>) -> Vec<Point2<f64>> {
+    let s_m_o = b_m_s.inverse() * o_m_b().inverse();
+    Section::new(&Egg::paper(), &s_m_o)
+        .expect("the plane cuts the egg")
+        .contour(20, None)
+        .expect("a contour")
+        .positions()
+}
+
+/// Exact contours, the task-2 start and its wrong initial estimate: for
+/// `Exploration::steps` steps the servo commands the exploration's twist
+/// itself (the limits never bind on it), the probe comes back near the
+/// start, and the law then brings it to the desired view.
+#[test]
+fn the_exploration_comes_first_and_the_law_takes_over_where_it_ends() {
+    let x = Exploration::IMAGES;
+    let mut opts = ServoOptions {
+        residuals: Residuals::Contour,
+        task_features: TaskFeatures::Predicted,
+        exploration: Some(x),
+        ..ServoOptions::default()
+    };
+    opts.estimator.window = 60;
+    let (mut servo, start) = sonoservo_tests::task2_servo(opts);
+    let mut b_m_s = start;
+    for k in 0..x.steps() {
+        let cmd = servo.command(None, Some(&contour(&b_m_s)), &b_m_s.inverse());
+        let out = cmd.output.expect("a step");
+        assert!(cmd.stop.is_none() && !out.converged && !out.on_path);
+        assert!(
+            (cmd.twist - x.twist(k)).norm() < 1e-12,
+            "step {k}: {:?} against {:?}",
+            cmd.twist,
+            x.twist(k)
+        );
+        b_m_s *= se3_exp(&(cmd.twist * x.period));
+    }
+    // Not exactly back: the twists are composed on SE(3), where a loop of
+    // rotations and translations does not close.
+    let (t, r) = pose_error(&b_m_s, &start);
+    println!("back within {:.4} mm, {:.4}°", t * 1e3, r.to_degrees());
+    assert!(t < 0.5e-3 && r < 0.2f64.to_radians(), "{t} m, {r} rad");
+    let desired = servo.desired().b_m_s;
+    let mut on_path = false;
+    for _ in 0..1000 {
+        let cmd = servo.command(None, Some(&contour(&b_m_s)), &b_m_s.inverse());
+        on_path |= cmd.output.as_ref().is_some_and(|o| o.on_path);
+        b_m_s *= se3_exp(&(cmd.twist * x.period));
+    }
+    assert!(on_path, "the path is planned once the exploration ends");
+    let (t, r) = pose_error(&b_m_s, &desired);
+    assert!(t < 1e-6 && r < 1e-5, "{t} m, {r} rad from the goal");
+}
+
+#[test]
+fn scenarios_explore_on_frames_by_default_and_as_stated() {
+    let mut s = Scenario::builtin("task2-bmode.toml").expect("built in");
+    // The shipped file opts out: its rows in docs/bmode.md are without.
+    assert_eq!(s.exploration(), None);
+    assert_eq!(s.window(), 25);
+    let r = s.clone().recommended();
+    assert_eq!(r.exploration(), Some(Exploration::IMAGES));
+    assert_eq!(r.window(), 60);
+    // Stated, in the file's units (cm, degrees).
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/task2-bmode.toml"),
+    )
+    .expect("the scenario file");
+    let stated = text.replace(
+        "exploration = \"none\"",
+        "exploration = { translation = 0.3, rotation = 2.0, duration = 4.0 }",
+    );
+    let t = Scenario::from_toml("stated", &stated).expect("a valid scenario");
+    let e = t.exploration().expect("stated");
+    assert!((e.translation - 3e-3).abs() < 1e-15);
+    assert!((e.rotation - 2f64.to_radians()).abs() < 1e-15);
+    assert_eq!((e.duration, e.period, e.steps()), (4.0, 0.04, 100));
+    for bad in [
+        "translation = -0.3",
+        "translation = 0.0",
+        "translation = 5.0",
+        "duration = 0",
+    ] {
+        let field = bad.split(' ').next().unwrap_or_default();
+        let broken = stated.replace(
+            &format!(
+                "{field} = {}",
+                if field == "duration" { "4.0" } else { "0.3" }
+            ),
+            bad,
+        );
+        assert!(Scenario::from_toml("bad", &broken).is_err(), "{bad}");
+    }
+    // Never without the contour estimator on frames.
+    s.measurement = MeasurementSpec::Exact;
+    s.control.exploration = None;
+    s.estimation.residuals = None;
+    assert_eq!(s.exploration(), None);
+    s.control.exploration = Some(OrNone::None);
+    assert_eq!(s.exploration(), None);
+}
+
+/// The recommended method on `file`'s frames, phantoms `1..=n` from the
+/// task-2 start (1.72 cm and 25.9° away), 500 steps (20 s: the 8 s of the
+/// exploration, then the path): its summaries.
+fn recommended_runs(file: &str, n: u64) -> Vec<Summary> {
+    std::thread::scope(|scope| {
+        let threads: Vec<_> = [1u64, 2]
+            .into_iter()
+            .map(|first| {
+                scope.spawn(move || {
+                    (first..=n)
+                        .step_by(2)
+                        .map(|seed| {
+                            let mut sc = Scenario::builtin(file).expect("built in").recommended();
+                            sc.control.max_iterations = STEPS;
+                            if let MeasurementSpec::Bmode { seed: s, .. } = &mut sc.measurement {
+                                *s = seed;
+                            }
+                            let s = run(&sc, |_| {}).expect("the run starts").summary();
+                            println!("{file}, phantom {seed}: {s:?}");
+                            s
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        threads
+            .into_iter()
+            .flat_map(|t| t.join().expect("no panic"))
+            .collect()
+    })
+}
+
+const STEPS: std::num::NonZeroUsize = std::num::NonZeroUsize::new(500).unwrap();
+
+/// Every run settles within twice the goal (0.05 cm, 0.5°) and the speed
+/// limit, and the median run within the goal: as `bmode_loop`'s studies,
+/// because the end moves by tenths of a degree with rounding upstream.
+fn assert_median_within_goal(runs: &[Summary]) {
+    for s in runs {
+        assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
+        assert!(
+            s.final_translation_error_cm <= 0.1 && s.final_rotation_error_deg <= 1.0,
+            "{} cm, {}°",
+            s.final_translation_error_cm,
+            s.final_rotation_error_deg
+        );
+        assert!(
+            s.peak_linear_cm_s <= 2.0 + 1e-9,
+            "{} cm/s",
+            s.peak_linear_cm_s
+        );
+    }
+    let median = |f: fn(&Summary) -> f64| {
+        let mut v: Vec<f64> = runs.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        let k = v.len();
+        (v[(k - 1) / 2] + v[k / 2]) / 2.0
+    };
+    let cm = median(|s| s.final_translation_error_cm);
+    let deg = median(|s| s.final_rotation_error_deg);
+    assert!(cm <= 0.05 && deg <= 0.5, "median {cm} cm, {deg}°");
+}
+
+/// Phantoms 1–3: 0.010, 0.016, 0.024 cm and 0.33, 0.28, 0.37°.
+#[test]
+fn the_recommended_method_explores_and_arrives_on_linear_frames() {
+    assert_median_within_goal(&recommended_runs("task2-bmode.toml", 3));
+}
+
+/// Phantoms 1–3: 0.016, 0.008, 0.009 cm and 0.30, 0.26, 0.37°.
+#[test]
+fn the_recommended_method_explores_and_arrives_on_convex_frames() {
+    assert_median_within_goal(&recommended_runs("task2-bmode-convex.toml", 3));
+}
