@@ -54,7 +54,7 @@ fn task2_on_speckle_free_frames_arrives() {
 }
 
 /// The built-in scenario `file` with the scatterer phantom `seed`.
-fn with_phantom(file: &str, seed: u64) -> Scenario {
+pub(crate) fn with_phantom(file: &str, seed: u64) -> Scenario {
     let mut s = Scenario::builtin(file).expect("built-in scenario");
     let MeasurementSpec::Bmode { seed: sd, .. } = &mut s.measurement else {
         panic!("{file} measures from B-mode frames");
@@ -63,17 +63,14 @@ fn with_phantom(file: &str, seed: u64) -> Scenario {
     s
 }
 
-/// Runs `file` on the phantoms `1..=n`, two threads, and asserts: every
-/// run keeps the section, stays within the speed limit, follows a path
-/// under 1.5 times the straight line and ends within twice the goal
-/// (0.05 cm, 0.5°); the median run ends within the goal.
-///
-/// A median and not one phantom: the final error is the estimate's bias
-/// from the keyframes' speckle, and it moves with any rounding-level
-/// change upstream (by up to ±0.4° on one phantom: `docs/bmode.md`, which
-/// has the numbers per phantom).
-fn assert_median_within_goal(file: &str, n: u64) {
-    let runs: Vec<(u64, Summary)> = std::thread::scope(|scope| {
+/// The summaries of `scenario(seed)` run on the phantoms `seed` in
+/// `1..=n`, on two threads.
+pub(crate) fn on_phantoms(
+    n: u64,
+    scenario: impl Fn(u64) -> Scenario + Sync,
+) -> Vec<(u64, Summary)> {
+    let scenario = &scenario;
+    std::thread::scope(|scope| {
         let threads: Vec<_> = [1u64, 2]
             .into_iter()
             .map(|first| {
@@ -81,8 +78,8 @@ fn assert_median_within_goal(file: &str, n: u64) {
                     (first..=n)
                         .step_by(2)
                         .map(|seed| {
-                            let sc = with_phantom(file, seed);
-                            (seed, run(&sc, |_| {}).expect("the run starts").summary())
+                            let s = run(&scenario(seed), |_| {}).expect("the run starts");
+                            (seed, s.summary())
                         })
                         .collect::<Vec<_>>()
                 })
@@ -92,15 +89,16 @@ fn assert_median_within_goal(file: &str, n: u64) {
             .into_iter()
             .flat_map(|t| t.join().expect("no panic"))
             .collect()
-    });
-    for (seed, s) in &runs {
-        println!("{file}, phantom {seed}: {s:?}");
-    }
-    for (seed, s) in &runs {
-        println!("phantom {seed}");
-        assert_ends_within(s, 0.1, 1.0);
-        assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
-    }
+    })
+}
+
+/// The median run ends within the goal (0.05 cm, 0.5°).
+///
+/// A median and not one phantom: the final error is the estimate's bias
+/// from the keyframes' speckle, and it moves with any rounding-level
+/// change upstream (by up to ±0.4° on one phantom: `docs/bmode.md`, which
+/// has the numbers per phantom).
+pub(crate) fn assert_median_within_goal_of(runs: &[(u64, Summary)]) {
     let median = |f: fn(&Summary) -> f64| {
         let mut v: Vec<f64> = runs.iter().map(|(_, s)| f(s)).collect();
         v.sort_by(f64::total_cmp);
@@ -110,6 +108,23 @@ fn assert_median_within_goal(file: &str, n: u64) {
     let cm = median(|s| s.final_translation_error_cm);
     let deg = median(|s| s.final_rotation_error_deg);
     assert!(cm <= 0.05 && deg <= 0.5, "median {cm} cm, {deg}°");
+}
+
+/// Runs `file` on the phantoms `1..=n` and asserts: every run keeps the
+/// section, stays within the speed limit, follows a path under 1.5 times
+/// the straight line and ends within twice the goal (0.05 cm, 0.5°); the
+/// median run ends within the goal.
+fn assert_median_within_goal(file: &str, n: u64) {
+    let runs = on_phantoms(n, |seed| with_phantom(file, seed));
+    for (seed, s) in &runs {
+        println!("{file}, phantom {seed}: {s:?}");
+    }
+    for (seed, s) in &runs {
+        println!("phantom {seed}");
+        assert_ends_within(s, 0.1, 1.0);
+        assert!(s.path_ratio < 1.5, "path ratio {}", s.path_ratio);
+    }
+    assert_median_within_goal_of(&runs);
 }
 
 /// The linear probe with speckle, phantoms 1–4 (from 1.72 cm and 25.9°

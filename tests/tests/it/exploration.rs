@@ -3,11 +3,12 @@
 //! where it ends, scenarios resolve it, and on B-mode frames it is what
 //! brings the recommended method's end within the goal.
 
+use crate::bmode_loop::{assert_median_within_goal_of, on_phantoms, with_phantom};
 use nalgebra::{Isometry3, Point2};
 use sonoservo_control::{Exploration, Residuals, ServoOptions, TaskFeatures};
 use sonoservo_geometry::{Egg, Section, pose::se3_exp};
 use sonoservo_sim::scenario::{MeasurementSpec, OrNone};
-use sonoservo_sim::{Outcome, Scenario, Summary, run};
+use sonoservo_sim::{Outcome, Scenario};
 use sonoservo_tests::o_m_b;
 
 fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
@@ -119,43 +120,17 @@ fn scenarios_explore_on_frames_by_default_and_as_stated() {
 
 /// The recommended method on `file`'s frames, phantoms `1..=n` from the
 /// task-2 start (1.72 cm and 25.9° away), 500 steps (20 s: the 8 s of the
-/// exploration, then the path): its summaries.
-fn recommended_runs(file: &str, n: u64) -> Vec<Summary> {
-    std::thread::scope(|scope| {
-        let threads: Vec<_> = [1u64, 2]
-            .into_iter()
-            .map(|first| {
-                scope.spawn(move || {
-                    (first..=n)
-                        .step_by(2)
-                        .map(|seed| {
-                            let mut sc = Scenario::builtin(file).expect("built in").recommended();
-                            sc.control.max_iterations = STEPS;
-                            if let MeasurementSpec::Bmode { seed: s, .. } = &mut sc.measurement {
-                                *s = seed;
-                            }
-                            let s = run(&sc, |_| {}).expect("the run starts").summary();
-                            println!("{file}, phantom {seed}: {s:?}");
-                            s
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        threads
-            .into_iter()
-            .flat_map(|t| t.join().expect("no panic"))
-            .collect()
-    })
-}
-
-const STEPS: std::num::NonZeroUsize = std::num::NonZeroUsize::new(500).unwrap();
-
-/// Every run settles within twice the goal (0.05 cm, 0.5°) and the speed
-/// limit, and the median run within the goal: as `bmode_loop`'s studies,
-/// because the end moves by tenths of a degree with rounding upstream.
-fn assert_median_within_goal(runs: &[Summary]) {
-    for s in runs {
+/// exploration, then the path). Every run settles within twice the goal
+/// (0.05 cm, 0.5°) and the speed limit, and the median run within the
+/// goal, as in `bmode_loop`'s studies.
+fn assert_recommended_within_goal(file: &str, n: u64) {
+    let runs = on_phantoms(n, |seed| {
+        let mut sc = with_phantom(file, seed).recommended();
+        sc.control.max_iterations = STEPS;
+        sc
+    });
+    for (seed, s) in &runs {
+        println!("{file}, phantom {seed}: {s:?}");
         assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
         assert!(
             s.final_translation_error_cm <= 0.1 && s.final_rotation_error_deg <= 1.0,
@@ -169,25 +144,19 @@ fn assert_median_within_goal(runs: &[Summary]) {
             s.peak_linear_cm_s
         );
     }
-    let median = |f: fn(&Summary) -> f64| {
-        let mut v: Vec<f64> = runs.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        let k = v.len();
-        (v[(k - 1) / 2] + v[k / 2]) / 2.0
-    };
-    let cm = median(|s| s.final_translation_error_cm);
-    let deg = median(|s| s.final_rotation_error_deg);
-    assert!(cm <= 0.05 && deg <= 0.5, "median {cm} cm, {deg}°");
+    assert_median_within_goal_of(&runs);
 }
+
+const STEPS: std::num::NonZeroUsize = std::num::NonZeroUsize::new(500).unwrap();
 
 /// Phantoms 1–3: 0.010, 0.016, 0.024 cm and 0.33, 0.28, 0.37°.
 #[test]
 fn the_recommended_method_explores_and_arrives_on_linear_frames() {
-    assert_median_within_goal(&recommended_runs("task2-bmode.toml", 3));
+    assert_recommended_within_goal("task2-bmode.toml", 3);
 }
 
 /// Phantoms 1–3: 0.016, 0.008, 0.009 cm and 0.30, 0.26, 0.37°.
 #[test]
 fn the_recommended_method_explores_and_arrives_on_convex_frames() {
-    assert_median_within_goal(&recommended_runs("task2-bmode-convex.toml", 3));
+    assert_recommended_within_goal("task2-bmode-convex.toml", 3);
 }
