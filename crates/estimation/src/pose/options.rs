@@ -90,11 +90,20 @@ impl Default for KeyframeAverage {
 }
 
 impl KeyframeAverage {
-    /// Whether a probe at `b` is still near where a view began at `a`.
+    /// Whether a probe at `b` is still near where a view began at `a`
+    /// (both `sMb`).
     pub fn within(&self, a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
-        let d = a.inverse() * b;
-        d.translation.vector.norm() <= self.translation && d.rotation.angle() <= self.rotation
+        let (t, r) = probe_motion(a, b);
+        t <= self.translation && r <= self.rotation
     }
+}
+
+/// The distance between the probe origins and the angle between the
+/// probes, from the views' `sMb`: `sMb_a·bMs_b` is probe `b` in probe
+/// `a`'s frame, the same wherever the robot's base is.
+fn probe_motion(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+    let d = a * b.inverse();
+    (d.translation.vector.norm(), d.rotation.angle())
 }
 
 /// Every `every` updates, once the window holds `min_views` views, the
@@ -138,11 +147,10 @@ pub struct KeyframeSpacing {
 }
 
 impl KeyframeSpacing {
-    /// Whether `a` and `b` are far enough apart.
+    /// Whether the probes of two views (their `sMb`) are far enough apart.
     pub fn apart(&self, a: &Isometry3<f64>, b: &Isometry3<f64>) -> bool {
-        // The probe poses in the base frame: sMb⁻¹.
-        let d = a.inverse() * b;
-        d.translation.vector.norm() >= self.translation || d.rotation.angle() >= self.rotation
+        let (t, r) = probe_motion(a, b);
+        t >= self.translation || r >= self.rotation
     }
 }
 

@@ -44,6 +44,36 @@ fn keyframes_keep_poses_apart_and_the_newest() {
 }
 
 #[test]
+fn the_spacing_is_the_probes_own_motion_wherever_the_base_is() {
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    let (k, near) = (
+        KeyframeSpacing {
+            translation: 5e-4,
+            rotation: 0.5f64.to_radians(),
+        },
+        KeyframeAverage::default(),
+    );
+    // A probe half a metre from the robot's base, as on a real arm.
+    let b_m_s = Isometry3::from_parts(
+        Translation3::new(0.3, -0.35, 0.2),
+        UnitQuaternion::from_euler_angles(0.4, -0.2, 1.1),
+    );
+    let moved = |m: Isometry3<f64>| (b_m_s.inverse(), (b_m_s * m).inverse());
+    // A tilt of 0.3° about the probe's own origin: the origin stays.
+    let (a, b) = moved(Isometry3::rotation(Vector3::new(
+        0.3f64.to_radians(),
+        0.0,
+        0.0,
+    )));
+    assert!(!k.apart(&a, &b) && near.within(&a, &b));
+    // 0.6 mm along the beam, whatever the turn of the probe in the base.
+    let (a, b) = moved(Isometry3::translation(0.0, 6e-4, 0.0));
+    assert!(k.apart(&a, &b) && near.within(&a, &b));
+    let (a, b) = moved(Isometry3::translation(0.0, 1.2e-3, 0.0));
+    assert!(!near.within(&a, &b));
+}
+
+#[test]
 fn pinned_views_stay_and_the_rest_of_the_window_rotates() {
     let held = |w: &Window<u32>| {
         let mut v = w.views.clone();
