@@ -203,8 +203,13 @@ fn bench(c: &mut Criterion) {
     }
     g.finish();
     let mut g = c.benchmark_group("whole step, contour estimation, 20 rays: window");
-    // 60: the window of the recommended configuration on B-mode frames.
-    for window in [2usize, 5, 10, 25, 50, 60] {
+    // The last: the window of the recommended configuration on B-mode
+    // frames, the exploration's views and the path's ring.
+    let frames = sonoservo_sim::Scenario::builtin("task2-bmode.toml")
+        .unwrap()
+        .recommended()
+        .window();
+    for window in [2usize, 5, 10, 25, 50, frames] {
         let mut m = Measurement::noisy_contour(20, 1e-4, Noise::Uniform, 1);
         let mut sv = servo(&s, Residuals::Contour, window, 20);
         for _ in 0..window + 1 {

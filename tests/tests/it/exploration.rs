@@ -6,6 +6,7 @@
 use crate::bmode_loop::{assert_median_within_goal_of, on_phantoms, with_phantom};
 use nalgebra::{Isometry3, Point2};
 use sonoservo_control::{Exploration, Residuals, ServoOptions, TaskFeatures};
+use sonoservo_estimation::{EstimatorOptions, KeyframeSpacing, OnlineContourEstimator};
 use sonoservo_geometry::{Egg, Section, pose::se3_exp};
 use sonoservo_sim::scenario::{MeasurementSpec, OrNone};
 use sonoservo_sim::{Outcome, Scenario};
@@ -70,6 +71,44 @@ fn the_exploration_comes_first_and_the_law_takes_over_where_it_ends() {
     assert!(t < 1e-6 && r < 1e-5, "{t} m, {r} rad from the goal");
 }
 
+/// `Exploration::views` counts what the contour estimator holds after the
+/// exploration's images, from a start far from the base, with the
+/// scenarios' keyframes and with none.
+#[test]
+fn the_exploration_leaves_the_views_it_counts() {
+    let x = Exploration::IMAGES;
+    let start = sonoservo_tests::task2_servo(ServoOptions::default()).1;
+    let b_m_s0 = Isometry3::translation(0.4, -0.3, 0.2) * start;
+    let b_m_o = Isometry3::translation(0.4, -0.3, 0.2) * o_m_b().inverse();
+    let spacing = KeyframeSpacing {
+        translation: 5e-4,
+        rotation: 0.5f64.to_radians(),
+    };
+    for keyframes in [Some(spacing), None] {
+        let opts = EstimatorOptions {
+            window: 1000,
+            keyframes,
+            ..EstimatorOptions::default()
+        };
+        let mut est =
+            OnlineContourEstimator::new(Egg::paper(), &b_m_o, 20, opts).expect("an estimator");
+        let mut b_m_s = b_m_s0;
+        for k in 0..=x.steps() {
+            let s_m_o = b_m_s.inverse() * b_m_o;
+            let points = Section::new(&Egg::paper(), &s_m_o)
+                .expect("the plane cuts the egg")
+                .contour(20, None)
+                .expect("a contour")
+                .positions();
+            est.update(&b_m_s.inverse(), &points).expect("an update");
+            b_m_s *= se3_exp(&(x.twist(k) * x.period));
+        }
+        let n = x.views(keyframes.as_ref());
+        println!("{keyframes:?}: {n} views");
+        assert_eq!(est.pin_views(), n);
+    }
+}
+
 #[test]
 fn scenarios_explore_on_frames_by_default_and_as_stated() {
     let mut s = Scenario::builtin("task2-bmode.toml").expect("built in");
@@ -78,7 +117,11 @@ fn scenarios_explore_on_frames_by_default_and_as_stated() {
     assert_eq!(s.window(), 25);
     let r = s.clone().recommended();
     assert_eq!(r.exploration(), Some(Exploration::IMAGES));
-    assert_eq!(r.window(), 60);
+    // The exploration's views, all pinned (three quarters at most), and
+    // a ring of a third of them for the path.
+    let n = Exploration::IMAGES.views(r.keyframes().as_ref());
+    assert_eq!(r.window(), n + n.div_ceil(3));
+    assert!(n > 60 && 4 * n <= 3 * r.window(), "{n} views");
     // Stated, in the file's units (cm, degrees).
     let text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/task2-bmode.toml"),

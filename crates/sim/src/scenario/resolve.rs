@@ -101,15 +101,20 @@ impl Scenario {
     }
 
     /// Images in the estimator's window: as stated, or else 20 with
-    /// contour residuals (60 with an exploration, so that its views stay
-    /// in the window all the way to the goal) and 2 (the paper's) with
-    /// feature residuals.
+    /// contour residuals and 2 (the paper's) with feature residuals. With
+    /// an exploration, its views ([`Exploration::views`] with the
+    /// keyframes) and a ring of 20 or a third of them, whichever is more:
+    /// the servo pins up to three quarters of the window, so all of them
+    /// stay to the goal.
     pub fn window(&self) -> usize {
         self.estimation.window.map_or(
-            match self.residuals() {
-                Residuals::Contour if self.exploration().is_some() => 60,
-                Residuals::Contour => 20,
-                Residuals::Features => 2,
+            match (self.residuals(), self.exploration()) {
+                (Residuals::Contour, Some(x)) => {
+                    let n = x.views(self.keyframes().as_ref());
+                    n + n.div_ceil(3).max(20)
+                }
+                (Residuals::Contour, None) => 20,
+                (Residuals::Features, _) => 2,
             },
             |w| w.get(),
         )
