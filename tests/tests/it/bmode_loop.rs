@@ -42,7 +42,7 @@ fn assert_ends_within(s: &Summary, cm: f64, deg: f64) {
 
 /// Without speckle the frames keep all the image formation's blur (PSF,
 /// slice thickness, log compression): the chain from frame to twist is
-/// right when the probe arrives. Measured: 0.0052 cm, 0.11° after 300
+/// right when the probe arrives. Measured: 0.0048 cm, 0.11° after 300
 /// steps.
 #[test]
 fn task2_on_speckle_free_frames_arrives() {
@@ -128,14 +128,14 @@ fn assert_median_within_goal(file: &str, n: u64) {
 }
 
 /// The linear probe with speckle, phantoms 1–4 (from 1.72 cm and 25.9°
-/// away). Measured: 0.027, 0.006, 0.016, 0.006 cm and 0.497, 0.40, 0.15,
-/// 0.26° (`docs/bmode.md`).
+/// away). Measured: 0.017, 0.011, 0.019, 0.034 cm and 0.19, 0.22, 0.32,
+/// 0.43° (`docs/bmode.md`).
 #[test]
 fn task2_on_speckled_frames_reaches_the_goal() {
     assert_median_within_goal("task2-bmode.toml", 4);
 }
 
-/// The linear probe, phantoms 1–8: medians 0.010 cm and 0.30°, all eight
+/// The linear probe, phantoms 1–8: medians 0.016 cm and 0.34°, all eight
 /// within the goal.
 #[test]
 #[ignore = "the whole phantom study (about a minute): .ci/run runs it"]
@@ -144,13 +144,13 @@ fn task2_on_speckled_frames_reaches_the_goal_on_eight_phantoms() {
 }
 
 /// The curvilinear probe (`task2-bmode-convex.toml`), phantoms 1–3:
-/// 0.014, 0.021, 0.010 cm and 0.29, 0.34, 0.26°.
+/// 0.014, 0.004, 0.018 cm and 0.27, 0.19, 0.21°.
 #[test]
 fn task2_on_convex_probe_frames_settles() {
     assert_median_within_goal("task2-bmode-convex.toml", 3);
 }
 
-/// The curvilinear probe, phantoms 1–5: medians 0.021 cm and 0.31°, all
+/// The curvilinear probe, phantoms 1–5: medians 0.011 cm and 0.21°, all
 /// five within the goal.
 #[test]
 #[ignore = "the whole phantom study (about a minute): .ci/run runs it"]

@@ -387,9 +387,9 @@ fn bmode_sweeps_register_random_eggs() {
 /// sweep through its desired view, then task 2 on B-mode frames with that
 /// model (its egg, the desired features it gives at the desired probe
 /// pose, its `bMo` as the on-line estimator's start). The goal is the
-/// paper's 0.05 cm and 0.5° from the true desired view; it ends at 0.029
-/// cm and 0.43° on this phantom, 0.037 cm and 0.78° on another speckle
-/// realisation (`docs/registration.md`), so this guards 0.05 cm and 1°.
+/// paper's 0.05 cm and 0.5° from the true desired view; it ends at 0.005
+/// cm and 0.18° on this phantom, 0.037 cm and 0.78° on another speckle
+/// realisation (measured once) (`docs/registration.md`), so this guards 0.05 cm and 1°.
 /// (About 20 s: in the long studies.)
 #[test]
 #[ignore]

@@ -53,7 +53,7 @@ fn the_servo_on_registered_random_eggs() {
     }
     eprintln!("{runs} runs: {goal} within 0.05 cm and 0.5°, {near} within 0.1 cm and 1°");
     assert!(runs >= 15, "{runs} runs");
-    // Below the measured 11 of 20 (docs/registration.md), not the goal of
+    // Below the measured 10 of 20 (docs/registration.md), not the goal of
     // 95 %: it guards against a collapse, with room for rounding.
     assert!(
         near * 5 >= runs * 2,
