@@ -18,7 +18,7 @@
 
 use nalgebra::{Isometry3, Vector6};
 use serde::{Deserialize, Serialize};
-use sonoservo_estimation::KeyframeSpacing;
+use sonoservo_estimation::{KeyframeSpacing, keyframes_kept};
 use sonoservo_geometry::pose::se3_exp;
 
 use crate::ControlError;
@@ -110,30 +110,19 @@ impl Exploration {
     /// The views its images leave in an on-line estimator's window with
     /// keyframes `spacing` (with none, every image): the images of steps
     /// 0 to [`Exploration::steps`], the last at the end pose before the
-    /// servo pins them, chained as the window does (the newest replaced
-    /// until it is `spacing` from the one before). A window that is to
-    /// keep them all needs this many slots besides the path's.
+    /// servo pins them, counted by the window's own rule
+    /// ([`keyframes_kept`]). A window that is to keep them all needs this
+    /// many slots besides the path's.
     pub fn views(&self, spacing: Option<&KeyframeSpacing>) -> usize {
-        let n = self.steps();
-        let Some(k) = spacing else {
-            return n + 1;
-        };
         // The spacing is the probe's own motion, so the count is the same
         // from any start pose.
-        let (mut b_m_s, mut before, mut newest) = (Isometry3::identity(), None, None);
-        let mut views = 0;
-        for step in 0..=n {
+        let mut b_m_s = Isometry3::identity();
+        let poses = (0..=self.steps()).map(|step| {
             let s_m_b = b_m_s.inverse();
-            match (newest, before) {
-                (Some(a), Some(b)) if !k.apart(&a, &b) => newest = Some(s_m_b),
-                _ => {
-                    (before, newest) = (newest, Some(s_m_b));
-                    views += 1;
-                }
-            }
             b_m_s *= se3_exp(&(self.twist(step) * self.period));
-        }
-        views
+            s_m_b
+        });
+        keyframes_kept(spacing, poses)
     }
 }
 

@@ -39,7 +39,7 @@ pub use lm::{
 };
 pub use pose::{
     EstimatorOptions, KeyframeAverage, KeyframeSpacing, MultiStart, OnlineEstimator, PoseEstimate,
-    Posedness, View, estimate_pose, estimate_pose_in, views_from,
+    Posedness, View, estimate_pose, estimate_pose_in, keyframes_kept, views_from,
 };
 pub use registration::{Registration, RegistrationOptions, RegistrationView, Robust, register};
 

@@ -498,6 +498,24 @@ impl<V> Window<V> {
     }
 }
 
+/// How many views the on-line estimators' window keeps of images taken at
+/// the probe poses `s_m_b` (each view's `sMb`, in order) with keyframes
+/// `spacing` (with none, every image), if it never fills: the window's own
+/// rule, the newest replaced until it is `spacing` from the one before.
+/// For sizing a window that is to keep a planned motion's views, such as
+/// an exploration's (`sonoservo_control::Exploration::views`).
+pub fn keyframes_kept(
+    spacing: Option<&KeyframeSpacing>,
+    s_m_b: impl IntoIterator<Item = Isometry3<f64>>,
+) -> usize {
+    let poses: Vec<_> = s_m_b.into_iter().collect();
+    let mut w = Window::new(poses.len().max(1));
+    for p in poses {
+        *w.newest_keyframed(spacing.copied(), |v| *v, || p).0 = p;
+    }
+    w.views.len()
+}
+
 /// The paper's on-line estimator: at each control step the newest image
 /// joins a sliding window (default: current and previous), and at most
 /// `lm.max_iterations` (default 10) Levenberg–Marquardt iterations start
