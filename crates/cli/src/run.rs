@@ -76,7 +76,7 @@ pub(crate) fn run(args: RunArgs) -> Result<(), String> {
             break;
         }
         // A mark every 250 steps, at most 20 marks a run off a terminal.
-        let steps = sc.control.max_iterations.get() as u64;
+        let steps = sc.steps() as u64;
         let progress = Progress::new(&sc.name, steps, 250.max(steps.div_ceil(20)));
         let start = std::time::Instant::now();
         let folder = report::run_folder(&out, &sc.name).map_err(|e| e.to_string())?;

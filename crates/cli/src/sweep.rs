@@ -28,7 +28,8 @@ pub(crate) struct SweepArgs {
     /// Seed of the starts.
     #[arg(long, default_value = "1")]
     seed: u64,
-    /// Control steps per run (default 1000; with --measurement bmode, the
+    /// Steps of the law per run, after the exploration's when a
+    /// configuration explores (default 1000; with --measurement bmode, the
     /// image scenarios' own 300).
     #[arg(long, value_parser = at_least_one)]
     iterations: Option<usize>,
@@ -91,11 +92,7 @@ pub(crate) fn chosen(
         Measurement::Contours => contours(iterations.unwrap_or(DEFAULT_ITERATIONS))?,
         Measurement::Bmode => bmode_configs(iterations)?,
     };
-    let most = configs
-        .iter()
-        .map(|(_, s)| s.control.max_iterations.get())
-        .max()
-        .unwrap_or(0);
+    let most = configs.iter().map(|(_, s)| s.steps()).max().unwrap_or(0);
     Ok((configs, most))
 }
 

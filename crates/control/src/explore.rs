@@ -19,19 +19,20 @@
 use nalgebra::{Isometry3, Vector6};
 use serde::{Deserialize, Serialize};
 use sonoservo_estimation::{KeyframeSpacing, keyframes_kept};
-use sonoservo_geometry::pose::se3_exp;
+use sonoservo_geometry::pose::{se3_exp, se3_log};
 
 use crate::ControlError;
 
 /// The exploration's size and duration ([`crate::ServoOptions::exploration`]).
 ///
-/// Each axis follows `p_k(t) = sin(kωt) − sin(2kωt)/2` with `ω = 2π/T`
-/// (`k` = 1 for the elevation translation, 2 and 3 for the tilts about
-/// the lateral and the beam axis): zero velocity at both ends, back at
-/// zero at `T`, and a peak of about 1.3 times the amplitude. The twists
+/// The pose's exponential coordinates in the start's frame follow
+/// `p_k(t) = sin(kωt) − sin(2kωt)/2` with `ω = 2π/T` (`k` = 1 for the
+/// elevation translation, 2 and 3 for the tilts about the lateral and the
+/// beam axis): zero velocity at both ends, back at the start pose at `T`,
+/// and a peak of about 1.3 times the amplitude. The twists
 /// stay within [`crate::Saturation::PROBE_ON_TISSUE`] and
 /// [`crate::AccelerationLimit::PROBE_ON_TISSUE`] for [`Exploration::IMAGES`]
-/// (peaks 6.3 mm/s and 18.8°/s in norm, changes of 6.8 mm/s² and 64°/s²), and the servo applies its
+/// (peaks 6.3 mm/s and 18.8°/s in norm, changes of 3.6 mm/s² and 32°/s²), and the servo applies its
 /// limits and section guard to them as to any twist.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -47,13 +48,16 @@ pub struct Exploration {
 }
 
 impl Exploration {
-    /// For B-mode frames: 4 mm and 4° over 8 s at 25 frames a second,
-    /// about five elevation beam widths (the synthesiser's σ is 0.8 mm),
-    /// measured on the image sweep (`docs/bmode.md`).
+    /// For B-mode frames: 8 mm and 8° over 16 s at 25 frames a second,
+    /// about ten elevation beam widths (the synthesiser's σ is 0.8 mm),
+    /// measured on the image sweep (`docs/bmode.md`: half this size over
+    /// half the time leaves the steady end short of the goal on the convex
+    /// probe). Twice the size over twice the time keeps the peak speeds and
+    /// halves the accelerations.
     pub const IMAGES: Self = Self {
-        translation: 4e-3,
-        rotation: 4.0 * std::f64::consts::PI / 180.0,
-        duration: 8.0,
+        translation: 8e-3,
+        rotation: 8.0 * std::f64::consts::PI / 180.0,
+        duration: 16.0,
         period: 0.04,
     };
 
@@ -87,24 +91,36 @@ impl Exploration {
         (self.duration / self.period).round() as usize
     }
 
-    /// The twist (probe frame, m/s and rad/s) of step `k`: the profiles'
-    /// velocity at the middle of its period, zero from
-    /// [`Exploration::steps`] on.
+    /// The probe's pose at step `k` in the start's frame: the profiles are
+    /// its exponential coordinates, so the last step's pose is the start
+    /// itself.
+    fn pose(&self, k: usize) -> Isometry3<f64> {
+        if k >= self.steps() {
+            return Isometry3::identity();
+        }
+        let w = std::f64::consts::TAU / self.duration;
+        let t = k as f64 * self.period;
+        let p = |n: f64| (n * w * t).sin() - (2.0 * n * w * t).sin() / 2.0;
+        se3_exp(&Vector6::new(
+            0.0,
+            0.0,
+            self.translation * p(1.0),
+            self.rotation * p(2.0),
+            self.rotation * p(3.0),
+            0.0,
+        ))
+    }
+
+    /// The twist (probe frame, m/s and rad/s) of step `k`: held for one
+    /// period it takes the probe from the profiles' pose at step `k` to
+    /// the one at `k + 1`, so the steps compose back to the start pose
+    /// (to rounding) rather than drift by the bracket of the tilts and
+    /// the translation; zero from [`Exploration::steps`] on.
     pub fn twist(&self, k: usize) -> Vector6<f64> {
         if k >= self.steps() {
             return Vector6::zeros();
         }
-        let w = std::f64::consts::TAU / self.duration;
-        let t = (k as f64 + 0.5) * self.period;
-        let rate = |n: f64| n * w * ((n * w * t).cos() - (2.0 * n * w * t).cos());
-        Vector6::new(
-            0.0,
-            0.0,
-            self.translation * rate(1.0),
-            self.rotation * rate(2.0),
-            self.rotation * rate(3.0),
-            0.0,
-        )
+        se3_log(&(self.pose(k).inverse() * self.pose(k + 1))) / self.period
     }
 
     /// The views its images leave in an on-line estimator's window with
@@ -135,22 +151,25 @@ mod tests {
     fn it_returns_to_the_start_at_rest_within_the_limits() {
         let x = Exploration::IMAGES;
         let n = x.steps();
-        assert_eq!(n, 200);
-        let mut sum = Vector6::zeros();
+        assert_eq!(n, 400);
+        let mut pose = Isometry3::identity();
         let mut prev = Vector6::zeros();
         let (mut lin, mut ang, mut dv, mut dw) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        let (mut z, mut zmax) = (0.0f64, 0.0f64);
         for k in 0..=n {
             let v = x.twist(k);
-            sum += v * x.period;
+            pose *= se3_exp(&(v * x.period));
+            z += v[2] * x.period;
+            zmax = zmax.max(z.abs());
             lin = lin.max(v.fixed_rows::<3>(0).norm());
             ang = ang.max(v.fixed_rows::<3>(3).norm());
             dv = dv.max((v - prev).fixed_rows::<3>(0).norm() / x.period);
             dw = dw.max((v - prev).fixed_rows::<3>(3).norm() / x.period);
             prev = v;
         }
-        // The midpoint rule integrates these trigonometric profiles
-        // exactly over whole periods.
-        assert!(sum.norm() < 1e-12, "{sum:?}");
+        // Back at the start pose, to rounding.
+        let back = se3_log(&pose);
+        assert!(back.norm() < 1e-12, "{back:?}");
         assert_eq!(x.twist(n), Vector6::zeros());
         let (s, a) = (
             Saturation::PROBE_ON_TISSUE,
@@ -162,12 +181,6 @@ mod tests {
         );
         assert!(dv < a.max_linear && dw < a.max_angular, "{dv} {dw}");
         // A peak of about 1.3 amplitudes: the excursion is the size asked.
-        let mut z = 0.0f64;
-        let mut zmax = 0.0f64;
-        for k in 0..n {
-            z += x.twist(k)[2] * x.period;
-            zmax = zmax.max(z.abs());
-        }
         assert!((zmax / x.translation - 1.299).abs() < 0.01, "{zmax}");
     }
 

@@ -168,7 +168,7 @@ impl Node {
         Ok(Self {
             contour: scenario.online() && scenario.residuals() == Residuals::Contour,
             dt: scenario.control.dt.0,
-            trace: Trace::new(scenario.control.max_iterations.get()),
+            trace: Trace::new(scenario.steps()),
             scenario: scenario.clone(),
             seed_px: opts.seed_px,
             opts,

@@ -102,9 +102,7 @@ impl Scanner {
         };
         let t = *t;
         Ok(Self {
-            max_frames: opts
-                .max_frames
-                .unwrap_or(scenario.control.max_iterations.get()),
+            max_frames: opts.max_frames.unwrap_or(scenario.steps()),
             opts,
             egg: setup.egg,
             b_m_o: setup.b_m_o,

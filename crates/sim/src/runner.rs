@@ -377,16 +377,16 @@ pub fn run_until(
     let mut meas = measurement(scenario)?;
     let dt = scenario.control.dt.0;
     let arrival = scenario.arrival();
-    let mut records = crate::trace::Trace::new(scenario.control.max_iterations.get());
+    let mut records = crate::trace::Trace::new(scenario.steps());
     let mut outcome = Outcome::IterationLimit;
     let mut frames = Vec::new();
     let clock = std::time::Instant::now();
     // Steps done and the clock when the first tenth ended and the last
-    // began (known once the run ends; marks every tenth of max_iterations
+    // began (known once the run ends; marks every tenth of the steps
     // until then).
-    let tenth = scenario.control.max_iterations.get() / 10;
+    let tenth = scenario.steps() / 10;
     let mut marks: Vec<(usize, std::time::Duration)> = Vec::with_capacity(12);
-    for k in 0..scenario.control.max_iterations.get() {
+    for k in 0..scenario.steps() {
         if tenth > 0 && k % tenth == 0 {
             marks.push((k, clock.elapsed()));
         }
@@ -487,7 +487,7 @@ pub fn run_until(
             };
             break;
         }
-        if k + 1 == scenario.control.max_iterations.get() && arrived {
+        if k + 1 == scenario.steps() && arrived {
             outcome = Outcome::Settled;
         }
         b_m_s *= se3_exp(&(out.twist * dt));

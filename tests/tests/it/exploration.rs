@@ -54,11 +54,9 @@ fn the_exploration_comes_first_and_the_law_takes_over_where_it_ends() {
         );
         b_m_s *= se3_exp(&(cmd.twist * x.period));
     }
-    // Not exactly back: the twists are composed on SE(3), where a loop of
-    // rotations and translations does not close.
+    // Back at the start: the twists are the increments of a pose path.
     let (t, r) = pose_error(&b_m_s, &start);
-    println!("back within {:.4} mm, {:.4}°", t * 1e3, r.to_degrees());
-    assert!(t < 0.5e-3 && r < 0.2f64.to_radians(), "{t} m, {r} rad");
+    assert!(t < 1e-12 && r < 1e-12, "{t} m, {r} rad");
     let desired = servo.desired().b_m_s;
     let mut on_path = false;
     for _ in 0..1000 {
@@ -122,6 +120,8 @@ fn scenarios_explore_on_frames_by_default_and_as_stated() {
     let n = Exploration::IMAGES.views(r.keyframes().as_ref());
     assert_eq!(r.window(), n + n.div_ceil(3));
     assert!(n > 60 && 4 * n <= 3 * r.window(), "{n} views");
+    // The file's steps are the law's, after the exploration's.
+    assert_eq!((s.steps(), r.steps()), (300, 300 + 400));
     // Stated, in the file's units (cm, degrees).
     let text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/task2-bmode.toml"),
@@ -136,6 +136,7 @@ fn scenarios_explore_on_frames_by_default_and_as_stated() {
     assert!((e.translation - 3e-3).abs() < 1e-15);
     assert!((e.rotation - 2f64.to_radians()).abs() < 1e-15);
     assert_eq!((e.duration, e.period, e.steps()), (4.0, 0.04, 100));
+    assert_eq!(t.steps(), 300 + 100);
     for bad in [
         "translation = -0.3",
         "translation = 0.0",
@@ -162,19 +163,16 @@ fn scenarios_explore_on_frames_by_default_and_as_stated() {
 }
 
 /// The recommended method on `file`'s frames, phantoms `1..=n` from the
-/// task-2 start (1.72 cm and 25.9° away), 500 steps (20 s: the 8 s of the
-/// exploration, then the path). Every run settles within twice the goal
-/// (0.05 cm, 0.5°) and the speed limit, and the median run within the
-/// goal, as in `bmode_loop`'s studies.
+/// task-2 start (1.72 cm and 25.9° away): the 16 s of the exploration,
+/// then the file's 300 steps of the law (12 s), 700 in all. Every run
+/// settles within twice the goal (0.05 cm, 0.5°) and the speed limit, and
+/// the median run within the goal, as in `bmode_loop`'s studies.
 fn assert_recommended_within_goal(file: &str, n: u64) {
-    let runs = on_phantoms(n, |seed| {
-        let mut sc = with_phantom(file, seed).recommended();
-        sc.control.max_iterations = STEPS;
-        sc
-    });
+    let runs = on_phantoms(n, |seed| with_phantom(file, seed).recommended());
     for (seed, s) in &runs {
         println!("{file}, phantom {seed}: {s:?}");
         assert_eq!(s.outcome, Outcome::Settled, "{:?}", s.outcome);
+        assert_eq!(s.iterations, 700);
         assert!(
             s.final_translation_error_cm <= 0.1 && s.final_rotation_error_deg <= 1.0,
             "{} cm, {}°",
@@ -189,8 +187,6 @@ fn assert_recommended_within_goal(file: &str, n: u64) {
     }
     assert_median_within_goal_of(&runs);
 }
-
-const STEPS: std::num::NonZeroUsize = std::num::NonZeroUsize::new(500).unwrap();
 
 /// Phantoms 1–3: 0.010, 0.016, 0.024 cm and 0.33, 0.28, 0.37°.
 #[test]

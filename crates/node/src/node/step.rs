@@ -241,7 +241,7 @@ impl Node {
                     });
                 } else if !go_on {
                     self.outcome = Some(Outcome::Interrupted);
-                } else if k + 1 == self.scenario.control.max_iterations.get() {
+                } else if k + 1 == self.scenario.steps() {
                     self.outcome = Some(if arrived {
                         Outcome::Settled
                     } else {

@@ -78,6 +78,14 @@ impl Scenario {
         self
     }
 
+    /// The control steps a run takes at most: the exploration's
+    /// ([`Exploration::steps`], when the servo explores) and then
+    /// `control.max_iterations` of the law, so that a file's step count
+    /// means the same with an exploration and without one.
+    pub fn steps(&self) -> usize {
+        self.control.max_iterations.get() + self.exploration().map_or(0, |x| x.steps())
+    }
+
     /// Whether `bMo` is estimated on line: as stated, or else exactly when
     /// an initial estimate is given.
     pub fn online(&self) -> bool {

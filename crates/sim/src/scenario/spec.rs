@@ -318,7 +318,8 @@ pub struct ControlSpec {
     /// Control period, s (default 0.04: 25 frames a second).
     #[serde(default = "period")]
     pub dt: Positive,
-    /// Most control steps (default 1000).
+    /// Most steps of the law (default 1000), after the exploration's when
+    /// the servo explores first: a run takes at most [`Scenario::steps`].
     #[serde(default = "thousand")]
     pub max_iterations: NonZeroUsize,
     /// Stop when `‖e‖` (SI feature units) falls below this (default 1e-11).
@@ -370,7 +371,7 @@ pub struct ControlSpec {
     /// A motion out of the image plane and back before the law takes over
     /// (`sonoservo_control::Exploration`): the elevation translation's and
     /// the tilts' amplitudes in the file's length and angle units, the
-    /// duration in seconds. Absent: `Exploration::IMAGES` (4 mm, 4°, 8 s)
+    /// duration in seconds. Absent: `Exploration::IMAGES` (8 mm, 8°, 16 s)
     /// on B-mode frames with the contour estimator, none otherwise;
     /// `"none"`: none.
     #[serde(default)]
