@@ -10,53 +10,83 @@ use sonoservo_sim::{Outcome, Rng, Scenario, run};
 use crate::registration::{bmode_views, random_case};
 
 /// 20 random eggs, object poses and desired views; task 2's start from each
-/// view; the phantom of the seed. Prints each run and the counts (about
-/// 80 s: in the long studies).
+/// view; the phantom of the seed; the recommended method (the exploration,
+/// then the file's 300 steps of the law). Prints each run and the counts
+/// (in the long studies).
 #[test]
 #[ignore]
 fn the_servo_on_registered_random_eggs() {
-    let base = Scenario::builtin("task2-bmode.toml").unwrap();
+    let base = Scenario::builtin("task2-bmode.toml").unwrap().recommended();
+    // Two threads, the seeds taken alternately, each run on its own.
+    let ends: Vec<Option<End>> = std::thread::scope(|scope| {
+        let threads: Vec<_> = [1u64, 2]
+            .into_iter()
+            .map(|first| {
+                let base = &base;
+                scope.spawn(move || {
+                    (first..=20)
+                        .step_by(2)
+                        .map(|seed| servo_from_registration(base, seed))
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect();
+        threads
+            .into_iter()
+            .flat_map(|t| t.join().expect("a study thread"))
+            .collect()
+    });
     let (mut runs, mut goal, mut near) = (0, 0, 0);
-    for seed in 1..=20u64 {
-        let mut rng = Rng::new(seed);
-        let (egg, b_m_o, s_m_o) = random_case(&mut rng);
-        let views = bmode_views(&egg, &b_m_o, &s_m_o, seed);
-        if views.len() < 8 {
-            eprintln!("seed {seed}: {} frames cut the egg", views.len());
-            continue;
-        }
-        let r = register(&views, None, &RegistrationOptions::default()).unwrap();
-        let mut sc = base.clone();
-        let u = sc.units;
-        sc.egg = EggSpec::from_egg(&egg, &u);
-        sc.object = PoseSpec::from_isometry(&b_m_o.inverse(), &u);
-        sc.desired = PoseSpec::from_isometry(&s_m_o, &u);
-        if let MeasurementSpec::Bmode { seed: s, .. } = &mut sc.measurement {
-            *s = seed;
-        }
-        sc.model = Some(ModelSpec {
-            egg: Some(EggSpec::from_egg(&r.egg, &u)),
-            object: Some(PoseSpec::from_isometry(&r.b_m_o.inverse(), &u)),
-        });
-        sc.estimation.initial = sc.model.and_then(|m| m.object);
-        let Ok(done) = run(&sc, |_| {}) else {
-            eprintln!("seed {seed}: the start's plane misses the egg");
-            continue;
-        };
-        let end = done.summary();
+    for &(failed, t, a) in ends.iter().flatten() {
         runs += 1;
-        let failed = matches!(end.outcome, Outcome::Failed(_));
-        let (t, a) = (end.final_translation_error_cm, end.final_rotation_error_deg);
         goal += usize::from(!failed && t < 0.05 && a < 0.5);
         near += usize::from(!failed && t < 0.1 && a < 1.0);
-        eprintln!("seed {seed}: {:?}, {t:.4} cm, {a:.3}°", end.outcome);
     }
     eprintln!("{runs} runs: {goal} within 0.05 cm and 0.5°, {near} within 0.1 cm and 1°");
     assert!(runs >= 15, "{runs} runs");
-    // Below the measured 10 of 20 (docs/registration.md), not the goal of
+    // Below the measured 18 of 20 (docs/registration.md), not the goal of
     // 95 %: it guards against a collapse, with room for rounding.
     assert!(
-        near * 5 >= runs * 2,
+        near * 10 >= runs * 7,
         "{near} of {runs} within 0.1 cm and 1°"
     );
+}
+
+/// Whether a run failed, and its end: cm, degrees.
+type End = (bool, f64, f64);
+
+/// Seed `seed`'s egg registered from its sweep and the servo run on it:
+/// whether it failed and its end (cm, degrees); none when too few frames
+/// cut the egg or the start's plane misses it.
+fn servo_from_registration(base: &Scenario, seed: u64) -> Option<End> {
+    let mut rng = Rng::new(seed);
+    let (egg, b_m_o, s_m_o) = random_case(&mut rng);
+    let views = bmode_views(&egg, &b_m_o, &s_m_o, seed);
+    if views.len() < 8 {
+        eprintln!("seed {seed}: {} frames cut the egg", views.len());
+        return None;
+    }
+    let r = register(&views, None, &RegistrationOptions::default()).unwrap();
+    let mut sc = base.clone();
+    let u = sc.units;
+    sc.egg = EggSpec::from_egg(&egg, &u);
+    sc.object = PoseSpec::from_isometry(&b_m_o.inverse(), &u);
+    sc.desired = PoseSpec::from_isometry(&s_m_o, &u);
+    if let MeasurementSpec::Bmode { seed: s, .. } = &mut sc.measurement {
+        *s = seed;
+    }
+    sc.model = Some(ModelSpec {
+        egg: Some(EggSpec::from_egg(&r.egg, &u)),
+        object: Some(PoseSpec::from_isometry(&r.b_m_o.inverse(), &u)),
+    });
+    sc.estimation.initial = sc.model.and_then(|m| m.object);
+    let Ok(done) = run(&sc, |_| {}) else {
+        eprintln!("seed {seed}: the start's plane misses the egg");
+        return None;
+    };
+    let end = done.summary();
+    let failed = matches!(end.outcome, Outcome::Failed(_));
+    let (t, a) = (end.final_translation_error_cm, end.final_rotation_error_deg);
+    eprintln!("seed {seed}: {:?}, {t:.4} cm, {a:.3}°", end.outcome);
+    Some((failed, t, a))
 }
