@@ -122,6 +122,7 @@ fn scenarios_explore_on_frames_by_default_and_as_stated() {
     assert!(n > 60 && 4 * n <= 3 * r.window(), "{n} views");
     // The file's steps are the law's, after the exploration's.
     assert_eq!((s.steps(), r.steps()), (300, 300 + 400));
+    assert_eq!(r.resolved().steps, 700);
     // Stated, in the file's units (cm, degrees).
     let text = std::fs::read_to_string(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/task2-bmode.toml"),

@@ -41,6 +41,8 @@ pub struct Resolved {
     pub keyframe_average: Option<KeyframeAverage>,
     /// The exploration before the law.
     pub exploration: Option<Exploration>,
+    /// The most control steps: the exploration's and the law's.
+    pub steps: usize,
 }
 
 impl Scenario {
@@ -61,6 +63,7 @@ impl Scenario {
             multi_start: self.multi_start(),
             keyframe_average: self.keyframe_average(),
             exploration: self.exploration(),
+            steps: self.steps(),
         }
     }
 

@@ -319,7 +319,7 @@ pub struct ControlSpec {
     #[serde(default = "period")]
     pub dt: Positive,
     /// Most steps of the law (default 1000), after the exploration's when
-    /// the servo explores first: a run takes at most [`Scenario::steps`].
+    /// the servo explores first: a run takes at most [`super::Scenario::steps`].
     #[serde(default = "thousand")]
     pub max_iterations: NonZeroUsize,
     /// Stop when `‖e‖` (SI feature units) falls below this (default 1e-11).
