@@ -15,7 +15,7 @@ work="${CARGO_TARGET_DIR:-target}/igtl-conformance"
 rm -rf "$work"
 mkdir -p "$work/cpp" "$work/rust"
 g++ -std=c++17 -O1 -I/usr/include/openigtlink tools/igtl/reference_peer.cpp -lOpenIGTLink -o "$work/peer"
-cargo build --quiet -p sonoservo-igtl --example conformance
+cargo build --quiet --workspace --example conformance
 ours="${CARGO_TARGET_DIR:-target}/debug/examples/conformance"
 "$work/peer" write "$work/cpp"
 "$ours" encode "$work/rust"

@@ -6,5 +6,5 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 source tools/igtl/venv.sh
-cargo build --quiet -p sonoservo-node --example igtl_peer
+cargo build --quiet --workspace --example igtl_peer
 "$venv/bin/python" tools/igtl/live.py "$target/debug/examples/igtl_peer"

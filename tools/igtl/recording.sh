@@ -6,7 +6,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 source tools/igtl/venv.sh
-cargo build --quiet -p sonoservo-cli
+cargo build --quiet --workspace --bin sonoservo
 sweep="$(mktemp -d)"
 trap 'rm -rf "$sweep"' EXIT
 "$target/debug/sonoservo" render --sweep 10 --out "$sweep"
