@@ -69,7 +69,18 @@ pub(crate) fn on_phantoms(
     n: u64,
     scenario: impl Fn(u64) -> Scenario + Sync,
 ) -> Vec<(u64, Summary)> {
-    let scenario = &scenario;
+    on_two_threads(n, |seed| {
+        run(&scenario(seed), |_| {})
+            .expect("the run starts")
+            .summary()
+    })
+}
+
+/// `study(seed)` for the seeds `1..=n`, two threads taking them
+/// alternately (each run is independent, so the results do not depend on
+/// the split).
+pub(crate) fn on_two_threads<T: Send>(n: u64, study: impl Fn(u64) -> T + Sync) -> Vec<(u64, T)> {
+    let study = &study;
     std::thread::scope(|scope| {
         let threads: Vec<_> = [1u64, 2]
             .into_iter()
@@ -77,10 +88,7 @@ pub(crate) fn on_phantoms(
                 scope.spawn(move || {
                     (first..=n)
                         .step_by(2)
-                        .map(|seed| {
-                            let s = run(&scenario(seed), |_| {}).expect("the run starts");
-                            (seed, s.summary())
-                        })
+                        .map(|seed| (seed, study(seed)))
                         .collect::<Vec<_>>()
                 })
             })

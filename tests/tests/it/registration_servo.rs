@@ -7,6 +7,7 @@ use sonoservo_estimation::{RegistrationOptions, register};
 use sonoservo_sim::scenario::{EggSpec, MeasurementSpec, ModelSpec, PoseSpec};
 use sonoservo_sim::{Outcome, Rng, Scenario, run};
 
+use crate::bmode_loop::on_two_threads;
 use crate::registration::{bmode_views, random_case};
 
 /// 20 random eggs, object poses and desired views; task 2's start from each
@@ -17,27 +18,9 @@ use crate::registration::{bmode_views, random_case};
 #[ignore]
 fn the_servo_on_registered_random_eggs() {
     let base = Scenario::builtin("task2-bmode.toml").unwrap().recommended();
-    // Two threads, the seeds taken alternately, each run on its own.
-    let ends: Vec<Option<End>> = std::thread::scope(|scope| {
-        let threads: Vec<_> = [1u64, 2]
-            .into_iter()
-            .map(|first| {
-                let base = &base;
-                scope.spawn(move || {
-                    (first..=20)
-                        .step_by(2)
-                        .map(|seed| servo_from_registration(base, seed))
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        threads
-            .into_iter()
-            .flat_map(|t| t.join().expect("a study thread"))
-            .collect()
-    });
+    let ends = on_two_threads(20, |seed| servo_from_registration(&base, seed));
     let (mut runs, mut goal, mut near) = (0, 0, 0);
-    for &(failed, t, a) in ends.iter().flatten() {
+    for &(failed, t, a) in ends.iter().filter_map(|(_, e)| e.as_ref()) {
         runs += 1;
         goal += usize::from(!failed && t < 0.05 && a < 0.5);
         near += usize::from(!failed && t < 0.1 && a < 1.0);
