@@ -112,6 +112,8 @@ pub struct Node {
     b_m_o: Isometry3<f64>,
     estimate0: Isometry3<f64>,
     contour: bool,
+    /// The run's most steps (`Scenario::steps`), resolved once.
+    steps: usize,
     fit: GradientOneOptions,
     tracker: ContourTracker,
     dt: f64,
@@ -168,6 +170,7 @@ impl Node {
         Ok(Self {
             contour: scenario.online() && scenario.residuals() == Residuals::Contour,
             dt: scenario.control.dt.0,
+            steps: scenario.steps(),
             trace: Trace::new(scenario.steps()),
             scenario: scenario.clone(),
             seed_px: opts.seed_px,

@@ -377,22 +377,24 @@ pub fn run_until(
     let mut meas = measurement(scenario)?;
     let dt = scenario.control.dt.0;
     let arrival = scenario.arrival();
-    let mut records = crate::trace::Trace::new(scenario.steps());
+    // Resolved once: the loop asks every step.
+    let steps = scenario.steps();
+    let contour = scenario.online() && scenario.residuals() == Residuals::Contour;
+    let mut records = crate::trace::Trace::new(steps);
     let mut outcome = Outcome::IterationLimit;
     let mut frames = Vec::new();
     let clock = std::time::Instant::now();
     // Steps done and the clock when the first tenth ended and the last
     // began (known once the run ends; marks every tenth of the steps
     // until then).
-    let tenth = scenario.steps() / 10;
+    let tenth = steps / 10;
     let mut marks: Vec<(usize, std::time::Duration)> = Vec::with_capacity(12);
-    for k in 0..scenario.steps() {
+    for k in 0..steps {
         if tenth > 0 && k % tenth == 0 {
             marks.push((k, clock.elapsed()));
         }
         let s_m_b = b_m_s.inverse();
         let s_m_o = s_m_b * b_m_o;
-        let contour = scenario.online() && scenario.residuals() == Residuals::Contour;
         // The safe step: zero twist and a reason whenever the servo stops.
         let mut unmeasured = None;
         let measured = if contour {
@@ -487,7 +489,7 @@ pub fn run_until(
             };
             break;
         }
-        if k + 1 == scenario.steps() && arrived {
+        if k + 1 == steps && arrived {
             outcome = Outcome::Settled;
         }
         b_m_s *= se3_exp(&(out.twist * dt));

@@ -241,7 +241,7 @@ impl Node {
                     });
                 } else if !go_on {
                     self.outcome = Some(Outcome::Interrupted);
-                } else if k + 1 == self.scenario.steps() {
+                } else if k + 1 == self.steps {
                     self.outcome = Some(if arrived {
                         Outcome::Settled
                     } else {
