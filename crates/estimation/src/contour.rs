@@ -30,7 +30,7 @@ use sonoservo_interaction::{params_from_pose, pose_from_params};
 
 use crate::EstimationError;
 use crate::lm::{LeastSquaresProblem, Undefined, minimize_in};
-use crate::pose::{EstimatorOptions, PoseEstimate, Window, count_distinct, estimate_report};
+use crate::pose::{EstimatorOptions, PoseEstimate, Window, count_distinct_sorted, estimate_report};
 
 /// One image for the contour estimator: the robot pose and the contour
 /// points (image plane, m) seen there, in a buffer made once.
@@ -131,6 +131,8 @@ pub struct OnlineContourEstimator {
     last: Option<PoseEstimate>,
     /// Updates so far, the clock of [`crate::MultiStart`].
     updates: usize,
+    /// The views' order for counting the distinct ones, made once.
+    order: Vec<usize>,
 }
 
 impl OnlineContourEstimator {
@@ -161,6 +163,7 @@ impl OnlineContourEstimator {
             window: Window::new(opts.window),
             last: None,
             updates: 0,
+            order: Vec::with_capacity(opts.window),
             opts,
         })
     }
@@ -288,7 +291,12 @@ impl OnlineContourEstimator {
                 }
             }
         }
-        let distinct = count_distinct(views, |v| &v.s_m_b, self.opts.distinct_tolerance);
+        let distinct = count_distinct_sorted(
+            views,
+            |v| &v.s_m_b,
+            self.opts.distinct_tolerance,
+            &mut self.order,
+        );
         let est = estimate_report(&report, len, rows, distinct, &self.opts);
         self.x = est.x;
         self.last = Some(est);

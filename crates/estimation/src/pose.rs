@@ -171,7 +171,15 @@ pub struct PoseEstimate {
     pub posedness: Posedness,
 }
 
-/// Number of pairwise-distinct probe poses among `items`.
+/// Whether two probe poses count as one view (both errors within `tol`).
+fn same_view(u: &Isometry3<f64>, v: &Isometry3<f64>, tol: f64) -> bool {
+    let d = u.inverse() * v;
+    d.translation.vector.norm() <= tol && d.rotation.angle() <= tol
+}
+
+/// Number of pairwise-distinct probe poses among `items`: those not the
+/// same view as an earlier one. Every pair: for the feature estimators'
+/// few views.
 pub(crate) fn count_distinct<T>(
     items: &[T],
     pose: impl Fn(&T) -> &Isometry3<f64>,
@@ -179,15 +187,41 @@ pub(crate) fn count_distinct<T>(
 ) -> usize {
     let mut count = 0;
     for (i, v) in items.iter().enumerate() {
-        let seen = items[..i].iter().any(|u| {
-            let d = pose(u).inverse() * pose(v);
-            d.translation.vector.norm() <= tol && d.rotation.angle() <= tol
-        });
-        if !seen {
+        if !items[..i].iter().any(|u| same_view(pose(u), pose(v), tol)) {
             count += 1;
         }
     }
     count
+}
+
+/// [`count_distinct`] for windows of hundreds of keyframes, where every
+/// pair was most of a step's estimation: the views sorted by their
+/// translation's `x` in `order` (reused, so that a window's capacity
+/// allocates nothing), each compared only with its neighbours within
+/// `2·tol` in `x` (two views within `tol` are that close in `x`, with
+/// room for rounding). O(n log n); the same count.
+pub(crate) fn count_distinct_sorted<T>(
+    items: &[T],
+    pose: impl Fn(&T) -> &Isometry3<f64>,
+    tol: f64,
+    order: &mut Vec<usize>,
+) -> usize {
+    let x = |i: usize| pose(&items[i]).translation.vector.x;
+    order.clear();
+    order.extend(0..items.len());
+    order.sort_unstable_by(|&a, &b| x(a).total_cmp(&x(b)).then(a.cmp(&b)));
+    let slack = 2.0 * tol;
+    let mut repeated = 0;
+    for (k, &v) in order.iter().enumerate() {
+        let xv = x(v);
+        let earlier = |u: &&usize| **u < v && same_view(pose(&items[**u]), pose(&items[v]), tol);
+        let below = order[..k].iter().rev().take_while(|&&u| xv - x(u) <= slack);
+        let above = order[k + 1..].iter().take_while(|&&u| x(u) - xv <= slack);
+        if below.chain(above).any(|u| earlier(&u)) {
+            repeated += 1;
+        }
+    }
+    items.len() - repeated
 }
 
 fn quality(report: &LmReport<U6>, views: &[View], opts: &EstimatorOptions) -> PoseEstimate {

@@ -69,6 +69,24 @@ fn servo(s: &Setup, residuals: Residuals, window: usize, rays: usize) -> Servo {
     Servo::new(s.egg, s.desired, &s.b_m_o, opts).unwrap()
 }
 
+/// The `sMb` of every step of `scenario`'s exploration from `s_m_b`.
+fn exploration_poses(
+    scenario: &sonoservo_sim::Scenario,
+    s_m_b: &Isometry3<f64>,
+) -> Vec<Isometry3<f64>> {
+    let e = scenario
+        .exploration()
+        .expect("the recommended method explores");
+    let mut b_m_s = s_m_b.inverse();
+    (0..=e.steps())
+        .map(|k| {
+            let s_m_b = b_m_s.inverse();
+            b_m_s *= sonoservo_geometry::pose::se3_exp(&(e.twist(k) * e.period));
+            s_m_b
+        })
+        .collect()
+}
+
 fn bench(c: &mut Criterion) {
     let s = setup();
     let s_m_b = s.b_m_s.inverse();
@@ -204,25 +222,34 @@ fn bench(c: &mut Criterion) {
     g.finish();
     let mut g = c.benchmark_group("whole step, contour estimation, 20 rays: window");
     // The last: the window of the recommended configuration on B-mode
-    // frames, the exploration's views and the path's ring.
-    let frames = sonoservo_sim::Scenario::builtin("task2-bmode.toml")
+    // frames, the exploration's views and the path's ring. The images are
+    // taken along the exploration, round and round, each with the contour
+    // seen there, so that the window holds distinct views as it does on
+    // a run.
+    let recommended = sonoservo_sim::Scenario::builtin("task2-bmode.toml")
         .unwrap()
-        .recommended()
-        .window();
+        .recommended();
+    let frames = recommended.window();
+    let explored = exploration_poses(&recommended, &s_m_b);
     for window in [2usize, 5, 10, 25, 50, frames] {
         let mut m = Measurement::noisy_contour(20, 1e-4, Noise::Uniform, 1);
         let mut sv = servo(&s, Residuals::Contour, window, 20);
+        let mut k = 0;
+        let mut step = |sv: &mut Servo| {
+            let at = explored[k % explored.len()];
+            k += 1;
+            let p = m
+                .contour_points(&s.egg, black_box(&(at * s.b_m_o)))
+                .unwrap();
+            let cmd = sv.command(None, Some(p), &at);
+            sv.reset();
+            cmd
+        };
         for _ in 0..window + 1 {
-            let p = m.contour_points(&s.egg, &s_m_o).unwrap().to_vec();
-            sv.command(None, Some(&p), &s_m_b);
+            step(&mut sv);
         }
         g.bench_with_input(BenchmarkId::from_parameter(window), &window, |b, _| {
-            b.iter(|| {
-                let p = m.contour_points(&s.egg, black_box(&s_m_o)).unwrap();
-                let cmd = sv.command(None, Some(p), &s_m_b);
-                sv.reset();
-                cmd
-            })
+            b.iter(|| step(&mut sv))
         });
     }
     g.finish();

@@ -123,3 +123,56 @@ fn pinned_views_stay_and_the_rest_of_the_window_rotates() {
     }
     assert_eq!(held(&w)[..2], [1, 2]);
 }
+
+#[test]
+fn the_sorted_count_of_distinct_views_is_the_pairwise_one() {
+    use nalgebra::Vector3;
+    use sonoservo_geometry::pose::pose_from_rpy;
+    // Views on a few x planes (so that sorting meets ties), some repeated
+    // exactly, some within the tolerance, some just outside it in
+    // translation or rotation only.
+    let mut state = 7u64;
+    let mut next = move || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let tol = 1e-6;
+    let mut order = Vec::new();
+    let mut with_repeats = 0;
+    for case in 0..200 {
+        let n = 1 + case % 40;
+        let mut poses: Vec<Isometry3<f64>> = Vec::with_capacity(n);
+        for _ in 0..n {
+            let pose = if poses.is_empty() || next() < 0.4 {
+                pose_from_rpy(
+                    &Vector3::new((next() * 4.0).floor() * 1e-3, next() * 1e-2, next() * 1e-2),
+                    &Vector3::new(next(), next(), next()),
+                )
+            } else {
+                let base = poses[(next() * poses.len() as f64) as usize];
+                let k = next();
+                let (t, r) = if k < 0.25 {
+                    (0.0, 0.0)
+                } else if k < 0.5 {
+                    (0.5 * tol, 0.5 * tol)
+                } else if k < 0.75 {
+                    (1.5 * tol, 0.0)
+                } else {
+                    (0.0, 1.5 * tol)
+                };
+                base * pose_from_rpy(&Vector3::new(t, 0.0, 0.0), &Vector3::new(0.0, r, 0.0))
+            };
+            poses.push(pose);
+        }
+        let pairwise = count_distinct(&poses, |p| p, tol);
+        assert_eq!(
+            count_distinct_sorted(&poses, |p| p, tol, &mut order),
+            pairwise,
+            "case {case}"
+        );
+        with_repeats += usize::from(pairwise < n);
+    }
+    assert!(with_repeats > 100, "{with_repeats}");
+}
