@@ -184,7 +184,7 @@ pub(crate) fn report(
     tables: &[(String, Table)],
 ) -> Result<(), String> {
     let mut table = format!(
-        "{} random eggs and views (seed {}, {} views refused and drawn again), starts up to {} cm and {:.1} deg, initial estimates up to {:.2} cm and {:.1} deg off, {} steps\n\n{:<26} {:>8}",
+        "{} random eggs and views (seed {}, {} views refused and drawn again), starts up to {} cm and {:.1} deg, initial estimates up to {:.2} cm and {:.1} deg off, {} steps\n\n{:<26} {:>8} {:>8}",
         spec.samples,
         spec.seed,
         redraws,
@@ -194,7 +194,8 @@ pub(crate) fn report(
         spec.estimate_rotation.to_degrees(),
         iterations,
         "configuration",
-        "success"
+        "success",
+        "w/ turn"
     );
     for c in Class::ALL {
         let _ = write!(table, " {:>9}", short(c));
@@ -203,6 +204,11 @@ pub(crate) fn report(
     let mut series = Vec::new();
     for (name, t) in tables {
         let _ = write!(table, "{name:<26} {:>7.1}%", t.success_rate() * 100.0);
+        match t.success_up_to_unseen_turn() {
+            Some(r) => write!(table, " {:>7.1}%", r * 100.0),
+            None => write!(table, " {:>8}", "-"),
+        }
+        .map_err(|e| e.to_string())?;
         for (_, n) in t.counts() {
             let _ = write!(table, " {n:>9}");
         }
@@ -213,6 +219,8 @@ pub(crate) fn report(
     }
     table.push_str(
         "\nsuccess = converged or settled within 0.05 cm and 0.5 deg, over the samples whose initial plane meets the egg\n\
+         w/ turn = the same, or within them of the desired view turned about the egg's axis by a turn that moves \
+         the section in the image by at most 0.05 mm (half a pixel): an end the image cannot tell from the desired view\n\
          conv/settl/miss/lost/false/iter/limit/safe/fail: converged, settled, initial plane misses, section lost, \
          false convergence, iteration limit, limit violation, safe stop (watchdog), other failure\n",
     );

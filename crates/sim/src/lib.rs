@@ -15,7 +15,9 @@
 //! - [`report`]: CSV logs, SVG plots in the paper's layout and an HTML report;
 //! - [`sweep`]: the convergence basin by Monte Carlo over random starts, in
 //!   parallel; [`random_views`]: the same over random eggs, desired views,
-//!   object poses and initial estimates;
+//!   object poses and initial estimates, with [`turn`] telling an end the
+//!   image cannot tell from the desired view (a turn about the egg's axis)
+//!   from a wrong one;
 //! - [`bmode`]: B-mode frame synthesis; [`image_io`]: PNG/PGM input and
 //!   contour overlays;
 //! - [`Rng`]: the seeded noise source.
@@ -32,6 +34,7 @@ pub mod runner;
 pub mod scenario;
 pub mod sweep;
 pub mod trace;
+pub mod turn;
 
 pub use rng::Rng;
 pub use runner::{Outcome, Record, Run, Setup, Summary, run, run_until, setup};

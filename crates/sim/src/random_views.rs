@@ -24,6 +24,7 @@ use crate::rng::Rng;
 use crate::runner::run;
 use crate::scenario::{EggSpec, MeasurementSpec, PoseSpec, Scenario, Units};
 use crate::sweep::Class;
+use crate::turn::{TurnedEnd, turned_end};
 
 /// What to draw, in SI units (m, rad).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -117,6 +118,10 @@ pub struct ViewResult {
     pub peak_linear: f64,
     /// Largest commanded ‖ω‖, rad/s.
     pub peak_angular: f64,
+    /// The end against the desired view turned about the egg's axis
+    /// ([`crate::turn`]), with whether the image could tell them apart
+    /// (`None` if not run).
+    pub turned: Option<(TurnedEnd, bool)>,
 }
 
 /// A pose `max_t`, `max_r` or less away from the identity (magnitudes
@@ -258,10 +263,16 @@ pub fn sweep_views(
                     final_rotation_error: f64::NAN,
                     peak_linear: 0.0,
                     peak_angular: 0.0,
+                    turned: None,
                 }
             } else {
                 let r = run(&sc, |_| {})?;
                 let last = r.tally.last;
+                let turned = last.map(|x| {
+                    let arrival = sc.arrival();
+                    let t = turned_end(&v.egg, &r.b_m_o_true, &v.s_m_o_star, &x.b_m_s, arrival);
+                    (t, t.unseen_arrival(arrival))
+                });
                 ViewResult {
                     view: *v,
                     class: Class::of(&r),
@@ -270,6 +281,7 @@ pub fn sweep_views(
                     final_rotation_error: last.map_or(f64::NAN, |x| x.pose_rotation_error),
                     peak_linear: r.tally.peak_linear_norm,
                     peak_angular: r.tally.peak_angular_norm,
+                    turned,
                 }
             };
             done(&result);
@@ -320,16 +332,27 @@ pub fn csv(results: &[ViewResult]) -> String {
     let mut s = String::from(
         "sample,a_m,b_m,c_m,d_m,view_tx,view_ty,view_tz,view_roll,view_pitch,view_yaw,\
          start_translation_m,start_rotation_rad,estimate_translation_error_m,estimate_rotation_error_rad,\
-         class,iterations,final_translation_error_m,final_rotation_error_rad,peak_linear_m_s,peak_angular_rad_s\n",
+         class,iterations,final_translation_error_m,final_rotation_error_rad,peak_linear_m_s,peak_angular_rad_s,\
+         turn_rad,turned_translation_error_m,turned_rotation_error_rad,turn_section_change_m,unseen_turn_arrival\n",
     );
     for r in results {
         let v = &r.view;
         let t = v.s_m_o_star.translation.vector;
         let rpy = rpy_from_rotation(&v.s_m_o_star.rotation);
         let err = v.o_m_b_estimate * v.o_m_b.inverse();
+        let nan = f64::NAN;
+        let (turned, unseen) = r.turned.unwrap_or((
+            TurnedEnd {
+                turn: nan,
+                translation_error: nan,
+                rotation_error: nan,
+                section_change: nan,
+            },
+            false,
+        ));
         let _ = writeln!(
             s,
-            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{:e},{:e},{:e},{:e}",
+            "{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{},{},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{}",
             v.index,
             v.egg.a(),
             v.egg.b(),
@@ -350,7 +373,12 @@ pub fn csv(results: &[ViewResult]) -> String {
             r.final_translation_error,
             r.final_rotation_error,
             r.peak_linear,
-            r.peak_angular
+            r.peak_angular,
+            turned.turn,
+            turned.translation_error,
+            turned.rotation_error,
+            turned.section_change,
+            unseen,
         );
     }
     s

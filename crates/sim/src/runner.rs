@@ -117,7 +117,7 @@ pub struct Run {
     pub frames: Vec<crate::measure::FrameSnapshot>,
 }
 
-fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
+pub(crate) fn pose_error(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
     let d = a.inverse() * b;
     (
         (a.translation.vector - b.translation.vector).norm(),

@@ -126,6 +126,22 @@ fn random_views_are_reproducible_and_the_safe_defaults_hold_every_twist() {
     );
     let p = sweep_views(&paper, &views, &|_| {}).unwrap();
     assert!(p.iter().any(|r| r.peak_linear > limits.max_linear_norm));
+    // The end against the desired view turned about the egg's axis: the
+    // search includes no turn, so it is never farther than the plain end
+    // (errors weighed by the tolerance); it is there for every run.
+    let arrival = safe.arrival();
+    for r in &a {
+        let Some((t, _)) = r.turned else {
+            assert_eq!(r.class, Class::PlaneMisses);
+            continue;
+        };
+        let weigh = |dt: f64, dr: f64| f64::max(dt / arrival.0, dr / arrival.1);
+        assert!(
+            weigh(t.translation_error, t.rotation_error)
+                <= weigh(r.final_translation_error, r.final_rotation_error) + 1e-9,
+            "{r:?}"
+        );
+    }
 }
 
 /// The planned path (the default strategy) against the paper's direct law

@@ -89,6 +89,9 @@ pub struct Row {
     pub start: (f64, f64),
     /// The largest commanded ‖v‖ and ‖ω‖, when the CSV has them.
     pub peaks: Option<(f64, f64)>,
+    /// Whether the end arrived up to a turn about the egg's axis that the
+    /// image cannot see ([`crate::turn`]), when the CSV says.
+    pub unseen_turn: Option<bool>,
     /// The row as written.
     pub line: String,
 }
@@ -121,6 +124,7 @@ impl Table {
             return Err(err(1, "not a sweep CSV header".into()));
         };
         let peaks = col(&["peak_linear_m_s"]).zip(col(&["peak_angular_rad_s"]));
+        let unseen = col(&["unseen_turn_arrival"]);
         let mut rows = Vec::new();
         for (i, line) in lines.enumerate() {
             let f: Vec<&str> = line.split(',').collect();
@@ -147,6 +151,13 @@ impl Table {
                     Some((a, b)) => Some((num(a)?, num(b)?)),
                     None => None,
                 },
+                unseen_turn: match unseen {
+                    Some(c) => Some(
+                        f[c].parse::<bool>()
+                            .map_err(|_| err(i + 2, format!("{:?} is not true or false", f[c])))?,
+                    ),
+                    None => None,
+                },
                 line: line.to_string(),
             });
         }
@@ -171,6 +182,24 @@ impl Table {
     /// Successes over the samples whose initial plane meets the egg.
     pub fn success_rate(&self) -> f64 {
         super::rate_of(self.rows.iter().map(|r| r.class))
+    }
+
+    /// Successes, or ends the image cannot tell from the desired view
+    /// (within the arrival tolerance of it turned about the egg's axis by
+    /// a turn that moves the section by at most
+    /// [`crate::turn::UNSEEN_SECTION_CHANGE`]), over the samples whose
+    /// initial plane meets the egg; `None` when the CSV does not say.
+    pub fn success_up_to_unseen_turn(&self) -> Option<f64> {
+        let mut classes = Vec::with_capacity(self.rows.len());
+        for r in &self.rows {
+            let unseen = r.unseen_turn?;
+            classes.push(if unseen && r.class != Class::PlaneMisses {
+                Class::Settled
+            } else {
+                r.class
+            });
+        }
+        Some(super::rate_of(classes))
     }
 
     /// Counts per class, in [`Class::ALL`]'s order.
@@ -317,5 +346,20 @@ mod tests {
         assert_eq!(t.rows[0].start, (1e-2, 2e-1));
         assert!(Table::parse("t.csv", "start,class\n0,converged\n").is_err());
         assert!(Table::parse("t.csv", &text.replace("converged", "maybe")).is_err());
+    }
+
+    #[test]
+    fn ends_up_to_an_unseen_turn_count_as_arrivals_where_the_csv_says() {
+        let head = "sample,start_translation_m,start_rotation_rad,class";
+        let text = format!(
+            "{head},unseen_turn_arrival\n0,0,0,settled,false\n1,0,0,iteration_limit,true\n\
+             2,0,0,iteration_limit,false\n3,0,0,plane_misses,true\n"
+        );
+        let t = Table::parse("t.csv", &text).unwrap();
+        assert!((t.success_rate() - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(t.success_up_to_unseen_turn(), Some(2.0 / 3.0));
+        let plain = Table::parse("t.csv", &format!("{head}\n0,0,0,settled\n")).unwrap();
+        assert_eq!(plain.success_up_to_unseen_turn(), None);
+        assert!(Table::parse("t.csv", &text.replace("true", "yes")).is_err());
     }
 }
