@@ -5,6 +5,7 @@
 
 use sonoservo_estimation::{RegistrationOptions, register};
 use sonoservo_sim::scenario::{EggSpec, MeasurementSpec, ModelSpec, PoseSpec};
+use sonoservo_sim::turn::turned_end;
 use sonoservo_sim::{Outcome, Rng, Scenario, run};
 
 use crate::bmode_loop::on_two_threads;
@@ -19,13 +20,17 @@ use crate::registration::{bmode_views, random_case};
 fn the_servo_on_registered_random_eggs() {
     let base = Scenario::builtin("task2-bmode.toml").unwrap().recommended();
     let ends = on_two_threads(20, |seed| servo_from_registration(&base, seed));
-    let (mut runs, mut goal, mut near) = (0, 0, 0);
-    for &(failed, t, a) in ends.iter().filter_map(|(_, e)| e.as_ref()) {
+    let (mut runs, mut goal, mut near, mut turned) = (0, 0, 0, 0);
+    for &(failed, t, a, unseen) in ends.iter().filter_map(|(_, e)| e.as_ref()) {
         runs += 1;
         goal += usize::from(!failed && t < 0.05 && a < 0.5);
         near += usize::from(!failed && t < 0.1 && a < 1.0);
+        turned += usize::from(!failed && (unseen || (t < 0.05 && a < 0.5)));
     }
-    eprintln!("{runs} runs: {goal} within 0.05 cm and 0.5°, {near} within 0.1 cm and 1°");
+    eprintln!(
+        "{runs} runs: {goal} within 0.05 cm and 0.5°, {near} within 0.1 cm and 1°, \
+         {turned} within 0.05 cm and 0.5° up to a turn about the egg's axis the image cannot see"
+    );
     assert!(runs >= 15, "{runs} runs");
     // Below the measured 18 of 20 (docs/registration.md), not the goal of
     // 95 %: it guards against a collapse, with room for rounding.
@@ -35,8 +40,10 @@ fn the_servo_on_registered_random_eggs() {
     );
 }
 
-/// Whether a run failed, and its end: cm, degrees.
-type End = (bool, f64, f64);
+/// Whether a run failed, its end (cm, degrees), and whether it arrived up
+/// to a turn about the egg's axis that the image cannot see
+/// (`sonoservo_sim::turn`).
+type End = (bool, f64, f64, bool);
 
 /// Seed `seed`'s egg registered from its sweep and the servo run on it:
 /// whether it failed and its end (cm, degrees); none when too few frames
@@ -70,6 +77,17 @@ fn servo_from_registration(base: &Scenario, seed: u64) -> Option<End> {
     let end = done.summary();
     let failed = matches!(end.outcome, Outcome::Failed(_));
     let (t, a) = (end.final_translation_error_cm, end.final_rotation_error_deg);
-    eprintln!("seed {seed}: {:?}, {t:.4} cm, {a:.3}°", end.outcome);
-    Some((failed, t, a))
+    let last = done.records.last()?;
+    let turn = turned_end(&egg, &b_m_o, &s_m_o, &last.b_m_s, sc.arrival());
+    eprintln!(
+        "seed {seed}: {:?}, {t:.4} cm, {a:.3}°, b/c {:.3}; turned {:.2}°: {:.4} cm, {:.3}°, \
+         section moved {:.4} mm",
+        end.outcome,
+        egg.b() / egg.c(),
+        turn.turn.to_degrees(),
+        turn.translation_error * 100.0,
+        turn.rotation_error.to_degrees(),
+        turn.section_change * 1e3
+    );
+    Some((failed, t, a, turn.unseen_arrival(sc.arrival())))
 }
