@@ -100,6 +100,21 @@ impl Contour {
                 (0..ring.len()).map(move |k| (ring[k], ring[(k + 1) % ring.len()]))
             })
     }
+
+    /// The distance from `c` to the nearest edge.
+    pub fn edge_distance(&self, c: &Point2<f64>) -> f64 {
+        self.edges()
+            .map(|(a, b)| {
+                let d = b - a;
+                let t = ((c - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
+                if t.is_finite() {
+                    (c - (a + d * t)).norm()
+                } else {
+                    (c - a).norm()
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 /// The exact section at `sMo` as the moments servo takes it (moments,

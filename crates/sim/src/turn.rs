@@ -12,10 +12,11 @@
 //! unobservable end from a wrong one. The judgement itself stays the
 //! pose's: [`crate::sweep::Class`] is unchanged.
 
-use nalgebra::{Isometry3, Point2, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use serde::Serialize;
 use sonoservo_geometry::{Egg, Section};
 
+use crate::moments::Contour;
 use crate::runner::pose_error;
 
 /// The largest move of the section in the image (m) that a turn may make
@@ -109,7 +110,7 @@ pub fn section_change(egg: &Egg, s_m_o_star: &Isometry3<f64>, phi: f64) -> f64 {
     let contour = |s_m_o: &Isometry3<f64>| {
         Section::new(egg, s_m_o)
             .and_then(|s| s.contour(RAYS, None))
-            .map(|c| c.positions())
+            .map(|c| Contour::one(c.positions()))
     };
     match (
         contour(s_m_o_star),
@@ -120,26 +121,12 @@ pub fn section_change(egg: &Egg, s_m_o_star: &Isometry3<f64>, phi: f64) -> f64 {
     }
 }
 
-/// The largest distance from a point of `a` to the closed polygon `b`.
-fn directed(a: &[Point2<f64>], b: &[Point2<f64>]) -> f64 {
-    a.iter()
-        .map(|p| {
-            (0..b.len())
-                .map(|i| to_segment(p, &b[i], &b[(i + 1) % b.len()]))
-                .fold(f64::INFINITY, f64::min)
-        })
+/// The largest distance from a vertex of `a` to the polygon `b`.
+fn directed(a: &Contour, b: &Contour) -> f64 {
+    a.points
+        .iter()
+        .map(|p| b.edge_distance(p))
         .fold(0.0, f64::max)
-}
-
-fn to_segment(p: &Point2<f64>, a: &Point2<f64>, b: &Point2<f64>) -> f64 {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let u = if l2 > 0.0 {
-        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + ab * u)).norm()
 }
 
 #[cfg(test)]

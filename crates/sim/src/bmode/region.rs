@@ -201,7 +201,7 @@ pub(super) fn fill_spans(
                 let near = if contains(&p, &centre) {
                     0.0
                 } else {
-                    edge_distance(&p, &centre)
+                    p.edge_distance(&centre)
                 };
                 (near, far)
             }
@@ -234,22 +234,6 @@ pub(super) fn fill_spans(
         }
     }
     Ok(())
-}
-
-/// The distance from `c` to the closed polygon's edges.
-fn edge_distance(polygon: &Contour, c: &Point2<f64>) -> f64 {
-    polygon
-        .edges()
-        .map(|(a, b)| {
-            let d = b - a;
-            let t = ((c - a).dot(&d) / d.norm_squared()).clamp(0.0, 1.0);
-            if t.is_finite() {
-                (c - (a + d * t)).norm()
-            } else {
-                (c - a).norm()
-            }
-        })
-        .fold(f64::INFINITY, f64::min)
 }
 
 #[cfg(test)]
@@ -298,7 +282,7 @@ mod tests {
         assert_eq!(spans_of(&holed, 0.5, 0.0, 1.0).unwrap().n, 1);
         assert!(!contains(&holed, &Point2::new(2.0, 2.0)));
         assert!(contains(&holed, &Point2::new(0.5, 2.0)));
-        assert!((edge_distance(&holed, &Point2::new(2.0, 2.0)) - 1.0).abs() < 1e-12);
+        assert!((holed.edge_distance(&Point2::new(2.0, 2.0)) - 1.0).abs() < 1e-12);
     }
 
     /// A convex row's arc through a square: the span between the angles
