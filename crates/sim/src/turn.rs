@@ -9,7 +9,7 @@
 //! module says, for a run's end, how far it is from the desired view
 //! turned (at the turn that brings it closest) and how much that turn
 //! moves the desired section in the image, so that a study can tell an
-//! unobservable end from a wrong one. The judgement itself stays the
+//! end the image barely fixes from a wrong one. The judgement itself stays the
 //! pose's: [`crate::sweep::Class`] is unchanged.
 
 use nalgebra::{Isometry3, UnitQuaternion, Vector3};
@@ -33,7 +33,7 @@ const RAYS: usize = 72;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct TurnedEnd {
     /// The turn about the egg's `ox` that brings the desired probe pose
-    /// closest to the end, rad in (−π, π].
+    /// closest to the end, rad in [−π, π).
     pub turn: f64,
     /// The end's position error against the turned desired pose, m.
     pub translation_error: f64,
@@ -69,6 +69,24 @@ fn about_axis(phi: f64) -> Isometry3<f64> {
 /// `b_m_o`, turned about the egg's axis by the turn that brings it
 /// closest, the errors weighed by `arrival` (m, rad) as the judgement
 /// weighs them.
+///
+/// ```
+/// use nalgebra::{Isometry3, UnitQuaternion, Vector3};
+/// use sonoservo_geometry::{Egg, pose::pose_from_rpy};
+/// use sonoservo_sim::turn::turned_end;
+/// // A nearly round egg (b/c = 1.002), and an end 6° about its axis
+/// // from the desired view: 6° off in pose, the same image.
+/// let egg = Egg::new(0.02, 0.025, 0.02495, 0.006)?;
+/// let b_m_o = Isometry3::translation(0.0, 0.0, 0.05);
+/// let s_m_o = pose_from_rpy(&Vector3::new(-0.01, -0.04, 0.003), &Vector3::new(-0.35, 0.52, -0.7));
+/// let turn = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 6f64.to_radians());
+/// let end = b_m_o * Isometry3::from_parts(Default::default(), turn) * s_m_o.inverse();
+/// let arrival = (5e-4, 0.5f64.to_radians());
+/// let t = turned_end(&egg, &b_m_o, &s_m_o, &end, arrival);
+/// assert!((t.turn.to_degrees() - 6.0).abs() < 0.01);
+/// assert!(t.unseen_arrival(arrival));
+/// # Ok::<(), sonoservo_geometry::GeometryError>(())
+/// ```
 pub fn turned_end(
     egg: &Egg,
     b_m_o: &Isometry3<f64>,
