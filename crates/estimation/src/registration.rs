@@ -16,9 +16,10 @@
 //! about the round's reference `R₀` (no singularity at any orientation).
 //! The Jacobian is analytic (`tests/tests/it/registration.rs` checks it
 //! against central differences). The covariance of `(a, b, c, d, t, θ)`
-//! comes from the solver's `R` factor at the solution, scaled by the
-//! residuals' variance; which parameters the views do not fix comes from
-//! the singular values of the Jacobian with unit-norm columns.
+//! is `σ²·(JᵀJ)⁻¹` at the solution, widened for the errors' correlation
+//! along each frame's contour (`covariance.rs`); which parameters the
+//! views do not fix comes from the singular values of the Jacobian with
+//! unit-norm columns.
 
 use nalgebra::{
     Const, Dyn, Isometry3, Matrix3, OMatrix, OVector, Point2, Point3, SMatrix, SVector,
@@ -32,6 +33,7 @@ use sonoservo_geometry::{
 use crate::EstimationError;
 use crate::lm::{LeastSquaresProblem, LmOptions, Undefined, Workspace, minimize_in};
 
+mod covariance;
 mod guesses;
 pub use guesses::initial_guesses;
 
@@ -93,6 +95,12 @@ pub struct RegistrationOptions {
     /// median (and the loss's threshold) is reported as an outlier.
     /// Default 3.
     pub outlier_factor: f64,
+    /// Neighbouring points along a view's contour whose errors may be
+    /// correlated, for the covariance (Newey–West's over each view's
+    /// contour): 0 takes every point's error as independent
+    /// (`σ²·(JᵀJ)⁻¹`). Default 6, measured on B-mode sweeps of 40 rays
+    /// (`docs/registration.md`).
+    pub covariance_lags: usize,
 }
 
 impl Default for RegistrationOptions {
@@ -110,6 +118,7 @@ impl Default for RegistrationOptions {
             },
             weak_threshold: 2e-3,
             outlier_factor: 3.0,
+            covariance_lags: 6,
         }
     }
 }
@@ -463,14 +472,10 @@ fn summarise(
         .map_err(|_| EstimationError::UndefinedAtStart)?;
     p.jacobian(&x, &mut j)
         .map_err(|_| EstimationError::UndefinedAtStart)?;
-    // The residuals' variance and JᵀJ in the parameters x.
+    // The residuals' variance, and the covariance in the parameters x.
     let dof = (pts.len() as f64 - 10.0).max(1.0);
     let sigma2 = r.norm_squared() / dof;
-    let jtj: SMatrix<f64, 10, 10> = j.tr_mul(&j);
-    let cov_x = jtj
-        .try_inverse()
-        .map(|m| m * sigma2)
-        .unwrap_or_else(|| SMatrix::repeat(f64::INFINITY));
+    let cov_x = covariance::covariance_x(&j, &r, owner, opts.covariance_lags);
     // To (a, b, c, d, t, θ): a = e^α, …, d = a·σ(δ).
     let (egg, _) = model;
     let (a, s) = (egg.a(), egg.d() / egg.a());
