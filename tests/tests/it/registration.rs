@@ -184,6 +184,38 @@ struct Study {
     shape_within: usize,
     translation_within: usize,
     rotation_within: usize,
+    /// Samples whose rotation's and translation's errors, in the reported
+    /// covariance's metric (Mahalanobis distances), are past the 95 %
+    /// point of a 3-D Gaussian's, and the samples measured.
+    past_95: (usize, usize, usize),
+}
+
+/// The 95 % point of the distance of a 3-D standard Gaussian from its
+/// mean (√χ²₃ at 0.95).
+const CHI3_95: f64 = 2.7955;
+
+/// The rotation's (`bRo_true·bRo⁻¹`, base frame) and translation's errors
+/// of `r` in the metric of its reported covariance, at the description of
+/// the egg closest to the truth.
+fn mahalanobis(r: &Registration, b_m_o: &Isometry3<f64>) -> (f64, f64) {
+    let pose = r
+        .egg
+        .descriptions(&r.b_m_o)
+        .into_iter()
+        .map(|(_, p)| p)
+        .min_by(|x, y| {
+            let d = |p: &Isometry3<f64>| (p.inverse() * b_m_o).rotation.angle();
+            d(x).total_cmp(&d(y))
+        })
+        .unwrap();
+    let th = (b_m_o.rotation * pose.rotation.inverse()).scaled_axis();
+    let t = b_m_o.translation.vector - pose.translation.vector;
+    let metric = |e: Vector3<f64>, k: usize| {
+        let c = r.covariance.fixed_view::<3, 3>(k, k).into_owned();
+        c.try_inverse()
+            .map_or(f64::INFINITY, |ci| (e.transpose() * ci * e)[0].sqrt())
+    };
+    (metric(th, 7), metric(t, 4))
 }
 
 impl Study {
@@ -352,9 +384,14 @@ fn bmode_study(seeds: std::ops::Range<u64>) -> Study {
             continue;
         };
         let (shape, t, rot, _) = errors_swap(&r, &egg, &b_m_o);
+        let (m_rot, m_t) = mahalanobis(&r, &b_m_o);
+        study.past_95.0 += usize::from(m_rot > CHI3_95);
+        study.past_95.1 += usize::from(m_t > CHI3_95);
+        study.past_95.2 += 1;
         if !study.count(&shape, t, rot) {
             eprintln!(
-                "seed {seed}: {shape:.4?} {:.3} mm {:.3}°, b/c {:.3}",
+                "seed {seed}: {shape:.4?} {:.3} mm {:.3}°, b/c {:.3}; in σ: rotation {m_rot:.2}, \
+                 translation {m_t:.2}",
                 t * 1e3,
                 rot.to_degrees(),
                 egg.b() / egg.c()
@@ -373,7 +410,8 @@ fn a_bmode_sweep_registers_the_paper_egg() {
 
 /// 40 B-mode sweeps of random eggs (`docs/registration.md`): the
 /// translation within 0.5 mm in 95 % (the goal; 39 of 40 measured), the
-/// shape within 2 % in most; the rotation is off by up to a few degrees.
+/// shape within 2 % in most; the rotation is off by up to a few degrees,
+/// and the reported covariance says about how much.
 #[test]
 #[ignore]
 fn bmode_sweeps_register_random_eggs() {
@@ -381,6 +419,13 @@ fn bmode_sweeps_register_random_eggs() {
     assert!(s.samples >= 30, "{s:?}");
     assert!(s.translation_within * 100 >= 95 * s.samples, "{s:?}");
     assert!(s.shape_within * 100 >= 70 * s.samples, "{s:?}");
+    // The reported covariance against the errors: 3 of 40 rotations and
+    // 3 translations past the 95 % point measured (seed 30, another egg,
+    // among them), against 7 and 6 with every point's error taken as
+    // independent (`docs/registration.md`).
+    let (rotation, translation, of) = s.past_95;
+    assert!(rotation * 100 <= 12 * of, "{s:?}");
+    assert!(translation * 100 <= 12 * of, "{s:?}");
 }
 
 /// From registration to servo: the paper's egg registered from a B-mode
