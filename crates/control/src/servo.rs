@@ -416,12 +416,22 @@ impl Servo {
         }
     }
 
-    /// On a planned path, the twist that follows the path's pose for one
-    /// period without the image: the path's twist fed forward and the
-    /// pose error to the path's point (the robot knows `sMb`), within the
-    /// limits, the acceleration bound and the section guard. None when no
-    /// path is active.
+    /// During the exploration, its next twist; on a planned path, the
+    /// twist that follows the path's pose for one period without the
+    /// image: the path's twist fed forward and the pose error to the
+    /// path's point (the robot knows `sMb`). Within the limits, the
+    /// acceleration bound and the section guard. None when neither is
+    /// active. (The exploration is a motion planned before the image is
+    /// needed: holding it where a step fails, e.g. where the current
+    /// view's `a30 ≈ 0`, would keep the probe there until the servo
+    /// stops.)
     fn coast(&mut self, s_m_b: &Isometry3<f64>) -> Option<Vector6<f64>> {
+        let b_m_o = self.cache.map(|d| d.b_m_o);
+        if let Some(x) = self.opts.exploration.filter(|x| self.explored < x.steps()) {
+            let unlimited = x.twist(self.explored);
+            self.explored += 1;
+            return Some(self.limited(&unlimited, s_m_b, b_m_o.as_ref()).0);
+        }
         let PathState::Active(path) = &mut self.path else {
             return None;
         };
@@ -432,7 +442,6 @@ impl Servo {
         };
         let error = sonoservo_geometry::pose::se3_log(&(s_m_b * point.b_m_s));
         let unlimited = point.feedforward + error * self.opts.gain.value(0.0);
-        let b_m_o = self.cache.map(|d| d.b_m_o);
         Some(self.limited(&unlimited, s_m_b, b_m_o.as_ref()).0)
     }
 

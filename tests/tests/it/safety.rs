@@ -277,6 +277,53 @@ fn a_failed_step_holds_still_then_stops_when_it_persists() {
     assert!(matches!(cmd.stop, Some(StopReason::Error(_))));
 }
 
+/// A step that fails during the exploration (here no features at all; on
+/// images, a view whose `a30 ≈ 0`) follows the exploration without the
+/// image: the same twists as from good images, up to the hold; one more
+/// failure stops the servo.
+#[test]
+fn a_failed_step_during_the_exploration_follows_it_without_the_image() {
+    let opts = ServoOptions {
+        exploration: Some(sonoservo_control::Exploration::IMAGES),
+        ..ServoOptions::default()
+    };
+    let hold = opts.watchdog.hold_frames;
+    let (mut good, b_m_s) = servo(opts);
+    let (mut failing, _) = servo(opts);
+    let broken = Features::repeat(f64::NAN);
+    let (mut at_good, mut at_failing) = (b_m_s, b_m_s);
+    for k in 0..2 * hold {
+        let a = good.command(Some(&seen(&at_good)), None, &at_good.inverse());
+        assert!(a.stop.is_none(), "{k}: {:?}", a.stop);
+        // Every other frame broken for the first `hold`, then `hold` in a row.
+        let bad = if k < hold { k % 2 == 1 } else { true };
+        let s = if bad { broken } else { seen(&at_failing) };
+        let b = failing.command(Some(&s), None, &at_failing.inverse());
+        if bad {
+            assert!(
+                matches!(b.stop, Some(StopReason::Coasting { .. })),
+                "{k}: {:?}",
+                b.stop
+            );
+        } else {
+            assert!(b.stop.is_none(), "{k}: {:?}", b.stop);
+        }
+        assert!(
+            (a.twist - b.twist).norm() <= 1e-12 * a.twist.norm().max(1e-9),
+            "{k}"
+        );
+        at_good *= se3_exp(&(a.twist * 0.04));
+        at_failing *= se3_exp(&(b.twist * 0.04));
+    }
+    let cmd = failing.command(Some(&broken), None, &at_failing.inverse());
+    assert_eq!(cmd.twist, Vector6::zeros());
+    assert!(
+        matches!(cmd.stop, Some(StopReason::Error(_))),
+        "{:?}",
+        cmd.stop
+    );
+}
+
 #[test]
 fn the_watchdog_stops_a_diverging_servo() {
     let opts = ServoOptions {

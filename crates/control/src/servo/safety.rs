@@ -85,8 +85,9 @@ pub struct Watchdog {
     /// failed at a wrong estimate recovers when the estimate does; a path
     /// is planned again from where the probe holds.
     ///
-    /// On a planned path the servo does not hold still but follows the
-    /// path's pose without the image ([`StopReason::Coasting`]).
+    /// During the exploration and on a planned path the servo does not
+    /// hold still but follows the planned motion without the image
+    /// ([`StopReason::Coasting`]).
     ///
     /// Default 25 (1 s at 25 fps). Measured on 200 random views
     /// (`docs/robustness.md` §6), the recommended on-line configuration:
@@ -131,11 +132,11 @@ pub enum StopReason {
         /// Consecutive frames held, this one included.
         frames: usize,
     },
-    /// The step failed on a planned path: for this frame the servo follows
-    /// the path's pose without the image (the twist is not zero), the
-    /// `frames`-th in a row ([`Watchdog::hold_frames`]); it is not stopped.
-    /// A path that crosses `a30 ≈ 0`, where the features do not exist, is
-    /// crossed so.
+    /// The step failed during the exploration or on a planned path: for
+    /// this frame the servo follows the exploration's or the path's pose
+    /// without the image (the twist is not zero), the `frames`-th in a row
+    /// ([`Watchdog::hold_frames`]); it is not stopped. A motion that
+    /// crosses `a30 ≈ 0`, where the features do not exist, is crossed so.
     Coasting {
         /// Why the step failed.
         error: ControlError,
@@ -164,7 +165,7 @@ impl std::fmt::Display for StopReason {
             StopReason::Coasting { error, frames } => {
                 write!(
                     f,
-                    "following the planned path without the image ({frames} frames in a row): {error}"
+                    "following the planned motion without the image ({frames} frames in a row): {error}"
                 )
             }
         }
@@ -180,7 +181,7 @@ pub struct Command {
     /// The step's details, when it ran.
     pub output: Option<StepOutput>,
     /// Why the twist is not the law's: [`StopReason::Holding`] (zero) and
-    /// [`StopReason::Coasting`] (the planned path's) for this frame only,
+    /// [`StopReason::Coasting`] (the planned motion's) for this frame only,
     /// any other reason (zero) until [`Servo::reset`](super::Servo::reset).
     pub stop: Option<StopReason>,
 }
