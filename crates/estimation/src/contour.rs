@@ -440,13 +440,8 @@ mod tests {
         // ±0.1 mm noise each: the fit's distance from the exact points of
         // the desired view, averaged or each image replacing the last.
         let (egg, b_m_o, views) = setup();
-        let mut state = 12345u64;
-        let mut noise = move || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            ((state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0) * 1e-4
-        };
+        let mut rng = crate::test_rng::Lcg::new(12345);
+        let mut noise = move || (rng.uniform() * 2.0 - 1.0) * 1e-4;
         let mut error = |average: Option<crate::KeyframeAverage>| {
             let opts = EstimatorOptions {
                 window: 3,

@@ -30,6 +30,8 @@ mod lm;
 pub mod normals;
 mod pose;
 pub mod registration;
+#[cfg(test)]
+mod test_rng;
 
 pub use contour::{ContourView, OnlineContourEstimator};
 pub use lm::{

@@ -5,11 +5,9 @@ use nalgebra::{DMatrix, DVector, Dyn};
 
 #[test]
 fn normal_equations_6_is_bit_identical() {
-    let mut seed = 11u64;
+    let mut rng = crate::test_rng::Lcg::new(11);
     let mut next = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
+        let seed = rng.next_u64();
         let u = (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5;
         // Signed zeros and a wide range of magnitudes, as well as
         // plain values, so that any change of order shows.
@@ -58,13 +56,8 @@ fn normal_equations_6_is_bit_identical() {
 #[test]
 fn householder_factor_reproduces_the_normal_equations() {
     let (m, n) = (11, 4);
-    let mut seed = 3u64;
-    let mut next = || {
-        seed = seed
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut rng = crate::test_rng::Lcg::new(3);
+    let mut next = || rng.uniform() - 0.5;
     let j = DMatrix::from_fn(m, n, |_, _| next());
     let r = DVector::from_fn(m, |_, _| next());
     let mut ws = Workspace::new(Dyn(n), Dyn(m));

@@ -131,13 +131,8 @@ fn the_sorted_count_of_distinct_views_is_the_pairwise_one() {
     // Views on a few x planes (so that sorting meets ties), some repeated
     // exactly, some within the tolerance, some just outside it in
     // translation or rotation only.
-    let mut state = 7u64;
-    let mut next = move || {
-        state = state
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut rng = crate::test_rng::Lcg::new(7);
+    let mut next = move || rng.uniform();
     let tol = 1e-6;
     let mut order = Vec::new();
     let mut with_repeats = 0;

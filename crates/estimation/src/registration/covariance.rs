@@ -75,13 +75,8 @@ mod tests {
     /// leave it about the classical one.
     #[test]
     fn correlated_errors_widen_the_sandwich_and_independent_ones_do_not() {
-        let mut state = 99u64;
-        let mut uniform = move || {
-            state = state
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut rng = crate::test_rng::Lcg::new(99);
+        let mut uniform = move || rng.uniform() - 0.5;
         let (views, per) = (10, 40);
         let n = views * per;
         let mut j = OMatrix::<f64, Dyn, Const<10>>::zeros(n);
