@@ -217,11 +217,15 @@ pub(crate) fn report(
         let (lin, ang) = t.peaks();
         let _ = writeln!(table, " {:>9.2} {:>9.1}", lin * 100.0, ang.to_degrees());
     }
-    table.push_str(
+    let _ = write!(
+        table,
         "\nsuccess = converged or settled within 0.05 cm and 0.5 deg, over the samples whose initial plane meets the egg\n\
          w/ turn = the same, or within them of the desired view turned about the egg's axis by a turn that moves \
-         the section in the image by at most 0.05 mm (half a pixel): an end the image cannot tell from the desired view\n\
-         conv/settl/miss/lost/false/iter/limit/safe/fail: converged, settled, initial plane misses, section lost, \
+         the section in the image by at most {:.2} mm: an end the image cannot tell from the desired view\n",
+        sonoservo_sim::turn::UNSEEN_SECTION_CHANGE * 1e3
+    );
+    table.push_str(
+        "conv/settl/miss/lost/false/iter/limit/safe/fail: converged, settled, initial plane misses, section lost, \
          false convergence, iteration limit, limit violation, safe stop (watchdog), other failure\n",
     );
     write_outputs(

@@ -195,7 +195,7 @@ pub(crate) fn count_distinct<T>(
 }
 
 /// [`count_distinct`] for windows of hundreds of keyframes, where every
-/// pair was most of a step's estimation: the views sorted by their
+/// pair took about a fifth of a step's estimation: the views sorted by their
 /// translation's `x` in `order` (reused, so that a window's capacity
 /// allocates nothing), each compared only with its neighbours within
 /// `2·tol` in `x` (two views within `tol` are that close in `x`, with
