@@ -105,8 +105,9 @@ pub fn turned_end(
     let best = |from: f64, step: f64, n: i32| {
         (-n..=n)
             .map(|k| from + f64::from(k) * step)
-            .min_by(|a, b| score(*a).total_cmp(&score(*b)))
-            .unwrap_or(from)
+            .map(|phi| (phi, score(phi)))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map_or(from, |(phi, _)| phi)
     };
     let coarse = best(0.0, 0.5f64.to_radians(), 360);
     let phi = best(coarse, 0.005f64.to_radians(), 100);

@@ -77,37 +77,45 @@ fn sweep(
         .collect()
 }
 
-/// The errors of a registration against the truth, over the egg's
-/// equivalent descriptions (one surface): `R` and `R·Rx(π)`, and `(b, c)`
-/// swapped with `R·Rx(±π/2)`. The smallest by the rotation error, and
-/// whether `(b, c)` are swapped in it.
+/// Of the egg's equivalent descriptions of a registration (one surface):
+/// `R` and `R·Rx(π)`, and `(b, c)` swapped with `R·Rx(±π/2)`, the one
+/// closest to the truth `b_m_o` by the rotation error: its index (2 and 3
+/// swap `(b, c)`), egg and pose.
+fn closest_description(r: &Registration, b_m_o: &Isometry3<f64>) -> (usize, Egg, Isometry3<f64>) {
+    let angle = |pose: &Isometry3<f64>| (pose.inverse() * b_m_o).rotation.angle();
+    r.egg
+        .descriptions(&r.b_m_o)
+        .into_iter()
+        .enumerate()
+        .map(|(k, (e, pose))| (k, e, pose))
+        .min_by(|x, y| angle(&x.2).total_cmp(&angle(&y.2)))
+        .unwrap()
+}
+
+/// The errors of a registration against the truth at its closest
+/// description ([`closest_description`]): the shape's relative errors,
+/// the translation's and the rotation's, and whether `(b, c)` are swapped
+/// in it.
 pub(crate) fn errors_swap(
     r: &Registration,
     egg: &Egg,
     b_m_o: &Isometry3<f64>,
 ) -> ([f64; 4], f64, f64, bool) {
     let rel = |x: f64, y: f64| (x - y).abs() / y;
-    r.egg
-        .descriptions(&r.b_m_o)
-        .into_iter()
-        .enumerate()
-        .map(|(k, (e, pose))| {
-            let shape = [
-                rel(e.a(), egg.a()),
-                rel(e.b(), egg.b()),
-                rel(e.c(), egg.c()),
-                rel(e.d(), egg.d()),
-            ];
-            let d = pose.inverse() * b_m_o;
-            (
-                shape,
-                d.translation.vector.norm(),
-                d.rotation.angle(),
-                k >= 2,
-            )
-        })
-        .min_by(|x, y| x.2.total_cmp(&y.2))
-        .unwrap()
+    let (k, e, pose) = closest_description(r, b_m_o);
+    let shape = [
+        rel(e.a(), egg.a()),
+        rel(e.b(), egg.b()),
+        rel(e.c(), egg.c()),
+        rel(e.d(), egg.d()),
+    ];
+    let d = pose.inverse() * b_m_o;
+    (
+        shape,
+        d.translation.vector.norm(),
+        d.rotation.angle(),
+        k >= 2,
+    )
 }
 
 fn errors(r: &Registration, egg: &Egg, b_m_o: &Isometry3<f64>) -> ([f64; 4], f64, f64) {
@@ -198,16 +206,7 @@ const CHI3_95: f64 = 2.7955;
 /// of `r` in the metric of its reported covariance, at the description of
 /// the egg closest to the truth.
 fn mahalanobis(r: &Registration, b_m_o: &Isometry3<f64>) -> (f64, f64) {
-    let pose = r
-        .egg
-        .descriptions(&r.b_m_o)
-        .into_iter()
-        .map(|(_, p)| p)
-        .min_by(|x, y| {
-            let d = |p: &Isometry3<f64>| (p.inverse() * b_m_o).rotation.angle();
-            d(x).total_cmp(&d(y))
-        })
-        .unwrap();
+    let (_, _, pose) = closest_description(r, b_m_o);
     let th = (b_m_o.rotation * pose.rotation.inverse()).scaled_axis();
     let t = b_m_o.translation.vector - pose.translation.vector;
     let metric = |e: Vector3<f64>, k: usize| {
