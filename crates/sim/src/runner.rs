@@ -401,17 +401,19 @@ pub fn run_until(
             meas.contour_points(&egg, &s_m_o)
                 .map(|p| (servo.command(None, Some(p), &s_m_b), None))
         } else {
-            match meas.measure(&egg, &s_m_o) {
-                Ok(s) => Ok((servo.command(Some(&s), None, &s_m_b), Some(s))),
-                // An image without features (a30 ≈ 0 in it): the servo is
-                // told there is no measurement, and holds or follows its
-                // path, as it would with a real scanner's dropped frame.
-                Err(SimError::Measurement(why)) => {
-                    unmeasured = Some(why);
-                    Ok((servo.command(None, None, &s_m_b), None))
-                }
-                Err(e) => Err(e),
+            meas.measure(&egg, &s_m_o)
+                .map(|s| (servo.command(Some(&s), None, &s_m_b), Some(s)))
+        };
+        let measured = match measured {
+            // A frame without features (a30 ≈ 0 in it, or too few edges
+            // found along the rays): the servo is told there is no
+            // measurement, and holds or follows its path, as it would with
+            // a real scanner's dropped frame.
+            Err(SimError::Measurement(why)) => {
+                unmeasured = Some(why);
+                Ok((servo.command(None, None, &s_m_b), None))
             }
+            other => other,
         };
         let (out, s) = match measured {
             Ok((cmd, _))

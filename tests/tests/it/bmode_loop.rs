@@ -165,3 +165,27 @@ fn task2_on_convex_probe_frames_settles() {
 fn task2_on_convex_probe_frames_settles_on_five_phantoms() {
     assert_median_within_goal("task2-bmode-convex.toml", 5);
 }
+
+/// A frame in which tracking finds too few edges is a dropped frame, not
+/// the end of the run: the servo coasts along its exploration (or holds)
+/// and tracking starts again from the operator's point. Random-view
+/// sample 156 on the linear probe with the recommended method finds 8 of
+/// 20 edges at step 90 of its exploration.
+#[test]
+fn a_frame_with_too_few_edges_is_dropped_and_the_run_goes_on() {
+    use sonoservo_sim::random_views::{RandomViewSpec, random_views, scenario_for};
+    let views = random_views(&RandomViewSpec::default()).expect("the sweep's samples");
+    let base = Scenario::builtin("task2-bmode.toml")
+        .expect("built-in scenario")
+        .recommended();
+    let s = scenario_for(&base, &views[156]);
+    let mut steps = Vec::new();
+    let run = sonoservo_sim::run_until(&s, |r| {
+        steps.push(r.iteration);
+        r.iteration < 120
+    })
+    .expect("the scenario runs");
+    assert_eq!(run.outcome, Outcome::Interrupted, "{:?}", run.outcome);
+    // Every step has its record, the dropped frame's among them.
+    assert_eq!(steps, (0..=120).collect::<Vec<_>>());
+}
