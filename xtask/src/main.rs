@@ -196,7 +196,7 @@ const STAGES: [(&str, &str, &str, &str); 15] = [
     (
         "sonoservo-sim",
         "step",
-        "whole step from a 576x768 frame: track, recommended contour estimation (20 averaging keyframes), ESM",
+        "whole step from a 576x768 frame: track, recommended contour estimation (311 views, linearised), ESM",
         "whole step from a frame, recommended estimator",
     ),
     (

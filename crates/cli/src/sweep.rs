@@ -61,6 +61,13 @@ pub(crate) struct SweepArgs {
     /// part; `sonoservo sweep merge` makes the study's outputs from all N.
     #[arg(long, value_name = "K/N")]
     shard: Option<Shard>,
+    /// Every configuration whose estimator has contour residuals with the
+    /// older views of its window as one quadratic (on) or every view
+    /// solved (off), as `estimation.linearised` says in a file; a
+    /// configuration this changes gains `-linearised` or `-full-window` in
+    /// its name. Absent: each configuration's own (on when it explores).
+    #[arg(long, value_enum, conflicts_with = "moments")]
+    linearised: Option<Switch>,
     #[command(subcommand)]
     command: Option<SweepCommand>,
 }
@@ -77,6 +84,15 @@ pub(crate) enum Measurement {
     Bmode,
 }
 
+/// A switch given on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub(crate) enum Switch {
+    /// On, whatever the configuration says.
+    On,
+    /// Off, whatever the configuration says.
+    Off,
+}
+
 /// A sweep's configurations: (name, scenario).
 pub(crate) type Configs = Vec<(String, Scenario)>;
 
@@ -86,12 +102,24 @@ pub(crate) type Configs = Vec<(String, Scenario)>;
 pub(crate) fn chosen(
     measurement: Measurement,
     iterations: Option<usize>,
+    linearised: Option<Switch>,
     contours: impl FnOnce(usize) -> Result<Configs, String>,
 ) -> Result<(Configs, usize), String> {
-    let configs = match measurement {
+    let mut configs = match measurement {
         Measurement::Contours => contours(iterations.unwrap_or(DEFAULT_ITERATIONS))?,
         Measurement::Bmode => bmode_configs(iterations)?,
     };
+    if let Some(switch) = linearised {
+        for (name, s) in &mut configs {
+            let before = s.linearised().is_some();
+            s.estimation.linearised = Some(switch == Switch::On);
+            match (before, s.linearised().is_some()) {
+                (false, true) => name.push_str("-linearised"),
+                (true, false) => name.push_str("-full-window"),
+                _ => {}
+            }
+        }
+    }
     let most = configs.iter().map(|(_, s)| s.steps()).max().unwrap_or(0);
     Ok((configs, most))
 }
@@ -220,7 +248,8 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
     if let Some(file) = &args.moments {
         return moments(file, &spec, args.iterations, shard, &out);
     }
-    let (configs, iterations) = chosen(args.measurement, args.iterations, configs)?;
+    let (configs, iterations) =
+        chosen(args.measurement, args.iterations, args.linearised, configs)?;
     let dir = out.join("sweep");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let starts: Vec<_> = starts(&spec)
@@ -431,9 +460,59 @@ impl From<SweepArgs> for crate::sweep_views::ViewArgs {
             seed: a.seed,
             iterations: a.iterations,
             measurement: a.measurement,
+            linearised: a.linearised,
             out: a.out,
             study: a.study,
             shard: a.shard.unwrap_or(Shard::ALL),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--linearised` sets every image configuration's switch and names the
+    /// ones it changes: the recommended ones linearise by default (they
+    /// explore), the shipped ones do not.
+    #[test]
+    fn the_linearised_switch_names_what_it_changes() {
+        let names = |switch| {
+            let (configs, _) = chosen(Measurement::Bmode, Some(1), switch, configs).unwrap();
+            let on: Vec<_> = configs
+                .iter()
+                .map(|(_, s)| s.linearised().is_some())
+                .collect();
+            let names: Vec<_> = configs.into_iter().map(|(n, _)| n).collect();
+            (names, on)
+        };
+        let shipped = ["bmode-linear", "bmode-convex"];
+        let (n, on) = names(None);
+        assert_eq!(n[..2], shipped);
+        assert_eq!(
+            n[2..],
+            ["bmode-linear-recommended", "bmode-convex-recommended"]
+        );
+        assert_eq!(on, [false, false, true, true]);
+        let (n, on) = names(Some(Switch::Off));
+        assert_eq!(n[..2], shipped);
+        assert_eq!(
+            n[2..],
+            [
+                "bmode-linear-recommended-full-window",
+                "bmode-convex-recommended-full-window"
+            ]
+        );
+        assert_eq!(on, [false; 4]);
+        let (n, on) = names(Some(Switch::On));
+        assert_eq!(
+            n[..2],
+            ["bmode-linear-linearised", "bmode-convex-linearised"]
+        );
+        assert_eq!(
+            n[2..],
+            ["bmode-linear-recommended", "bmode-convex-recommended"]
+        );
+        assert_eq!(on, [true; 4]);
     }
 }

@@ -22,6 +22,7 @@ pub(crate) struct ViewArgs {
     pub(crate) seed: u64,
     pub(crate) iterations: Option<usize>,
     pub(crate) measurement: crate::sweep::Measurement,
+    pub(crate) linearised: Option<crate::sweep::Switch>,
     pub(crate) out: PathBuf,
     pub(crate) study: Option<PathBuf>,
     pub(crate) shard: Shard,
@@ -157,7 +158,8 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
     let dir = args.out.join("sweep-views");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut tables = Vec::new();
-    let (configs, iterations) = crate::sweep::chosen(args.measurement, iterations, configs)?;
+    let (configs, iterations) =
+        crate::sweep::chosen(args.measurement, iterations, args.linearised, configs)?;
     for (name, sc) in configs {
         let t = std::time::Instant::now();
         let progress = Progress::new(&name, views.len() as u64, u64::MAX);

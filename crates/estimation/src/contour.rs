@@ -21,16 +21,19 @@
 //! 200-start basin sweep arrived from 87.9 % of its starts instead of
 //! 99.5 %.)
 
-use nalgebra::{Dyn, Isometry3, OMatrix, OVector, Point2, Point3, U6, Vector3, Vector6};
+use nalgebra::{Dyn, Isometry3, Matrix3, OMatrix, OVector, Point2, Point3, U6, Vector3, Vector6};
 use sonoservo_geometry::{
     Egg,
     pose::{rotation_from_theta_u, so3_left_jacobian, theta_u},
 };
 use sonoservo_interaction::{params_from_pose, pose_from_params};
 
-use crate::EstimationError;
-use crate::lm::{LeastSquaresProblem, Undefined, minimize_in};
+use crate::lm::{LeastSquaresProblem, LmReport, Undefined, minimize_in};
 use crate::pose::{EstimatorOptions, PoseEstimate, Window, count_distinct_sorted, estimate_report};
+use crate::{EstimationError, Linearised, MultiStart};
+
+mod linearised;
+use linearised::{Linear, Prior, Quadratic};
 
 /// One image for the contour estimator: the robot pose and the contour
 /// points (image plane, m) seen there, in a buffer made once.
@@ -51,16 +54,95 @@ pub struct ContourView {
     /// averaged into its points since ([`crate::KeyframeAverage`]).
     anchor: Isometry3<f64>,
     images: usize,
+    /// The order the view came in: the estimator's count of views then.
+    serial: u64,
+    /// With [`crate::Linearised`], an older view's quadratic, in the sum.
+    quad: Option<Quadratic>,
+}
+
+/// One point's Jacobian row at `bMo = (R, t)` (`rt = Rᵀ`, `jl = J_l(θu)`),
+/// with the residual's scale.
+fn jacobian_row(
+    egg: &Egg,
+    (rt, t, jl): (&Matrix3<f64>, &Vector3<f64>, &Matrix3<f64>),
+    bp: &Point3<f64>,
+    scale: f64,
+) -> Vector6<f64> {
+    let d = bp.coords - t;
+    let op = Point3::from(rt * d);
+    let n = egg.gradient(&op) * scale;
+    // With m = R·n: ∂/∂t = (−Rᵀ)ᵀn = −m, and ∂/∂θu = (Rᵀ[d]×J_l)ᵀn =
+    // J_lᵀ·[d]×ᵀ·m = J_lᵀ·(m × d): matrix-vector products only (the 3×3
+    // products were most of the Jacobian's loop).
+    let m = rt.transpose() * n;
+    let dr = jl.tr_mul(&m.cross(&d));
+    Vector6::new(-m.x, -m.y, -m.z, dr.x, dr.y, dr.z)
+}
+
+/// `(Rᵀ, t, J_l(θu))` of the parameters `x`, for [`jacobian_row`].
+fn frame_of(x: &Vector6<f64>) -> (Matrix3<f64>, Vector3<f64>, Matrix3<f64>) {
+    let b_m_o = pose_from_params(x);
+    let rt = b_m_o.rotation.inverse().to_rotation_matrix().into_inner();
+    let jl = so3_left_jacobian(&x.fixed_rows::<3>(3).into_owned());
+    (rt, b_m_o.translation.vector, jl)
+}
+
+/// The view's normalisers, and Huber's weights of the first-order
+/// distance `f/‖∇f‖`, at the estimate `oMb`.
+fn normalise(
+    v: &mut ContourView,
+    egg: &Egg,
+    o_m_b: &Isometry3<f64>,
+    huber: Option<f64>,
+) -> Result<(), EstimationError> {
+    let n = (v.images.max(1) as f64).sqrt();
+    for k in 0..v.count {
+        let op = o_m_b * v.points_b[k];
+        let g = egg.gradient(&op).norm();
+        if !(g > 0.0) {
+            return Err(EstimationError::UndefinedAtStart);
+        }
+        if let Some(delta) = huber {
+            let d = (egg.value(&op) / g).abs();
+            v.sqrt_w[k] = if d > delta { (delta / d).sqrt() } else { 1.0 };
+        }
+        v.scale[k] = n * v.sqrt_w[k] / g;
+    }
+    Ok(())
+}
+
+/// The view's quadratic at `x` (its normalisers taken there).
+fn quadratic(egg: &Egg, v: &ContourView, x: &Vector6<f64>) -> Quadratic {
+    let o_m_b = pose_from_params(x).inverse();
+    let (rt, t, jl) = frame_of(x);
+    let mut q = Quadratic::zero();
+    for (k, bp) in v.points_b[..v.count].iter().enumerate() {
+        let r = v.scale[k] * egg.value(&(o_m_b * bp));
+        q.add_row(r, &jacobian_row(egg, (&rt, &t, &jl), bp, v.scale[k]));
+    }
+    q
 }
 
 /// Every view owns `per_view` rows; a view with fewer points (rays
 /// dropped in its image) leaves its last rows zero in the residuals and
 /// the Jacobian, which changes nothing in the least-squares solution and
 /// keeps one workspace size per window length.
+///
+/// With a prior (the older views' quadratic), the views with a quadratic
+/// are left out and the prior's six rows come last.
 struct ContourProblem<'a> {
     egg: &'a Egg,
     views: &'a [ContourView],
     per_view: usize,
+    prior: Option<Prior>,
+}
+
+impl ContourProblem<'_> {
+    /// The views solved as they are.
+    fn solved(&self) -> impl Iterator<Item = &ContourView> {
+        let all = self.prior.is_none();
+        self.views.iter().filter(move |v| all || v.quad.is_none())
+    }
 }
 
 impl LeastSquaresProblem for ContourProblem<'_> {
@@ -68,17 +150,23 @@ impl LeastSquaresProblem for ContourProblem<'_> {
     type M = Dyn;
 
     fn dims(&self) -> (U6, Dyn) {
-        (U6, Dyn(self.views.len() * self.per_view))
+        let prior = if self.prior.is_some() { 6 } else { 0 };
+        (U6, Dyn(self.solved().count() * self.per_view + prior))
     }
 
     fn residuals(&mut self, x: &Vector6<f64>, r: &mut OVector<f64, Dyn>) -> Result<(), Undefined> {
         let o_m_b = pose_from_params(x).inverse();
         r.fill(0.0);
-        for (i, v) in self.views.iter().enumerate() {
+        let mut rows = 0;
+        for (i, v) in self.solved().enumerate() {
             for (k, bp) in v.points_b[..v.count].iter().enumerate() {
                 let f = self.egg.value(&(o_m_b * bp));
                 r[i * self.per_view + k] = v.scale[k] * f;
             }
+            rows = (i + 1) * self.per_view;
+        }
+        if let Some(p) = &self.prior {
+            r.rows_mut(rows, 6).copy_from(&p.residuals(x));
         }
         Ok(())
     }
@@ -88,28 +176,21 @@ impl LeastSquaresProblem for ContourProblem<'_> {
         x: &Vector6<f64>,
         j: &mut OMatrix<f64, Dyn, U6>,
     ) -> Result<(), Undefined> {
-        let b_m_o = pose_from_params(x);
-        let rt = b_m_o.rotation.inverse().to_rotation_matrix().into_inner();
-        let t = b_m_o.translation.vector;
-        let jl = so3_left_jacobian(&x.fixed_rows::<3>(3).into_owned());
+        let (rt, t, jl) = frame_of(x);
         j.fill(0.0);
-        for (i, v) in self.views.iter().enumerate() {
+        let mut rows = 0;
+        for (i, v) in self.solved().enumerate() {
             for (p, bp) in v.points_b[..v.count].iter().enumerate() {
                 let k = i * self.per_view + p;
-                let d = bp.coords - t;
-                let op = Point3::from(rt * d);
-                let n = self.egg.gradient(&op) * v.scale[p];
-                // With m = R·n: ∂/∂t = (−Rᵀ)ᵀn = −m, and ∂/∂θu =
-                // (Rᵀ[d]×J_l)ᵀn = J_lᵀ·[d]×ᵀ·m = J_lᵀ·(m × d): matrix-vector
-                // products only (the 3×3 products were most of this loop).
-                let m = rt.transpose() * n;
-                let dt = -m;
-                let dr = jl.tr_mul(&m.cross(&d));
-                for c in 0..3 {
-                    j[(k, c)] = dt[c];
-                    j[(k, 3 + c)] = dr[c];
+                let row = jacobian_row(self.egg, (&rt, &t, &jl), bp, v.scale[p]);
+                for c in 0..6 {
+                    j[(k, c)] = row[c];
                 }
             }
+            rows = (i + 1) * self.per_view;
+        }
+        if let Some(p) = &self.prior {
+            j.rows_mut(rows, 6).copy_from(&p.rows);
         }
         Ok(())
     }
@@ -133,6 +214,8 @@ pub struct OnlineContourEstimator {
     updates: usize,
     /// The views' order for counting the distinct ones, made once.
     order: Vec<usize>,
+    /// The older views' quadratic ([`crate::Linearised`]).
+    linear: Linear,
 }
 
 impl OnlineContourEstimator {
@@ -164,6 +247,7 @@ impl OnlineContourEstimator {
             last: None,
             updates: 0,
             order: Vec::with_capacity(opts.window),
+            linear: Linear::new(),
             opts,
         })
     }
@@ -207,6 +291,7 @@ impl OnlineContourEstimator {
         }
         let b_m_s = s_m_b.inverse();
         let per_view = self.points_per_view;
+        let serial = self.linear.next_serial;
         let (v, again) = self.window.newest_keyframed(
             self.opts.keyframes,
             |v| v.s_m_b,
@@ -218,8 +303,19 @@ impl OnlineContourEstimator {
                 scale: vec![0.0; per_view],
                 anchor: *s_m_b,
                 images: 0,
+                serial,
+                quad: None,
             },
         );
+        if !again {
+            // A new view, or the oldest of the ring overwritten: what the
+            // old one added to the quadratic leaves with it.
+            if let Some(q) = v.quad.take() {
+                self.linear.remove(&q);
+            }
+            v.serial = serial;
+            self.linear.next_serial += 1;
+        }
         let average = self.opts.keyframe_average.filter(|r| {
             again && v.images >= 1 && v.count == points.len() && r.within(&v.anchor, s_m_b)
         });
@@ -241,39 +337,49 @@ impl OnlineContourEstimator {
                 *q = b_m_s * Point3::new(p.x, p.y, 0.0);
             }
         }
-        // The normalisers, and Huber's weights of the first-order distance
-        // f/‖∇f‖, at the estimate before this update.
+        let len = self.window.views().len();
+        let restarts = self
+            .opts
+            .multi_start
+            .filter(|m| (self.updates + 1).is_multiple_of(m.every) && len >= m.min_views);
+        let linearised = self
+            .opts
+            .linearised
+            .filter(|l| restarts.is_none() && len > l.live);
+        let report = match linearised {
+            Some(l) => self.solve_linearised(&l)?,
+            None => self.solve_all(restarts)?,
+        };
+        self.updates += 1;
+        let (views, rows) = (self.window.views(), points_in(self.window.views()));
+        let distinct = count_distinct_sorted(
+            views,
+            |v| &v.s_m_b,
+            self.opts.distinct_tolerance,
+            &mut self.order,
+        );
+        let est = estimate_report(&report, len, rows, distinct, &self.opts);
+        self.x = est.x;
+        self.last = Some(est);
+        Ok(est)
+    }
+
+    /// Every view solved as it is, with its normalisers at the estimate
+    /// before the update; then, when `restarts` is given, the restarts.
+    fn solve_all(&mut self, restarts: Option<MultiStart>) -> Result<LmReport<U6>, EstimationError> {
         let o_m_b = pose_from_params(&self.x).inverse();
-        let (egg, huber) = (&self.egg, self.opts.huber);
         for v in self.window.views_mut() {
-            let n = (v.images.max(1) as f64).sqrt();
-            for k in 0..v.count {
-                let op = o_m_b * v.points_b[k];
-                let g = egg.gradient(&op).norm();
-                if !(g > 0.0) {
-                    return Err(EstimationError::UndefinedAtStart);
-                }
-                if let Some(delta) = huber {
-                    let d = (egg.value(&op) / g).abs();
-                    v.sqrt_w[k] = if d > delta { (delta / d).sqrt() } else { 1.0 };
-                }
-                v.scale[k] = n * v.sqrt_w[k] / g;
-            }
+            normalise(v, &self.egg, &o_m_b, self.opts.huber)?;
         }
-        let (views, ws) = self.window.parts(per_view);
-        let len = views.len();
-        let rows = views.iter().map(|v| v.count).sum();
+        let (views, ws) = self.window.parts(self.points_per_view);
         let mut problem = ContourProblem {
             egg: &self.egg,
             views,
-            per_view,
+            per_view: self.points_per_view,
+            prior: None,
         };
         let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
-        self.updates += 1;
-        if let Some(m) = self.opts.multi_start
-            && self.updates.is_multiple_of(m.every)
-            && len >= m.min_views
-        {
+        if let Some(m) = restarts {
             // x = [t; θu(bRo)]: the start keeps t and turns bRo about one
             // of the object's axes, bRo·R(±angle·e_k).
             let x0 = report.x;
@@ -291,17 +397,64 @@ impl OnlineContourEstimator {
                 }
             }
         }
-        let distinct = count_distinct_sorted(
-            views,
-            |v| &v.s_m_b,
-            self.opts.distinct_tolerance,
-            &mut self.order,
-        );
-        let est = estimate_report(&report, len, rows, distinct, &self.opts);
-        self.x = est.x;
-        self.last = Some(est);
-        Ok(est)
+        Ok(report)
     }
+
+    /// The newest `l.live` views solved as they are, the others as their
+    /// quadratic: made again at the estimate before the update once that
+    /// has moved past `l`'s thresholds, else kept, with the views that
+    /// have aged out of the live ones since added at its estimate.
+    fn solve_linearised(&mut self, l: &Linearised) -> Result<LmReport<U6>, EstimationError> {
+        let moved = self.linear.at.is_none_or(|at| {
+            let (a, b) = (pose_from_params(&at), pose_from_params(&self.x));
+            (a.translation.vector - b.translation.vector).norm() > l.translation
+                || a.rotation.angle_to(&b.rotation) > l.rotation
+        });
+        if moved {
+            self.linear.restart_at(self.x);
+            for v in self.window.views_mut() {
+                v.quad = None;
+            }
+        }
+        let at = self.linear.at.unwrap_or(self.x);
+        let live_from = self.linear.next_serial.saturating_sub(l.live as u64);
+        let (o_m_b, o_m_b_at) = (
+            pose_from_params(&self.x).inverse(),
+            pose_from_params(&at).inverse(),
+        );
+        let (egg, huber) = (&self.egg, self.opts.huber);
+        for v in self.window.views_mut() {
+            if v.serial >= live_from {
+                normalise(v, egg, &o_m_b, huber)?;
+            } else if v.quad.is_none() {
+                normalise(v, egg, &o_m_b_at, huber)?;
+                let q = quadratic(egg, v, &at);
+                self.linear.add(&q);
+                v.quad = Some(q);
+            }
+        }
+        let prior = self.linear.prior();
+        let views = self.window.views();
+        let solved = views.iter().filter(|v| v.quad.is_none()).count();
+        let mut problem = ContourProblem {
+            egg,
+            views,
+            per_view: self.points_per_view,
+            prior,
+        };
+        let ws = self.linear.workspace(solved, l.live, self.points_per_view);
+        let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
+        // The costs as the whole window's: the quadratic's constant back.
+        let c = 0.5 * prior.map_or(0.0, |p| p.constant);
+        report.cost += c;
+        report.initial_cost += c;
+        Ok(report)
+    }
+}
+
+/// The contour points the views hold.
+fn points_in(views: &[ContourView]) -> usize {
+    views.iter().map(|v| v.count).sum()
 }
 
 #[cfg(test)]
@@ -370,12 +523,15 @@ mod tests {
                     .collect(),
                 anchor: *s_m_b,
                 images: 1,
+                serial: 0,
+                quad: None,
             })
             .collect();
         let mut problem = ContourProblem {
             egg: &egg,
             views: &cv,
             per_view: 20,
+            prior: None,
         };
         // Exact at the solution (f = 0) and away from it (f ≠ 0), near and
         // far (with the normaliser moving and its derivative dropped, the

@@ -40,8 +40,8 @@ pub use lm::{
     solve_linear_in,
 };
 pub use pose::{
-    EstimatorOptions, KeyframeAverage, KeyframeSpacing, MultiStart, OnlineEstimator, PoseEstimate,
-    Posedness, View, estimate_pose, estimate_pose_in, keyframes_kept, views_from,
+    EstimatorOptions, KeyframeAverage, KeyframeSpacing, Linearised, MultiStart, OnlineEstimator,
+    PoseEstimate, Posedness, View, estimate_pose, estimate_pose_in, keyframes_kept, views_from,
 };
 pub use registration::{Registration, RegistrationOptions, RegistrationView, Robust, register};
 

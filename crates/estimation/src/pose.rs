@@ -10,7 +10,9 @@ use sonoservo_interaction::{PoseParameters, SectionModel, params_from_pose, pose
 use crate::EstimationError;
 
 mod options;
-pub use self::options::{EstimatorOptions, KeyframeAverage, KeyframeSpacing, MultiStart};
+pub use self::options::{
+    EstimatorOptions, KeyframeAverage, KeyframeSpacing, Linearised, MultiStart,
+};
 
 use crate::lm::{LeastSquaresProblem, LmReport, Termination, Undefined, Workspace, minimize_in};
 
@@ -421,6 +423,11 @@ impl<V> Window<V> {
             pinned: 0,
             workspaces: (0..capacity).map(|_| None).collect(),
         }
+    }
+
+    /// Every view.
+    pub(crate) fn views(&self) -> &[V] {
+        &self.views
     }
 
     /// Every view, to update in place.

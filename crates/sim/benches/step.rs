@@ -7,7 +7,7 @@
 use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Vector3};
 use sonoservo_control::{Desired, Residuals, Servo, ServoOptions, TaskFeatures};
-use sonoservo_estimation::Damping;
+use sonoservo_estimation::{Damping, Linearised};
 use sonoservo_features::features;
 use sonoservo_geometry::{Egg, pose::pose_from_rpy, section_coefficients};
 use sonoservo_sim::measure::Measurement;
@@ -109,6 +109,11 @@ fn bench(c: &mut Criterion) {
             },
         );
     }
+    // The recommended configuration on frames and its exploration's poses.
+    let recommended = sonoservo_sim::Scenario::builtin("task2-bmode.toml")
+        .unwrap()
+        .recommended();
+    let explored = exploration_poses(&recommended, &s_m_b);
     // From a frame: tracking (20 rays, refined) → contour estimator →
     // predicted features → ESM. The frame is the scanner's buffer, made
     // before; the window is the paper's 2 images, and 25 keyframes with
@@ -134,9 +139,13 @@ fn bench(c: &mut Criterion) {
             .track(&image, &frame.mapping, &first[..n0], &mut previous)
             .unwrap();
         let mut points = [nalgebra::Point2::origin(); 20];
-        // (name, window, keyframes: None, 1 mm with Huber weights as
-        // task2-bmode.toml, or the recommended 0.5 mm averaging its images
-        // with the restarts)
+        // (name, window, keyframes: None, or 1 mm with Huber weights as
+        // task2-bmode.toml; or the recommended estimator as the scenarios
+        // run it on frames: 311 views filled along the exploration with
+        // the contour seen at each, 0.5 mm keyframes averaging their
+        // images, the older views linearised and the restarts every 25
+        // updates, which make one step in 25 several full solves, so the
+        // mean is above the median)
         for (name, window, keyframes) in [
             (
                 "whole step from a 576x768 frame: track, contour estimation (window 2), ESM",
@@ -149,36 +158,43 @@ fn bench(c: &mut Criterion) {
                 Some(false),
             ),
             (
-                "whole step from a 576x768 frame: track, recommended contour estimation (20 averaging keyframes), ESM",
-                20,
+                "whole step from a 576x768 frame: track, recommended contour estimation (311 views, linearised), ESM",
+                recommended.window(),
                 Some(true),
             ),
         ] {
             let mut sv = servo(&s, Residuals::Contour, window, 20);
-            if let Some(recommended) = keyframes {
+            if let Some(recommended_estimator) = keyframes {
                 let mut opts = *sv.options();
-                opts.estimator.keyframes = Some(if recommended {
-                    sonoservo_estimation::KeyframeSpacing {
-                        translation: 5e-4,
-                        rotation: 0.5f64.to_radians(),
-                    }
+                if recommended_estimator {
+                    let r = &recommended;
+                    opts.estimator.keyframes = r.keyframes();
+                    opts.estimator.keyframe_average = r.keyframe_average();
+                    opts.estimator.multi_start = r.multi_start();
+                    opts.estimator.linearised = r.linearised();
+                    opts.estimator.huber =
+                        r.estimation.huber.map(|h| h.0 * r.units.length.metres());
                 } else {
-                    sonoservo_estimation::KeyframeSpacing {
+                    opts.estimator.keyframes = Some(sonoservo_estimation::KeyframeSpacing {
                         translation: 1e-3,
                         rotation: 1f64.to_radians(),
-                    }
-                });
-                if recommended {
-                    opts.estimator.keyframe_average = Some(Default::default());
-                    opts.estimator.multi_start = Some(Default::default());
-                } else {
+                    });
                     opts.estimator.huber = Some(5e-5);
                 }
                 sv = Servo::new(s.egg, s.desired, &s.b_m_o, opts).unwrap();
-                // Views 2 mm apart fill the window.
-                for k in 0..window {
-                    let moved = Isometry3::translation(2e-3 * k as f64, 0.0, 0.0) * s_m_b;
-                    sv.command(None, Some(&previous[..n0]), &moved);
+                if recommended_estimator {
+                    let mut m = Measurement::noisy_contour(20, 1e-4, Noise::Uniform, 1);
+                    for at in &explored {
+                        let p = m.contour_points(&s.egg, &(at * s.b_m_o)).unwrap();
+                        sv.command(None, Some(p), at);
+                        sv.reset();
+                    }
+                } else {
+                    // Views 2 mm apart fill the window.
+                    for k in 0..window {
+                        let moved = Isometry3::translation(2e-3 * k as f64, 0.0, 0.0) * s_m_b;
+                        sv.command(None, Some(&previous[..n0]), &moved);
+                    }
                 }
             }
             for _ in 0..3 {
@@ -225,15 +241,30 @@ fn bench(c: &mut Criterion) {
     // frames, the exploration's views and the path's ring. The images are
     // taken along the exploration, round and round, each with the contour
     // seen there, so that the window holds distinct views as it does on
-    // a run.
-    let recommended = sonoservo_sim::Scenario::builtin("task2-bmode.toml")
-        .unwrap()
-        .recommended();
+    // a run. Then the same with the older views as their quadratic
+    // (`Linearised`, its defaults), and with that quadratic made again at
+    // every update (thresholds 0: the estimate moves every update with
+    // noise), the worst case of an update.
     let frames = recommended.window();
-    let explored = exploration_poses(&recommended, &s_m_b);
-    for window in [2usize, 5, 10, 25, 50, frames] {
+    let every_update = Linearised {
+        translation: 0.0,
+        rotation: 0.0,
+        ..Linearised::default()
+    };
+    let sizes = [2usize, 5, 10, 25, 50, frames].map(|w| (w, None, String::new()));
+    let linearised = [
+        (Some(Linearised::default()), " linearised"),
+        (Some(every_update), " linearised, made every update"),
+    ]
+    .map(|(l, name)| (frames, l, name.to_string()));
+    for (window, linearised, suffix) in sizes.into_iter().chain(linearised) {
         let mut m = Measurement::noisy_contour(20, 1e-4, Noise::Uniform, 1);
         let mut sv = servo(&s, Residuals::Contour, window, 20);
+        if linearised.is_some() {
+            let mut opts = *sv.options();
+            opts.estimator.linearised = linearised;
+            sv = Servo::new(s.egg, s.desired, &s.b_m_o, opts).unwrap();
+        }
         let mut k = 0;
         let mut step = |sv: &mut Servo| {
             let at = explored[k % explored.len()];
@@ -248,7 +279,8 @@ fn bench(c: &mut Criterion) {
         for _ in 0..window + 1 {
             step(&mut sv);
         }
-        g.bench_with_input(BenchmarkId::from_parameter(window), &window, |b, _| {
+        let id = format!("{window}{suffix}");
+        g.bench_with_input(BenchmarkId::from_parameter(id), &window, |b, _| {
             b.iter(|| step(&mut sv))
         });
     }

@@ -207,6 +207,7 @@ pub fn setup(scenario: &Scenario) -> Result<Setup, SimError> {
         keyframes: scenario.keyframes(),
         multi_start: scenario.multi_start(),
         keyframe_average: scenario.keyframe_average(),
+        linearised: scenario.linearised(),
         huber: scenario.estimation.huber.map(|h| h.0 * u.length.metres()),
         ..opts.estimator
     };

@@ -7,7 +7,7 @@
 
 use nalgebra::{Isometry3, Point2};
 use sonoservo_control::{Exploration, Residuals, ServoOptions, TaskFeatures};
-use sonoservo_estimation::{Damping, KeyframeSpacing};
+use sonoservo_estimation::{Damping, KeyframeSpacing, Linearised};
 use sonoservo_features::image::{ExtractOptions, GrayImage, extract_contour, track_contour};
 use sonoservo_geometry::{Egg, Section};
 use sonoservo_sim::bmode::{BMode, BModeOptions};
@@ -15,6 +15,17 @@ use sonoservo_tests::{desired_pose, o_m_b};
 
 #[test]
 fn a_thousand_steps_from_frames_allocate_nothing() {
+    assert_frames_allocate_nothing(None);
+}
+
+/// The same with the estimator's older views as their quadratic, as the
+/// recommended configuration has them after an exploration.
+#[test]
+fn a_thousand_steps_from_frames_with_a_linearised_window_allocate_nothing() {
+    assert_frames_allocate_nothing(Some(Linearised::default()));
+}
+
+fn assert_frames_allocate_nothing(linearised: Option<Linearised>) {
     let egg = Egg::paper();
     let b_m_o = o_m_b().inverse();
     let mut opts = ServoOptions {
@@ -36,6 +47,7 @@ fn a_thousand_steps_from_frames_allocate_nothing() {
     });
     opts.estimator.lm.damping = Damping::Marquardt;
     opts.estimator.huber = Some(5e-5);
+    opts.estimator.linearised = linearised;
     // The estimator's restarts too: 40 rounds of six solves in the 1000
     // steps, in the same workspace (from 2 views, so that the four frames'
     // window surely holds enough).

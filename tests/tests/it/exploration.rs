@@ -189,13 +189,13 @@ fn assert_recommended_within_goal(file: &str, n: u64) {
     assert_median_within_goal_of(&runs);
 }
 
-/// Phantoms 1–3: 0.018, 0.028, 0.026 cm and 0.28, 0.45, 0.46°.
+/// Phantoms 1–3: 0.014, 0.014, 0.015 cm and 0.22, 0.25, 0.23°.
 #[test]
 fn the_recommended_method_explores_and_arrives_on_linear_frames() {
     assert_recommended_within_goal("task2-bmode.toml", 3);
 }
 
-/// Phantoms 1–3: 0.012, 0.029, 0.019 cm and 0.18, 0.42, 0.30°.
+/// Phantoms 1–3: 0.013, 0.032, 0.019 cm and 0.18, 0.45, 0.32°.
 #[test]
 fn the_recommended_method_explores_and_arrives_on_convex_frames() {
     assert_recommended_within_goal("task2-bmode-convex.toml", 3);

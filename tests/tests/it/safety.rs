@@ -470,6 +470,39 @@ fn scenario_limits_default_to_safe_and_opt_out_by_name() {
     assert!(r.tally.admitted_by(&lim, 1e-12));
 }
 
+/// The contour estimator's older views as one quadratic, from the file:
+/// `linearised = true` takes `Linearised`'s defaults, with contour
+/// residuals only; absent, it is on exactly when the servo explores; a
+/// value that is not a switch is refused.
+#[test]
+fn the_linearised_window_is_a_switch_of_the_file() {
+    use sonoservo_sim::Scenario;
+    let text = include_str!("../../../scenarios/task2-bmode.toml");
+    let shipped = Scenario::from_toml("shipped", text).unwrap();
+    assert!(shipped.exploration().is_none());
+    assert_eq!(shipped.linearised(), None);
+    let recommended = shipped.recommended();
+    assert!(recommended.exploration().is_some());
+    assert_eq!(
+        recommended.linearised(),
+        Some(sonoservo_estimation::Linearised::default())
+    );
+    let key = "residuals = \"contour\"";
+    assert!(text.contains(key));
+    let with = |v: &str| text.replace(key, &format!("{key}\nlinearised = {v}"));
+    let on = Scenario::from_toml("on", &with("true")).unwrap();
+    assert_eq!(
+        on.resolved().linearised,
+        Some(sonoservo_estimation::Linearised::default())
+    );
+    let off = Scenario::from_toml("off", &with("false")).unwrap();
+    assert_eq!(off.linearised(), None);
+    let features = with("true").replace(key, "residuals = \"features\"");
+    let features = Scenario::from_toml("features", &features).unwrap();
+    assert_eq!(features.linearised(), None);
+    assert!(Scenario::from_toml("bad", &with("3")).is_err());
+}
+
 /// A scenario that states only the object, the views, the start, the
 /// initial estimate and the measurement runs the recommended
 /// configuration, safely: the paper's task 2 under ±1 px noise arrives

@@ -48,6 +48,45 @@ pub struct EstimatorOptions {
     /// The contour estimator averages the images taken near its newest
     /// view into it (default: off, each image replaces it).
     pub keyframe_average: Option<KeyframeAverage>,
+    /// The contour estimator solves its newest views only, the older ones
+    /// taken as one quadratic (default: off, every view in every solve).
+    pub linearised: Option<Linearised>,
+}
+
+/// The contour estimator's older views as their Gauss–Newton quadratic.
+/// Every update solves the newest `live` views' residuals, and for the
+/// others the sum of their `JᵢᵀJᵢ` and `Jᵢᵀrᵢ` taken at one estimate (six
+/// rows in the solve, the same normal equations to first order), so that
+/// a window of hundreds of views costs an update about what `live` views
+/// cost. The quadratic is made again at the estimate before an update
+/// once the estimate has moved `translation` or `rotation` from where it
+/// was made, and a view that leaves the window leaves it. The rounds of
+/// [`MultiStart`] solve every view, as without this option. A view's
+/// residuals are smooth in the pose: over the thresholds' move the
+/// quadratic's error is second order (`docs/estimation.md`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Linearised {
+    /// The newest views solved as they are (at least 1: the newest image
+    /// changes every update).
+    pub live: usize,
+    /// How far the estimate's translation may move from where the
+    /// quadratic was made, m.
+    pub translation: f64,
+    /// How far the estimate's rotation may turn from where the quadratic
+    /// was made, rad.
+    pub rotation: f64,
+}
+
+impl Default for Linearised {
+    /// 4 views, 0.1 mm and 0.1°.
+    fn default() -> Self {
+        Self {
+            live: 4,
+            translation: 1e-4,
+            rotation: 0.1f64.to_radians(),
+        }
+    }
 }
 
 /// With keyframes, the contour estimator's newest view is replaced by each
@@ -174,6 +213,7 @@ impl Default for EstimatorOptions {
             huber: None,
             multi_start: None,
             keyframe_average: None,
+            linearised: None,
         }
     }
 }
@@ -228,6 +268,18 @@ impl EstimatorOptions {
                 name: "keyframe_average",
                 value: r.translation,
                 reason: "translation and rotation finite and non-negative, max_images at least 1",
+            });
+        }
+        if let Some(l) = &self.linearised
+            && !(l.live >= 1
+                && [l.translation, l.rotation]
+                    .iter()
+                    .all(|v| v.is_finite() && *v >= 0.0))
+        {
+            return Err(EstimationError::InvalidOption {
+                name: "linearised",
+                value: l.translation,
+                reason: "live at least 1, translation and rotation finite and non-negative",
             });
         }
         if let Some(k) = self.keyframes {

@@ -4,7 +4,7 @@
 use sonoservo_control::{
     AccelerationLimit, Exploration, Gain, Residuals, Saturation, SectionGuard, TaskFeatures,
 };
-use sonoservo_estimation::{KeyframeAverage, KeyframeSpacing, MultiStart};
+use sonoservo_estimation::{KeyframeAverage, KeyframeSpacing, Linearised, MultiStart};
 use sonoservo_geometry::Egg;
 
 use super::{MeasurementSpec, OrNone, Scenario, StrategyName};
@@ -39,6 +39,8 @@ pub struct Resolved {
     pub multi_start: Option<MultiStart>,
     /// The contour estimator's averaging of the images of each keyframe.
     pub keyframe_average: Option<KeyframeAverage>,
+    /// The contour estimator's older views as one quadratic.
+    pub linearised: Option<Linearised>,
     /// The exploration before the law.
     pub exploration: Option<Exploration>,
     /// The most control steps: the exploration's and the law's.
@@ -62,6 +64,7 @@ impl Scenario {
             pixel_size: self.pixel_size(),
             multi_start: self.multi_start(),
             keyframe_average: self.keyframe_average(),
+            linearised: self.linearised(),
             exploration: self.exploration(),
             steps: self.steps(),
         }
@@ -77,7 +80,7 @@ impl Scenario {
         (c.strategy, c.limits, c.acceleration) = (None, None, None);
         (c.watchdog, c.section_guard, c.exploration) = (None, None, None);
         (e.window, e.keyframes) = (None, None);
-        (e.multi_start, e.keyframe_average) = (None, None);
+        (e.multi_start, e.keyframe_average, e.linearised) = (None, None, None);
         self
     }
 
@@ -160,6 +163,20 @@ impl Scenario {
     pub fn keyframe_average(&self) -> Option<KeyframeAverage> {
         self.on_with_contour(self.estimation.keyframe_average)
             .then(KeyframeAverage::default)
+    }
+
+    /// The contour estimator's older views as one quadratic: as stated
+    /// (with contour residuals), or else on exactly when the servo
+    /// explores, whose window holds hundreds of views: solving them all
+    /// costs an update about 25 times what the quadratic does
+    /// (`docs/estimation.md`).
+    pub fn linearised(&self) -> Option<Linearised> {
+        let contour = self.residuals() == Residuals::Contour;
+        let on = self
+            .estimation
+            .linearised
+            .unwrap_or(self.exploration().is_some());
+        (contour && on).then(Linearised::default)
     }
 
     /// A switch as stated, or else on exactly with contour residuals.

@@ -254,6 +254,12 @@ pub struct EstimationSpec {
     /// contour residuals.
     #[serde(default)]
     pub keyframe_average: Option<bool>,
+    /// Solve the contour estimator's newest views only and its older ones
+    /// as one quadratic (`sonoservo_estimation::Linearised`, its defaults).
+    /// Absent: on with contour residuals and an exploration (a window of
+    /// hundreds of views), else off.
+    #[serde(default)]
+    pub linearised: Option<bool>,
 }
 
 impl Default for EstimationSpec {
@@ -270,6 +276,7 @@ impl Default for EstimationSpec {
             huber: None,
             multi_start: None,
             keyframe_average: None,
+            linearised: None,
         }
     }
 }
