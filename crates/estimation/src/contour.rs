@@ -22,10 +22,7 @@
 //! 99.5 %.)
 
 use nalgebra::{Dyn, Isometry3, Matrix3, OMatrix, OVector, Point2, Point3, U6, Vector3, Vector6};
-use sonoservo_geometry::{
-    Egg,
-    pose::{rotation_from_theta_u, so3_left_jacobian, theta_u},
-};
+use sonoservo_geometry::{Egg, pose::so3_left_jacobian};
 use sonoservo_interaction::{params_from_pose, pose_from_params};
 
 use crate::lm::{LeastSquaresProblem, LmReport, Undefined, minimize_in};
@@ -33,6 +30,7 @@ use crate::pose::{EstimatorOptions, PoseEstimate, Window, count_distinct_sorted,
 use crate::{EstimationError, Linearised, MultiStart};
 
 mod linearised;
+mod restarts;
 use linearised::{Linear, Prior, Quadratic};
 
 /// One image for the contour estimator: the robot pose and the contour
@@ -135,13 +133,18 @@ struct ContourProblem<'a> {
     views: &'a [ContourView],
     per_view: usize,
     prior: Option<Prior>,
+    /// Every `stride`-th of the views solved (1: all of them).
+    stride: usize,
 }
 
 impl ContourProblem<'_> {
     /// The views solved as they are.
     fn solved(&self) -> impl Iterator<Item = &ContourView> {
         let all = self.prior.is_none();
-        self.views.iter().filter(move |v| all || v.quad.is_none())
+        self.views
+            .iter()
+            .filter(move |v| all || v.quad.is_none())
+            .step_by(self.stride)
     }
 }
 
@@ -216,6 +219,8 @@ pub struct OnlineContourEstimator {
     order: Vec<usize>,
     /// The older views' quadratic ([`crate::Linearised`]).
     linear: Linear,
+    /// Buffers of the restarts' rounds on a spread of the views.
+    rounds: restarts::Buffers,
 }
 
 impl OnlineContourEstimator {
@@ -248,6 +253,7 @@ impl OnlineContourEstimator {
             updates: 0,
             order: Vec::with_capacity(opts.window),
             linear: Linear::new(),
+            rounds: restarts::Buffers::default(),
             opts,
         })
     }
@@ -342,12 +348,9 @@ impl OnlineContourEstimator {
             .opts
             .multi_start
             .filter(|m| (self.updates + 1).is_multiple_of(m.every) && len >= m.min_views);
-        let linearised = self
-            .opts
-            .linearised
-            .filter(|l| restarts.is_none() && len > l.live);
+        let linearised = self.opts.linearised.filter(|l| len > l.live);
         let report = match linearised {
-            Some(l) => self.solve_linearised(&l)?,
+            Some(l) => self.solve_linearised(&l, restarts)?,
             None => self.solve_all(restarts)?,
         };
         self.updates += 1;
@@ -377,25 +380,11 @@ impl OnlineContourEstimator {
             views,
             per_view: self.points_per_view,
             prior: None,
+            stride: 1,
         };
         let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
         if let Some(m) = restarts {
-            // x = [t; θu(bRo)]: the start keeps t and turns bRo about one
-            // of the object's axes, bRo·R(±angle·e_k).
-            let x0 = report.x;
-            let r0 = rotation_from_theta_u(&Vector3::new(x0[3], x0[4], x0[5]));
-            for k in 0..6 {
-                let mut w = Vector3::zeros();
-                w[k % 3] = if k < 3 { m.angle } else { -m.angle };
-                let tu = theta_u(&(r0 * rotation_from_theta_u(&w)));
-                let start = Vector6::new(x0[0], x0[1], x0[2], tu.x, tu.y, tu.z);
-                // A start where the model is undefined is skipped.
-                if let Ok(alt) = minimize_in(&mut problem, start, &self.opts.lm, ws)
-                    && alt.cost < 0.5 * report.cost
-                {
-                    report = alt;
-                }
-            }
+            report = restarts::best_of(&mut problem, report, &m, &self.opts.lm, ws);
         }
         Ok(report)
     }
@@ -404,7 +393,14 @@ impl OnlineContourEstimator {
     /// quadratic: made again at the estimate before the update once that
     /// has moved past `l`'s thresholds, else kept, with the views that
     /// have aged out of the live ones since added at its estimate.
-    fn solve_linearised(&mut self, l: &Linearised) -> Result<LmReport<U6>, EstimationError> {
+    /// With `restarts`, then a round of them on `l.restart_views` of the
+    /// views spread over the window, a start that wins there solved on
+    /// every view and taken if it halves the window's cost.
+    fn solve_linearised(
+        &mut self,
+        l: &Linearised,
+        restarts: Option<MultiStart>,
+    ) -> Result<LmReport<U6>, EstimationError> {
         let moved = self.linear.at.is_none_or(|at| {
             let (a, b) = (pose_from_params(&at), pose_from_params(&self.x));
             (a.translation.vector - b.translation.vector).norm() > l.translation
@@ -441,6 +437,7 @@ impl OnlineContourEstimator {
             views,
             per_view: self.points_per_view,
             prior,
+            stride: 1,
         };
         let ws = self.linear.workspace(solved, l.live, self.points_per_view);
         let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
@@ -448,6 +445,9 @@ impl OnlineContourEstimator {
         let c = 0.5 * prior.map_or(0.0, |p| p.constant);
         report.cost += c;
         report.initial_cost += c;
+        if let Some(m) = restarts {
+            report = self.round_on_spread(report, &m, l)?;
+        }
         Ok(report)
     }
 }
@@ -532,6 +532,7 @@ mod tests {
             views: &cv,
             per_view: 20,
             prior: None,
+            stride: 1,
         };
         // Exact at the solution (f = 0) and away from it (f ≠ 0), near and
         // far (with the normaliser moving and its derivative dropped, the

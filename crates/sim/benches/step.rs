@@ -144,8 +144,8 @@ fn bench(c: &mut Criterion) {
         // run it on frames: 311 views filled along the exploration with
         // the contour seen at each, 0.5 mm keyframes averaging their
         // images, the older views linearised and the restarts every 25
-        // updates, which make one step in 25 several full solves, so the
-        // mean is above the median)
+        // updates on 32 of the views; criterion times batches of steps, so
+        // its medians carry the rounds averaged in)
         for (name, window, keyframes) in [
             (
                 "whole step from a 576x768 frame: track, contour estimation (window 2), ESM",

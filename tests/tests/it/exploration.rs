@@ -189,13 +189,13 @@ fn assert_recommended_within_goal(file: &str, n: u64) {
     assert_median_within_goal_of(&runs);
 }
 
-/// Phantoms 1–3: 0.014, 0.014, 0.015 cm and 0.22, 0.25, 0.23°.
+/// Phantoms 1–3: 0.014, 0.017, 0.025 cm and 0.24, 0.27, 0.34°.
 #[test]
 fn the_recommended_method_explores_and_arrives_on_linear_frames() {
     assert_recommended_within_goal("task2-bmode.toml", 3);
 }
 
-/// Phantoms 1–3: 0.013, 0.032, 0.019 cm and 0.18, 0.45, 0.32°.
+/// Phantoms 1–3: 0.014, 0.028, 0.019 cm and 0.21, 0.39, 0.29°.
 #[test]
 fn the_recommended_method_explores_and_arrives_on_convex_frames() {
     assert_recommended_within_goal("task2-bmode-convex.toml", 3);

@@ -32,7 +32,7 @@ fn the_servo_on_registered_random_eggs() {
          {turned} within 0.05 cm and 0.5° up to a turn about the egg's axis the image cannot see"
     );
     assert!(runs >= 15, "{runs} runs");
-    // Below the measured 18 of 20 (docs/registration.md), not the goal of
+    // Below the measured 19 of 20 (docs/registration.md), not the goal of
     // 95 %: it guards against a collapse, with room for rounding.
     assert!(
         near * 10 >= runs * 7,

@@ -296,4 +296,42 @@ mod tests {
         assert!((kept.h - sum.h).norm() <= 1e-9 * sum.h.norm());
         assert!((kept.g - sum.g).norm() <= 1e-9 * sum.g.norm().max(1e-12));
     }
+
+    /// From 74.5° off about the object's z axis, the contour fit settles
+    /// 82° from the pose without restarts; the restarts' rounds find it,
+    /// and with the older views linearised a round on every fourth view
+    /// (`restart_views` 4 of 16) finds it too.
+    #[test]
+    fn a_round_on_spread_views_finds_the_pose() {
+        let (egg, b_m_o, views) = motion(40, 5);
+        let start = b_m_o * Isometry3::rotation(Vector3::z() * 1.3);
+        let restarts = crate::MultiStart {
+            every: 10,
+            ..crate::MultiStart::default()
+        };
+        let end = |multi_start: Option<crate::MultiStart>, linearised: Option<Linearised>| {
+            let opts = EstimatorOptions {
+                multi_start,
+                ..options(16, linearised)
+            };
+            let mut e = OnlineContourEstimator::new(egg, &start, 20, opts).unwrap();
+            let mut last = None;
+            for (s_m_b, pts) in &views {
+                last = Some(e.update(s_m_b, pts).unwrap());
+            }
+            last.unwrap()
+                .b_m_o
+                .rotation
+                .angle_to(&b_m_o.rotation)
+                .to_degrees()
+        };
+        let spread = Some(Linearised {
+            restart_views: 4,
+            ..Linearised::default()
+        });
+        assert!(end(None, None) > 10.0);
+        assert!(end(None, spread) > 10.0);
+        assert!(end(Some(restarts), None) < 0.5);
+        assert!(end(Some(restarts), spread) < 0.5);
+    }
 }

@@ -61,9 +61,11 @@ pub struct EstimatorOptions {
 /// cost. The quadratic is made again at the estimate before an update
 /// once the estimate has moved `translation` or `rotation` from where it
 /// was made, and a view that leaves the window leaves it. The rounds of
-/// [`MultiStart`] solve every view, as without this option. A view's
-/// residuals are smooth in the pose: over the thresholds' move the
-/// quadratic's error is second order (`docs/estimation.md`).
+/// [`MultiStart`] solve `restart_views` of the views, spread over the
+/// window, from each start, and a start that halves their cost is solved
+/// on every view and taken if it halves the window's. A view's residuals
+/// are smooth in the pose: over the thresholds' move the quadratic's error
+/// is second order (`docs/estimation.md`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Linearised {
@@ -76,15 +78,19 @@ pub struct Linearised {
     /// How far the estimate's rotation may turn from where the quadratic
     /// was made, rad.
     pub rotation: f64,
+    /// The most views a round of restarts solves from each start (at
+    /// least 1).
+    pub restart_views: usize,
 }
 
 impl Default for Linearised {
-    /// 4 views, 0.1 mm and 0.1°.
+    /// 4 views, 0.1 mm and 0.1°; restarts on 32 views.
     fn default() -> Self {
         Self {
             live: 4,
             translation: 1e-4,
             rotation: 0.1f64.to_radians(),
+            restart_views: 32,
         }
     }
 }
@@ -272,6 +278,7 @@ impl EstimatorOptions {
         }
         if let Some(l) = &self.linearised
             && !(l.live >= 1
+                && l.restart_views >= 1
                 && [l.translation, l.rotation]
                     .iter()
                     .all(|v| v.is_finite() && *v >= 0.0))
@@ -279,7 +286,7 @@ impl EstimatorOptions {
             return Err(EstimationError::InvalidOption {
                 name: "linearised",
                 value: l.translation,
-                reason: "live at least 1, translation and rotation finite and non-negative",
+                reason: "live and restart_views at least 1, translation and rotation finite and non-negative",
             });
         }
         if let Some(k) = self.keyframes {

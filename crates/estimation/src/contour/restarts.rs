@@ -1,0 +1,103 @@
+//! The contour estimator's rounds of restarts ([`crate::MultiStart`]):
+//! the window solved again from the estimate turned about each of the
+//! object's axes, a start that halves the cost taken.
+
+use nalgebra::{Dyn, U6, Vector3, Vector6};
+use sonoservo_geometry::pose::{rotation_from_theta_u, theta_u};
+
+use super::{ContourProblem, OnlineContourEstimator};
+use crate::lm::{LeastSquaresProblem, LmOptions, LmReport, Workspace, minimize_in};
+use crate::{EstimationError, Linearised, MultiStart};
+
+/// `report` or the best of the six starts from it that costs under half
+/// its cost on `problem`.
+pub(super) fn best_of(
+    problem: &mut ContourProblem<'_>,
+    mut report: LmReport<U6>,
+    m: &MultiStart,
+    lm: &LmOptions,
+    ws: &mut Workspace<U6, Dyn>,
+) -> LmReport<U6> {
+    // x = [t; θu(bRo)]: the start keeps t and turns bRo about one of the
+    // object's axes, bRo·R(±angle·e_k).
+    let x0 = report.x;
+    let r0 = rotation_from_theta_u(&Vector3::new(x0[3], x0[4], x0[5]));
+    for k in 0..6 {
+        let mut w = Vector3::zeros();
+        w[k % 3] = if k < 3 { m.angle } else { -m.angle };
+        let tu = theta_u(&(r0 * rotation_from_theta_u(&w)));
+        let start = Vector6::new(x0[0], x0[1], x0[2], tu.x, tu.y, tu.z);
+        // A start where the model is undefined is skipped.
+        if let Ok(alt) = minimize_in(problem, start, lm, ws)
+            && alt.cost < 0.5 * report.cost
+        {
+            report = alt;
+        }
+    }
+    report
+}
+
+/// The stride that takes at most `most` of `len` views, spread over them.
+fn spread(len: usize, most: usize) -> usize {
+    len.div_ceil(most.max(1)).max(1)
+}
+
+/// Buffers for the rounds on a subset of the views, by its size, each made
+/// at its first use.
+#[derive(Debug, Clone, Default)]
+pub(super) struct Buffers(Vec<Option<Workspace<U6, Dyn>>>);
+
+impl Buffers {
+    pub(super) fn get(&mut self, problem: &ContourProblem<'_>) -> &mut Workspace<U6, Dyn> {
+        let (_, rows) = problem.dims();
+        if self.0.len() <= rows.0 {
+            self.0.resize(rows.0 + 1, None);
+        }
+        self.0[rows.0].get_or_insert_with(|| Workspace::new(U6, rows))
+    }
+}
+
+impl OnlineContourEstimator {
+    /// A round of restarts on views spread over the window (their
+    /// normalisers as the update left them), its winner, if one, solved
+    /// on every view and taken if that halves `report`'s cost: a round on
+    /// the whole window solves it seven times.
+    pub(super) fn round_on_spread(
+        &mut self,
+        report: LmReport<U6>,
+        m: &MultiStart,
+        l: &Linearised,
+    ) -> Result<LmReport<U6>, EstimationError> {
+        // The whole window's buffers made at the first round, not at the
+        // first (rare) winner's solve.
+        let _ = self.window.parts(self.points_per_view);
+        let views = self.window.views();
+        let stride = spread(views.len(), l.restart_views);
+        let mut few = ContourProblem {
+            egg: &self.egg,
+            views,
+            per_view: self.points_per_view,
+            prior: None,
+            stride,
+        };
+        let ws = self.rounds.get(&few);
+        let here = minimize_in(&mut few, report.x, &self.opts.lm, ws)?;
+        let x_here = here.x;
+        let best = best_of(&mut few, here, m, &self.opts.lm, ws);
+        if best.x == x_here {
+            return Ok(report);
+        }
+        let (views, ws) = self.window.parts(self.points_per_view);
+        let mut all = ContourProblem {
+            egg: &self.egg,
+            views,
+            per_view: self.points_per_view,
+            prior: None,
+            stride: 1,
+        };
+        match minimize_in(&mut all, best.x, &self.opts.lm, ws) {
+            Ok(alt) if alt.cost < 0.5 * report.cost => Ok(alt),
+            _ => Ok(report),
+        }
+    }
+}
