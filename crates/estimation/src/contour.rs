@@ -137,7 +137,18 @@ struct ContourProblem<'a> {
     stride: usize,
 }
 
-impl ContourProblem<'_> {
+impl<'a> ContourProblem<'a> {
+    /// Every view solved as it is.
+    fn every_view(egg: &'a Egg, views: &'a [ContourView], per_view: usize) -> Self {
+        Self {
+            egg,
+            views,
+            per_view,
+            prior: None,
+            stride: 1,
+        }
+    }
+
     /// The views solved as they are.
     fn solved(&self) -> impl Iterator<Item = &ContourView> {
         let all = self.prior.is_none();
@@ -375,13 +386,7 @@ impl OnlineContourEstimator {
             normalise(v, &self.egg, &o_m_b, self.opts.huber)?;
         }
         let (views, ws) = self.window.parts(self.points_per_view);
-        let mut problem = ContourProblem {
-            egg: &self.egg,
-            views,
-            per_view: self.points_per_view,
-            prior: None,
-            stride: 1,
-        };
+        let mut problem = ContourProblem::every_view(&self.egg, views, self.points_per_view);
         let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
         if let Some(m) = restarts {
             report = restarts::best_of(&mut problem, report, &m, &self.opts.lm, ws);
@@ -527,13 +532,7 @@ mod tests {
                 quad: None,
             })
             .collect();
-        let mut problem = ContourProblem {
-            egg: &egg,
-            views: &cv,
-            per_view: 20,
-            prior: None,
-            stride: 1,
-        };
+        let mut problem = ContourProblem::every_view(&egg, &cv, 20);
         // Exact at the solution (f = 0) and away from it (f ≠ 0), near and
         // far (with the normaliser moving and its derivative dropped, the
         // second pose gave column errors of 1e-2).

@@ -72,13 +72,9 @@ impl OnlineContourEstimator {
         // first (rare) winner's solve.
         let _ = self.window.parts(self.points_per_view);
         let views = self.window.views();
-        let stride = spread(views.len(), l.restart_views);
         let mut few = ContourProblem {
-            egg: &self.egg,
-            views,
-            per_view: self.points_per_view,
-            prior: None,
-            stride,
+            stride: spread(views.len(), l.restart_views),
+            ..ContourProblem::every_view(&self.egg, views, self.points_per_view)
         };
         let ws = self.rounds.get(&few);
         let here = minimize_in(&mut few, report.x, &self.opts.lm, ws)?;
@@ -88,13 +84,7 @@ impl OnlineContourEstimator {
             return Ok(report);
         }
         let (views, ws) = self.window.parts(self.points_per_view);
-        let mut all = ContourProblem {
-            egg: &self.egg,
-            views,
-            per_view: self.points_per_view,
-            prior: None,
-            stride: 1,
-        };
+        let mut all = ContourProblem::every_view(&self.egg, views, self.points_per_view);
         match minimize_in(&mut all, best.x, &self.opts.lm, ws) {
             Ok(alt) if alt.cost < 0.5 * report.cost => Ok(alt),
             _ => Ok(report),
