@@ -29,8 +29,10 @@ use crate::lm::{LeastSquaresProblem, LmReport, Undefined, minimize_in};
 use crate::pose::{EstimatorOptions, PoseEstimate, Window, count_distinct_sorted, estimate_report};
 use crate::{EstimationError, Linearised, MultiStart};
 
+mod buffers;
 mod linearised;
 mod restarts;
+use buffers::Buffers;
 use linearised::{Linear, Prior, Quadratic};
 
 /// One image for the contour estimator: the robot pose and the contour
@@ -230,8 +232,9 @@ pub struct OnlineContourEstimator {
     order: Vec<usize>,
     /// The older views' quadratic ([`crate::Linearised`]).
     linear: Linear,
-    /// Buffers of the restarts' rounds on a spread of the views.
-    rounds: restarts::Buffers,
+    /// Solver buffers of the problems on part of the window (the
+    /// linearised solve, the restarts' rounds on a spread of the views).
+    buffers: Buffers,
 }
 
 impl OnlineContourEstimator {
@@ -264,7 +267,7 @@ impl OnlineContourEstimator {
             updates: 0,
             order: Vec::with_capacity(opts.window),
             linear: Linear::new(),
-            rounds: restarts::Buffers::default(),
+            buffers: Buffers::default(),
             opts,
         })
     }
@@ -436,7 +439,6 @@ impl OnlineContourEstimator {
         }
         let prior = self.linear.prior();
         let views = self.window.views();
-        let solved = views.iter().filter(|v| v.quad.is_none()).count();
         let mut problem = ContourProblem {
             egg,
             views,
@@ -444,7 +446,12 @@ impl OnlineContourEstimator {
             prior,
             stride: 1,
         };
-        let ws = self.linear.workspace(solved, l.live, self.points_per_view);
+        // Buffers for every count of views solved up to `live`, made at
+        // once: the count drops below it at times (pinned views), and a
+        // buffer made then would be an allocation in a running loop.
+        self.buffers
+            .make((0..=l.live).map(|k| k * self.points_per_view + 6));
+        let ws = self.buffers.get(&problem);
         let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
         // The costs as the whole window's: the quadratic's constant back.
         let c = 0.5 * prior.map_or(0.0, |p| p.constant);

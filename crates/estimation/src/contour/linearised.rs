@@ -11,9 +11,7 @@
 //! eigendecomposition rather than a Cholesky factor, since a few views
 //! need not fix all six parameters.
 
-use nalgebra::{Dyn, Matrix6, SymmetricEigen, U6, Vector6};
-
-use crate::lm::Workspace;
+use nalgebra::{Matrix6, SymmetricEigen, Vector6};
 
 /// A view's (or a sum of views') quadratic at one estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -33,6 +31,13 @@ impl Quadratic {
             g: Vector6::zeros(),
             c: 0.0,
         }
+    }
+
+    /// Adds `w` times `q` (±1: a view into the sum or out of it).
+    pub(crate) fn add_times(&mut self, q: &Quadratic, w: f64) {
+        self.h += q.h * w;
+        self.g += q.g * w;
+        self.c += q.c * w;
     }
 
     /// Adds one residual `r` with its Jacobian row `j`.
@@ -95,8 +100,6 @@ pub(crate) struct Linear {
     prior: Option<Prior>,
     /// Views so far: the next view's serial number.
     pub(crate) next_serial: u64,
-    /// Solver buffers by the number of views solved as they are.
-    workspaces: Vec<Workspace<U6, Dyn>>,
 }
 
 impl Linear {
@@ -106,7 +109,6 @@ impl Linear {
             sum: Quadratic::zero(),
             prior: None,
             next_serial: 0,
-            workspaces: Vec::new(),
         }
     }
 
@@ -118,16 +120,12 @@ impl Linear {
     }
 
     pub(crate) fn add(&mut self, q: &Quadratic) {
-        self.sum.h += q.h;
-        self.sum.g += q.g;
-        self.sum.c += q.c;
+        self.sum.add_times(q, 1.0);
         self.prior = None;
     }
 
     pub(crate) fn remove(&mut self, q: &Quadratic) {
-        self.sum.h -= q.h;
-        self.sum.g -= q.g;
-        self.sum.c -= q.c;
+        self.sum.add_times(q, -1.0);
         self.prior = None;
     }
 
@@ -137,23 +135,6 @@ impl Linear {
         let at = self.at?;
         let sum = &self.sum;
         Some(*self.prior.get_or_insert_with(|| Prior::of(sum, at)))
-    }
-
-    /// The buffers for `views` (at most `live`) views of `per_view` rows
-    /// and the six rows; made for every count at the first call, since the
-    /// count changes when views are pinned.
-    pub(crate) fn workspace(
-        &mut self,
-        views: usize,
-        live: usize,
-        per_view: usize,
-    ) -> &mut Workspace<U6, Dyn> {
-        if self.workspaces.len() <= views {
-            self.workspaces = (0..=live.max(views))
-                .map(|k| Workspace::new(U6, Dyn(k * per_view + 6)))
-                .collect();
-        }
-        &mut self.workspaces[views]
     }
 }
 
@@ -288,9 +269,7 @@ mod tests {
         }
         let mut sum = Quadratic::zero();
         for q in fast.window.views().iter().filter_map(|v| v.quad) {
-            sum.h += q.h;
-            sum.g += q.g;
-            sum.c += q.c;
+            sum.add_times(&q, 1.0);
         }
         let kept = fast.linear.sum;
         assert!((kept.h - sum.h).norm() <= 1e-9 * sum.h.norm());

@@ -6,7 +6,7 @@ use nalgebra::{Dyn, U6, Vector3, Vector6};
 use sonoservo_geometry::pose::{rotation_from_theta_u, theta_u};
 
 use super::{ContourProblem, OnlineContourEstimator};
-use crate::lm::{LeastSquaresProblem, LmOptions, LmReport, Workspace, minimize_in};
+use crate::lm::{LmOptions, LmReport, Workspace, minimize_in};
 use crate::{EstimationError, Linearised, MultiStart};
 
 /// `report` or the best of the six starts from it that costs under half
@@ -42,21 +42,6 @@ fn spread(len: usize, most: usize) -> usize {
     len.div_ceil(most.max(1)).max(1)
 }
 
-/// Buffers for the rounds on a subset of the views, by its size, each made
-/// at its first use.
-#[derive(Debug, Clone, Default)]
-pub(super) struct Buffers(Vec<Option<Workspace<U6, Dyn>>>);
-
-impl Buffers {
-    pub(super) fn get(&mut self, problem: &ContourProblem<'_>) -> &mut Workspace<U6, Dyn> {
-        let (_, rows) = problem.dims();
-        if self.0.len() <= rows.0 {
-            self.0.resize(rows.0 + 1, None);
-        }
-        self.0[rows.0].get_or_insert_with(|| Workspace::new(U6, rows))
-    }
-}
-
 impl OnlineContourEstimator {
     /// A round of restarts on views spread over the window (their
     /// normalisers as the update left them), its winner, if one, solved
@@ -76,7 +61,7 @@ impl OnlineContourEstimator {
             stride: spread(views.len(), l.restart_views),
             ..ContourProblem::every_view(&self.egg, views, self.points_per_view)
         };
-        let ws = self.rounds.get(&few);
+        let ws = self.buffers.get(&few);
         let here = minimize_in(&mut few, report.x, &self.opts.lm, ws)?;
         let x_here = here.x;
         let best = best_of(&mut few, here, m, &self.opts.lm, ws);
