@@ -389,10 +389,11 @@ impl OnlineContourEstimator {
             normalise(v, &self.egg, &o_m_b, self.opts.huber)?;
         }
         let (views, ws) = self.window.parts(self.points_per_view);
+        let n = views.len();
         let mut problem = ContourProblem::every_view(&self.egg, views, self.points_per_view);
         let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
         if let Some(m) = restarts {
-            report = restarts::best_of(&mut problem, report, &m, &self.opts.lm, ws);
+            report = restarts::best_of(&mut problem, report, (&m, n), &self.opts.lm, ws);
         }
         Ok(report)
     }

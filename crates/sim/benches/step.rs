@@ -143,8 +143,8 @@ fn bench(c: &mut Criterion) {
         // task2-bmode.toml; or the recommended estimator as the scenarios
         // run it on frames: 311 views filled along the exploration with
         // the contour seen at each, 0.5 mm keyframes averaging their
-        // images, the older views linearised and the restarts every 25
-        // updates on 32 of the views; criterion times batches of steps, so
+        // images, the older views linearised and the restarts (two turns)
+        // every 25 updates on 32 of the views; criterion times batches of steps, so
         // its medians carry the rounds averaged in)
         for (name, window, keyframes) in [
             (

@@ -503,6 +503,24 @@ fn the_linearised_window_is_a_switch_of_the_file() {
     assert!(Scenario::from_toml("bad", &with("3")).is_err());
 }
 
+/// The restarts take their second turn (69°) exactly when the servo
+/// explores: the recommended method on frames, not the shipped file.
+#[test]
+fn the_restarts_turn_wider_where_the_servo_explores() {
+    use sonoservo_estimation::MultiStart;
+    use sonoservo_sim::Scenario;
+    let text = include_str!("../../../scenarios/task2-bmode.toml");
+    let key = "multi_start = false";
+    assert!(text.contains(key));
+    let shipped = Scenario::from_toml("on", &text.replace(key, "multi_start = true")).unwrap();
+    assert!(shipped.exploration().is_none());
+    assert_eq!(shipped.multi_start(), Some(MultiStart::default()));
+    let recommended = Scenario::from_toml("shipped", text).unwrap().recommended();
+    assert!(recommended.exploration().is_some());
+    assert_eq!(recommended.multi_start(), Some(MultiStart::wide()));
+    assert_eq!(recommended.resolved().multi_start.map(|m| m.turns), Some(2));
+}
+
 /// A scenario that states only the object, the views, the start, the
 /// initial estimate and the measurement runs the recommended
 /// configuration, safely: the paper's task 2 under ±1 px noise arrives

@@ -313,4 +313,39 @@ mod tests {
         assert!(end(Some(restarts), None) < 0.5);
         assert!(end(Some(restarts), spread) < 0.5);
     }
+
+    /// From 109° off about the object's y axis, the rounds of one turn
+    /// (34°) settle 94° from the pose; with the second turn (69°,
+    /// [`crate::MultiStart::wide`]) they find it (measured 0.13°, the
+    /// noisy contours' own error), but not while the window holds fewer
+    /// views than `wide_from`.
+    #[test]
+    fn a_second_turn_reaches_an_estimate_the_first_cannot() {
+        let (egg, b_m_o, views) = motion(40, 5);
+        let start = b_m_o * Isometry3::rotation(Vector3::y() * 1.9);
+        let end = |turns: usize, wide_from: usize| {
+            let opts = EstimatorOptions {
+                multi_start: Some(crate::MultiStart {
+                    every: 10,
+                    turns,
+                    wide_from,
+                    ..crate::MultiStart::wide()
+                }),
+                ..options(16, Some(Linearised::default()))
+            };
+            let mut e = OnlineContourEstimator::new(egg, &start, 20, opts).unwrap();
+            let mut last = None;
+            for (s_m_b, pts) in &views {
+                last = Some(e.update(s_m_b, pts).unwrap());
+            }
+            let b = last.unwrap().b_m_o;
+            b.rotation.angle_to(&b_m_o.rotation).to_degrees()
+        };
+        let (one, two) = (end(1, 8), end(2, 8));
+        assert!(one > 10.0, "one turn: {one}°");
+        assert!(two < 0.5, "two turns: {two}°");
+        // The window holds 16 views at most.
+        let late = end(2, 17);
+        assert!(late > 10.0, "two turns from 17 views: {late}°");
+    }
 }

@@ -9,22 +9,25 @@ use super::{ContourProblem, OnlineContourEstimator};
 use crate::lm::{LmOptions, LmReport, Workspace, minimize_in};
 use crate::{EstimationError, Linearised, MultiStart};
 
-/// `report` or the best of the six starts from it that costs under half
-/// its cost on `problem`.
+/// `report` or the best of the starts from it (six per turn; the turns
+/// past the first only once `views` reach `m.wide_from`) that costs under
+/// half its cost on `problem`.
 pub(super) fn best_of(
     problem: &mut ContourProblem<'_>,
     mut report: LmReport<U6>,
-    m: &MultiStart,
+    (m, views): (&MultiStart, usize),
     lm: &LmOptions,
     ws: &mut Workspace<U6, Dyn>,
 ) -> LmReport<U6> {
     // x = [t; θu(bRo)]: the start keeps t and turns bRo about one of the
-    // object's axes, bRo·R(±angle·e_k).
+    // object's axes, bRo·R(±j·angle·e_k), the smaller turns first.
     let x0 = report.x;
     let r0 = rotation_from_theta_u(&Vector3::new(x0[3], x0[4], x0[5]));
-    for k in 0..6 {
+    let turns = if views >= m.wide_from { m.turns } else { 1 };
+    for k in 0..6 * turns {
         let mut w = Vector3::zeros();
-        w[k % 3] = if k < 3 { m.angle } else { -m.angle };
+        let turn = (k / 6 + 1) as f64 * m.angle;
+        w[k % 3] = if k % 6 < 3 { turn } else { -turn };
         let tu = theta_u(&(r0 * rotation_from_theta_u(&w)));
         let start = Vector6::new(x0[0], x0[1], x0[2], tu.x, tu.y, tu.z);
         // A start where the model is undefined is skipped.
@@ -64,7 +67,7 @@ impl OnlineContourEstimator {
         let ws = self.buffers.get(&few);
         let here = minimize_in(&mut few, report.x, &self.opts.lm, ws)?;
         let x_here = here.x;
-        let best = best_of(&mut few, here, m, &self.opts.lm, ws);
+        let best = best_of(&mut few, here, (m, views.len()), &self.opts.lm, ws);
         if best.x == x_here {
             return Ok(report);
         }

@@ -153,8 +153,9 @@ fn probe_motion(a: &Isometry3<f64>, b: &Isometry3<f64>) -> (f64, f64) {
 
 /// Every `every` updates, once the window holds `min_views` views, the
 /// contour estimator solves the window again from its estimate turned by
-/// ±`angle` about each of the object's axes (six starts), and takes a
-/// solution whose cost is under half its own. With views spread along the
+/// ±`angle`, ±2·`angle`, …, ±`turns`·`angle` about each of the object's
+/// axes (six starts per turn), and takes a solution whose cost is under
+/// half its own. With views spread along the
 /// probe's path (keyframes), a wrong minimum of the contour fit costs more
 /// than the true pose, and the restarts find it. Measured on 200 random
 /// views: `docs/robustness.md` §6.
@@ -167,16 +168,49 @@ pub struct MultiStart {
     pub angle: f64,
     /// The fewest views in the window for a round.
     pub min_views: usize,
+    /// The multiples of `angle` tried per axis and sense (at least 1).
+    #[serde(default = "one")]
+    pub turns: usize,
+    /// The fewest views in the window for the turns past the first: over
+    /// a few close views a pose far from the estimate can fit better than
+    /// the true one, and a start that far would take it.
+    #[serde(default = "fifty")]
+    pub wide_from: usize,
+}
+
+fn one() -> usize {
+    1
+}
+
+fn fifty() -> usize {
+    50
 }
 
 impl Default for MultiStart {
     /// Every 25 updates (1 s at 25 frames a second), ±0.6 rad (34°, about
-    /// the largest initial error the sweeps draw), from 5 views.
+    /// the largest initial error the sweeps draw), one turn, from 5 views
+    /// (further turns from 50).
     fn default() -> Self {
         Self {
             every: 25,
             angle: 0.6,
             min_views: 5,
+            turns: 1,
+            wide_from: 50,
+        }
+    }
+}
+
+impl MultiStart {
+    /// [`Self::default`] with turns of 0.6 and 1.2 rad (34° and 69°), the
+    /// second once the window holds 50 views: for a window filled along
+    /// an exploration, whose first views can carry the estimate 70–120°
+    /// from the object, out of one turn's reach (`docs/estimation.md`,
+    /// "Restarts").
+    pub fn wide() -> Self {
+        Self {
+            turns: 2,
+            ..Self::default()
         }
     }
 }
@@ -228,12 +262,16 @@ impl EstimatorOptions {
     pub(crate) fn validate(&self) -> Result<(), EstimationError> {
         self.lm.validate()?;
         if let Some(m) = &self.multi_start
-            && !(m.every >= 1 && m.min_views >= 1 && m.angle.is_finite() && m.angle > 0.0)
+            && !(m.every >= 1
+                && m.min_views >= 1
+                && m.turns >= 1
+                && m.angle.is_finite()
+                && m.angle > 0.0)
         {
             return Err(EstimationError::InvalidOption {
                 name: "multi_start",
                 value: m.angle,
-                reason: "every and min_views at least 1, angle finite and positive",
+                reason: "every, min_views and turns at least 1, angle finite and positive",
             });
         }
         if self.window == 0 {

@@ -152,10 +152,16 @@ impl Scenario {
     }
 
     /// The contour estimator's restarts: as stated, or else on with contour
-    /// residuals.
+    /// residuals; with turns of 34° and 69° ([`MultiStart::wide`]) when
+    /// the servo explores, one of 34° otherwise.
     pub fn multi_start(&self) -> Option<MultiStart> {
+        let restarts = if self.exploration().is_some() {
+            MultiStart::wide()
+        } else {
+            MultiStart::default()
+        };
         self.on_with_contour(self.estimation.multi_start)
-            .then(MultiStart::default)
+            .then_some(restarts)
     }
 
     /// The contour estimator's averaging of the images of each keyframe:
