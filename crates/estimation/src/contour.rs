@@ -393,7 +393,8 @@ impl OnlineContourEstimator {
         let mut problem = ContourProblem::every_view(&self.egg, views, self.points_per_view);
         let mut report = minimize_in(&mut problem, self.x, &self.opts.lm, ws)?;
         if let Some(m) = restarts {
-            report = restarts::best_of(&mut problem, report, (&m, n), &self.opts.lm, ws);
+            let turns = m.turns_at(n);
+            report = restarts::best_of(&mut problem, report, &m, turns, &self.opts.lm, ws);
         }
         Ok(report)
     }

@@ -9,13 +9,14 @@ use super::{ContourProblem, OnlineContourEstimator};
 use crate::lm::{LmOptions, LmReport, Workspace, minimize_in};
 use crate::{EstimationError, Linearised, MultiStart};
 
-/// `report` or the best of the starts from it (six per turn; the turns
-/// past the first only once `views` reach `m.wide_from`) that costs under
-/// half its cost on `problem`.
+/// `report` or the best of the starts from it, six per turn of
+/// `m.angle`, `turns` of them, that costs under half its cost on
+/// `problem`.
 pub(super) fn best_of(
     problem: &mut ContourProblem<'_>,
     mut report: LmReport<U6>,
-    (m, views): (&MultiStart, usize),
+    m: &MultiStart,
+    turns: usize,
     lm: &LmOptions,
     ws: &mut Workspace<U6, Dyn>,
 ) -> LmReport<U6> {
@@ -23,7 +24,6 @@ pub(super) fn best_of(
     // object's axes, bRo·R(±j·angle·e_k), the smaller turns first.
     let x0 = report.x;
     let r0 = rotation_from_theta_u(&Vector3::new(x0[3], x0[4], x0[5]));
-    let turns = if views >= m.wide_from { m.turns } else { 1 };
     for k in 0..6 * turns {
         let mut w = Vector3::zeros();
         let turn = (k / 6 + 1) as f64 * m.angle;
@@ -67,7 +67,8 @@ impl OnlineContourEstimator {
         let ws = self.buffers.get(&few);
         let here = minimize_in(&mut few, report.x, &self.opts.lm, ws)?;
         let x_here = here.x;
-        let best = best_of(&mut few, here, (m, views.len()), &self.opts.lm, ws);
+        let turns = m.turns_at(views.len());
+        let best = best_of(&mut few, here, m, turns, &self.opts.lm, ws);
         if best.x == x_here {
             return Ok(report);
         }

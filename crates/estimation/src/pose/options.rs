@@ -195,13 +195,23 @@ impl Default for MultiStart {
             every: 25,
             angle: 0.6,
             min_views: 5,
-            turns: 1,
-            wide_from: 50,
+            turns: one(),
+            wide_from: fifty(),
         }
     }
 }
 
 impl MultiStart {
+    /// The turns a round takes with `views` in the window: all `turns`
+    /// from `wide_from` views on, the first alone before.
+    pub fn turns_at(&self, views: usize) -> usize {
+        if views >= self.wide_from {
+            self.turns
+        } else {
+            1
+        }
+    }
+
     /// [`Self::default`] with turns of 0.6 and 1.2 rad (34° and 69°), the
     /// second once the window holds 50 views: for a window filled along
     /// an exploration, whose first views can carry the estimate 70–120°
