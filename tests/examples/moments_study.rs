@@ -108,6 +108,15 @@ fn main() {
     let slow_recording = |servo, slowdown, keyframes, min_step| {
         slow_recording_of(servo, 1e-4, slowdown, keyframes, min_step)
     };
+    // The same with `s*` the mean of 400 frames (16 s of the desired view
+    // at 25 Hz).
+    let slow_recording_400 = |servo| match slow_recording(servo, 4, 24, 5e-5) {
+        Config::ModelFree(how) => Config::ModelFree(ModelFree {
+            desired_frames: 400,
+            ..how
+        }),
+        other => other,
+    };
     let d = MomentServoOptions::default();
     // The best measured on noisy contours: s* of 100 frames, the switch
     // to the weighted moments at 0.3.
@@ -369,6 +378,15 @@ fn main() {
             "model-free, contours ±0.1 mm, s* of 25 frames, invariants only",
             free(invariants, 1e-4, 25, NormalOptions::default()),
         ),
+        ("contours ±0.1 mm, s* of 400 frames", noisy(d, 400)),
+        (
+            "model-free, contours ±0.1 mm, s* of 400 frames",
+            free(d, 1e-4, 400, NormalOptions::default()),
+        ),
+        (
+            "model-free, contours ±0.1 mm, s* of 400 frames, desired sweep 4x slower, 24 keyframes",
+            slow_recording_400(d),
+        ),
     ];
     let wanted = |name: &str| {
         only.as_deref()
@@ -393,6 +411,11 @@ fn main() {
         (
             "model-free, contours ±0.1 mm, s* of 25 frames",
             free(d, 1e-4, 25, NormalOptions::default()),
+        ),
+        ("contours ±0.1 mm, s* of 400 frames", noisy(d, 400)),
+        (
+            "model-free, contours ±0.1 mm, s* of 400 frames, desired sweep 4x slower, 24 keyframes",
+            slow_recording_400(d),
         ),
     ];
     let mut cases = None;
@@ -434,6 +457,15 @@ fn main() {
             (
                 "contours ±0.1 mm, s* of 100 frames, weighted_below 0.3",
                 best_noisy,
+            ),
+            ("contours ±0.1 mm, s* of 400 frames", noisy(d, 400)),
+            (
+                "model-free, contours ±0.1 mm, s* of 400 frames",
+                free(d, 1e-4, 400, NormalOptions::default()),
+            ),
+            (
+                "model-free, contours ±0.1 mm, s* of 400 frames, desired sweep 4x slower, 24 keyframes",
+                slow_recording_400(d),
             ),
             (
                 "model-free (estimated normals)",

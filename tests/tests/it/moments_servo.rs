@@ -112,23 +112,30 @@ fn normal_errors(noise: f64, opts: NormalOptions) -> (f64, f64) {
 }
 
 /// Contours with ±0.1 mm of noise per point (±1 px at 0.1 mm), exact
-/// normals, `s*` the mean of 25 frames of the desired view, on the study's
-/// 60 draws: the default servo (the invariants, then the weighted moments)
-/// brings at least 80 % of the runs within 0.05 cm and 0.5° (measured in
-/// `docs/moments.md`, "In the loop").
+/// normals, on the study's 60 draws: the default servo (the invariants,
+/// then the weighted moments) brings at least 80 % of the runs within
+/// 0.05 cm and 0.5° with `s*` the mean of 25 frames of the desired view,
+/// and at least 90 % with 400 (measured 43 and 48 of 52,
+/// `docs/moments.md`, "In the loop"): what is left of `s*`'s own noise
+/// stays in the end.
 #[test]
 fn noisy_contours_are_reached_on_the_weighted_moments() {
-    let noisy = Noisy {
-        noise: 1e-4,
-        desired_frames: 25,
-    };
-    let t = basin(
-        60,
-        2010,
-        Kind::Harmonic,
-        Config::Noisy(MomentServoOptions::default(), noisy),
-    );
-    assert!(t.arrived * 100 >= t.runs * 80, "{t:?}");
+    for (desired_frames, percent) in [(25, 80), (400, 90)] {
+        let noisy = Noisy {
+            noise: 1e-4,
+            desired_frames,
+        };
+        let t = basin(
+            60,
+            2010,
+            Kind::Harmonic,
+            Config::Noisy(MomentServoOptions::default(), noisy),
+        );
+        assert!(
+            t.arrived * 100 >= t.runs * percent,
+            "{desired_frames}: {t:?}"
+        );
+    }
 }
 
 #[test]
