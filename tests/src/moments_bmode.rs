@@ -59,6 +59,30 @@ fn measure(
     Some((i, points))
 }
 
+/// The frame at `sMo` with its contour searched from the seed, then tracked
+/// in that same frame until it settles (how the desired view is recorded):
+/// the polygon's moments and points, and the true section's moments and
+/// `L_m`; None when the plane misses the object or the track is lost.
+pub fn settled(
+    body: &Body,
+    s_m_o: &Isometry3<f64>,
+    bm: &mut BMode,
+    rays: usize,
+) -> Option<(Moments, Vec<Point2<f64>>, MomentInteraction)> {
+    let extract = ExtractOptions {
+        rays,
+        ..ExtractOptions::default()
+    };
+    let mut frame = bm.frame();
+    let mut tracker = ContourTracker::new(extract).ok()?;
+    let mut truth = None;
+    for _ in 0..11 {
+        truth = Some(track_frame(body, s_m_o, bm, &mut frame, &mut tracker)?);
+    }
+    let points = tracker.points().to_vec();
+    Some((Moments::of_polygon(&points).ok()?, points, truth?))
+}
+
 /// The mean of a contour's vertices: the operator's click inside it.
 pub fn vertex_mean(points: &[Point2<f64>]) -> Point2<f64> {
     let n = points.len() as f64;
@@ -87,16 +111,11 @@ pub fn run_bmode(
         rays,
         ..ExtractOptions::default()
     };
-    let mut frame = bm.frame();
-    let mut tracker = ContourTracker::new(extract).ok()?;
-    // The desired frame searched from the seed, then tracked in that same
-    // frame until the contour settles: what tracking will find there.
-    let mut desired = measure(body, s_star_m_o, bm, &mut frame, &mut tracker)?;
-    for _ in 0..10 {
-        desired = measure(body, s_star_m_o, bm, &mut frame, &mut tracker)?;
-    }
-    let (desired, contour) = desired;
+    // What tracking will find at the desired view.
+    let (m, contour, truth) = settled(body, s_star_m_o, bm, rays)?;
+    let desired = MomentInteraction::with_moment_matrix(&m, &truth.moment_matrix).ok()?;
     let mut servo = MomentServo::with_weights(&desired, &contour, opts).ok()?;
+    let mut frame = bm.frame();
     let mut tracker = ContourTracker::new(extract).ok()?;
     let measure = |b_m_s: &Isometry3<f64>| {
         measure(body, &b_m_s.inverse(), bm, &mut frame, &mut tracker).map(|(i, _)| i)
