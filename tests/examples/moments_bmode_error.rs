@@ -71,13 +71,7 @@ fn main() {
             let section = sonoservo_sim::moments::section_exact(&body, &b_m_s.inverse(), RAYS)
                 .map(|(_, c)| c)
                 .unwrap();
-            let signed: Vec<f64> = points
-                .iter()
-                .map(|p| {
-                    let d = section.edge_distance(p);
-                    if inside(&section.points, p) { -d } else { d }
-                })
-                .collect();
+            let signed = signed_errors(&section, &points);
             let rms = (signed.iter().map(|d| d * d).sum::<f64>() / signed.len() as f64).sqrt();
             if o == 0.0 {
                 low_bmode.push(low_share(&signed));
@@ -112,14 +106,7 @@ fn main() {
                         )
                     })
                     .collect();
-                let signed: Vec<f64> = noisy
-                    .iter()
-                    .map(|p| {
-                        let d = section.edge_distance(p);
-                        if inside(&section.points, p) { -d } else { d }
-                    })
-                    .collect();
-                low_noise.push(low_share(&signed));
+                low_noise.push(low_share(&signed_errors(&section, &noisy)));
                 let mn = sonoservo_features::moments::Moments::of_polygon(&noisy).unwrap();
                 let rn = w.residual(&mn);
                 let xn = wl.svd(true, true).solve(&rn, 1e-12).unwrap();
@@ -189,6 +176,20 @@ fn main() {
             med(pose_at[k].iter().map(|p| p.1.to_degrees()).collect()),
         );
     }
+}
+
+/// Each point's signed distance to the section (m, negative inside).
+fn signed_errors(
+    section: &sonoservo_sim::moments::Contour,
+    points: &[nalgebra::Point2<f64>],
+) -> Vec<f64> {
+    points
+        .iter()
+        .map(|p| {
+            let d = section.edge_distance(p);
+            if inside(&section.points, p) { -d } else { d }
+        })
+        .collect()
 }
 
 /// Whether `p` is inside the polygon `poly` (crossing number).
