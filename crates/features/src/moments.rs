@@ -3,8 +3,9 @@
 //!
 //! [`Moments`] holds `m_ij = ∬_S x^i·y^j dx dy` for `i + j ≤ 3` (m^(i+j+2)),
 //! exactly for a polygon ([`Moments::of_polygon`], Green's theorem edge by
-//! edge) or by the trapezoid rule for a smooth contour traced by rays at
-//! equal angles ([`Moments::of_samples`], exponentially accurate there).
+//! edge), by the trapezoid rule for a smooth contour traced by rays at
+//! equal angles ([`Moments::of_samples`], exponentially accurate there),
+//! or exactly for a binary section, pixel by pixel ([`Moments::of_mask`]).
 //! [`moment_features`] maps them to
 //! `s = (x_g, y_g, α, √a, φ₁, φ₂)`: centroid (m), orientation (rad),
 //! the square root of the area (m), and two invariants to in-plane
@@ -19,6 +20,7 @@ use sonoservo_geometry::shape::SectionSample;
 
 use crate::FeatureError;
 
+mod mask;
 mod noise;
 pub use noise::{MomentMatrix, loops_moment_covariance, polygon_moment_covariance, recentring};
 
