@@ -187,21 +187,9 @@ fn signed_errors(
         .iter()
         .map(|p| {
             let d = section.edge_distance(p);
-            if inside(&section.points, p) { -d } else { d }
+            if section.contains(p) { -d } else { d }
         })
         .collect()
-}
-
-/// Whether `p` is inside the polygon `poly` (crossing number).
-fn inside(poly: &[nalgebra::Point2<f64>], p: &nalgebra::Point2<f64>) -> bool {
-    let mut odd = false;
-    for (k, a) in poly.iter().enumerate() {
-        let b = poly[(k + 1) % poly.len()];
-        if (a.y > p.y) != (b.y > p.y) && p.x < a.x + (p.y - a.y) / (b.y - a.y) * (b.x - a.x) {
-            odd = !odd;
-        }
-    }
-    odd
 }
 
 /// The shares of `d`'s energy (its points taken as equally spaced around

@@ -101,6 +101,18 @@ impl Contour {
             })
     }
 
+    /// Whether `p` is inside (crossing parity over every loop's edges, so
+    /// a hole's inside is outside).
+    pub fn contains(&self, p: &Point2<f64>) -> bool {
+        let mut inside = false;
+        for (a, b) in self.edges() {
+            if (a.y <= p.y) != (b.y <= p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
+                inside = !inside;
+            }
+        }
+        inside
+    }
+
     /// The distance from `c` to the nearest edge.
     pub fn edge_distance(&self, c: &Point2<f64>) -> f64 {
         self.edges()

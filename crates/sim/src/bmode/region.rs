@@ -108,7 +108,7 @@ fn arc_spans_of(
     thetas.sort_by(f64::total_cmp);
     // The arc is cut at θ = ±π, behind the array: inside there or not.
     let pi = std::f64::consts::PI;
-    let mut inside = contains(polygon, &(centre + nalgebra::Vector2::new(0.0, rho)));
+    let mut inside = polygon.contains(&(centre + nalgebra::Vector2::new(0.0, rho)));
     let mut from = -pi;
     let mut spans = Spans::default();
     let beam = |t: f64| (t - theta0) / d_theta;
@@ -134,17 +134,6 @@ fn arc_spans_of(
         emit(from, pi)?;
     }
     Ok(spans)
-}
-
-/// Whether `p` is inside the closed polygon (crossing parity).
-fn contains(polygon: &Contour, p: &Point2<f64>) -> bool {
-    let mut inside = false;
-    for (a, b) in polygon.edges() {
-        if (a.y <= p.y) != (b.y <= p.y) && p.x < a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y) {
-            inside = !inside;
-        }
-    }
-    inside
 }
 
 /// How a frame's rows sample the image plane.
@@ -198,7 +187,7 @@ pub(super) fn fill_spans(
                 // Inside the nearest edge's distance an arc has no
                 // crossing: wholly inside (the section holds the centre
                 // of curvature) or wholly outside.
-                let near = if contains(&p, &centre) {
+                let near = if p.contains(&centre) {
                     0.0
                 } else {
                     p.edge_distance(&centre)
@@ -280,8 +269,8 @@ mod tests {
         let s = spans_of(&holed, 2.0, 0.0, 1.0).unwrap();
         assert_eq!(&s.s[..s.n], &[(0.0, 1.0), (3.0, 4.0)]);
         assert_eq!(spans_of(&holed, 0.5, 0.0, 1.0).unwrap().n, 1);
-        assert!(!contains(&holed, &Point2::new(2.0, 2.0)));
-        assert!(contains(&holed, &Point2::new(0.5, 2.0)));
+        assert!(!holed.contains(&Point2::new(2.0, 2.0)));
+        assert!(holed.contains(&Point2::new(0.5, 2.0)));
         assert!((holed.edge_distance(&Point2::new(2.0, 2.0)) - 1.0).abs() < 1e-12);
     }
 
