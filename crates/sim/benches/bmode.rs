@@ -29,6 +29,32 @@ fn bench(c: &mut Criterion) {
             bch.iter(|| b.render(&egg, black_box(&s_m_o), &mut f).unwrap())
         });
     }
+    // Scatterers at points (0.3 mm cells), each weighted at its own
+    // elevation, against the lattice's 576x768 row above; and on both
+    // cores, as the runner renders.
+    for (name, convex, all) in [
+        ("B-mode frame 576x768, points 0.3 mm", None, false),
+        ("B-mode frame 576x768, points 0.3 mm, all cores", None, true),
+        (
+            "B-mode frame 576x768, convex array, points 0.3 mm",
+            Some(sonoservo_sim::bmode::ConvexArray::default()),
+            false,
+        ),
+    ] {
+        let mut b = BMode::new(BModeOptions {
+            convex,
+            scatterers: sonoservo_sim::bmode::Scatterers::Points { spacing: 0.3e-3 },
+            ..BModeOptions::default()
+        })
+        .unwrap();
+        if all {
+            b = b.with_all_cores();
+        }
+        let mut f = b.frame();
+        c.bench_function(name, |bch| {
+            bch.iter(|| b.render(&egg, black_box(&s_m_o), &mut f).unwrap())
+        });
+    }
     // An object that is not an egg: the sections of the elevation planes
     // traced and crossed row by row, then the same lattice and kernels.
     {

@@ -59,6 +59,9 @@ pub struct BModeOptions {
     /// Lattice spacing of the scatterers, m. Default 0.05 mm (finer than a
     /// pixel, so that every pixel sees its own scatterers).
     pub scatterer_spacing: f64,
+    /// Where the scatterers are and how a pixel gathers them: the lattice
+    /// (default) or points ([`Scatterers`]).
+    pub scatterers: Scatterers,
     /// Scattering amplitude inside the egg relative to outside. Default 0.3
     /// (a hypoechoic tumour, −10.5 dB).
     pub inside_echogenicity: f64,
@@ -80,6 +83,31 @@ pub struct BModeOptions {
     /// beams fan out from the centre of curvature, the image is formed
     /// along them and scan-converted to the frame. Not with `speckle = false`.
     pub convex: Option<ConvexArray>,
+}
+
+/// The phantom's scatterers.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Scatterers {
+    /// One per node of the `scatterer_spacing` lattice; each pixel takes
+    /// the node nearest to it at three elevations (−1.5σe, 0, 1.5σe). Fast,
+    /// and the speckle moves with the tissue in the plane, but it
+    /// decorrelates within one spacing out of the plane (50 µm), where a
+    /// scanner's stays correlated over the slice's thickness.
+    #[default]
+    Lattice,
+    /// One per cube of edge `spacing` (m), at a seeded random point in it.
+    /// Every scatterer within 2.5σe of the plane counts, weighted by the
+    /// elevation profile at its own distance and turned by the phase of
+    /// its own depth, so the speckle decorrelates out of the plane as the
+    /// profile's overlap does (`exp(−δ²/4σe²)` for the amplitude), as a
+    /// scanner's. Slower: the cost grows as `spacing⁻³`. Objects with a
+    /// cheap inside test only (eggs and implicit shapes, not meshes).
+    Points {
+        /// Cell edge, m (0.3 mm gives about 37 scatterers per mm³, some
+        /// 30 in a resolution cell of the default PSF).
+        spacing: f64,
+    },
 }
 
 /// A curvilinear array, like the paper's 5–10 MHz probe: its face is an arc
@@ -117,6 +145,7 @@ impl Default for BModeOptions {
             lateral_sigma_growth: 0.0,
             elevation_sigma: 0.8e-3,
             scatterer_spacing: 0.05e-3,
+            scatterers: Scatterers::Lattice,
             inside_echogenicity: 0.3,
             dynamic_range_db: 50.0,
             depth_gain_db: 0.0,
@@ -170,6 +199,16 @@ pub struct BMode {
     scratch: Vec<Scratch>,
     /// Convex arrays: the beams and the scan conversion.
     convex: Option<ConvexTables>,
+    /// The points model's splatted samples and phase table.
+    points: Option<PointBuffers>,
+}
+
+#[derive(Debug, Clone)]
+struct PointBuffers {
+    spacing: f64,
+    /// The splat's parts; the first ends with their sum.
+    parts: Vec<(Vec<f32>, Vec<f32>)>,
+    phases: Vec<(f32, f32)>,
 }
 
 #[derive(Debug, Clone)]
@@ -323,7 +362,31 @@ impl BMode {
             )));
         }
         let stride = pipeline::stride(opts.cols + 2 * margin);
+        let (points, background_rms) = match opts.scatterers {
+            Scatterers::Lattice => (None, background_rms),
+            Scatterers::Points { spacing } => {
+                if !(spacing.is_finite() && spacing > 0.0) {
+                    return Err(SimError::Invalid(
+                        "B-mode options: the points' spacing must be finite and positive".into(),
+                    ));
+                }
+                // The splat blurs each scatterer over a sample; a sample's
+                // power is 2/3 before it (`points::splat`).
+                let lat = &lateral[lateral.len() / 2];
+                let rms = ((2.0 / 3.0) * splat_energy(&axial) * splat_energy(lat)).sqrt();
+                let buffers = PointBuffers {
+                    spacing,
+                    parts: vec![
+                        (vec![0.0; opts.rows * stride], vec![0.0; opts.rows * stride]);
+                        points::PARTS
+                    ],
+                    phases: points::phase_table(),
+                };
+                (Some(buffers), rms as f32)
+            }
+        };
         Ok(Self {
+            points,
             scratch: vec![Scratch::new(axial.len(), stride, opts.cols)],
             plan: vec![RowPlan::default(); opts.rows],
             dirs: Dirs::zeros(stride),
@@ -443,6 +506,14 @@ impl BMode {
             ),
         };
         let (margin, wide) = (self.margin, cols + 2 * self.margin);
+        let points = self.points.is_some();
+        if let (true, Region::Body(Body::Mesh(_))) = (points, region) {
+            return Err(SimError::Invalid(
+                "B-mode: the points model needs a 3-D inside test per scatterer; \
+                 render meshes with the lattice (scatterers = { kind = \"lattice\" })"
+                    .into(),
+            ));
+        }
         // Each row's paths through the lattice: the sample at column (or
         // beam) c is `start + dir[c]·t` (the plane map is affine).
         let lattice = |p: Vector3<f64>| p * inv_h + Vector3::repeat(0.5);
@@ -457,8 +528,10 @@ impl BMode {
             let axial_half = self.axial.len() / 2;
             for (r, rp) in self.plan.iter_mut().enumerate() {
                 let rho = c.radius + d_rho * r as f64;
-                for (p, off) in rp.paths.iter_mut().zip(&offsets) {
-                    *p = Path::new(lattice(origin + off), rho, half, h)?;
+                if !points {
+                    for (p, off) in rp.paths.iter_mut().zip(&offsets) {
+                        *p = Path::new(lattice(origin + off), rho, half, h)?;
+                    }
                 }
                 // Only the beams that this depth's lateral kernel, or a
                 // neighbour's within the axial kernel, reaches from the
@@ -468,7 +541,7 @@ impl BMode {
                 let (s, cs) = (two_k * (rho - c.radius)).sin_cos();
                 rp.phase = (cs as f32, s as f32);
             }
-            if let Region::Body(body) = region {
+            if let (Region::Body(body), false) = (region, points) {
                 let layout = region::Rows::Convex {
                     centre: Point2::new(0.0, c.radius),
                     rho: (c.radius, d_rho),
@@ -487,14 +560,16 @@ impl BMode {
             for (r, rp) in self.plan.iter_mut().enumerate() {
                 let y = o.y_range.0 + (o.y_range.1 - o.y_range.0) * r as f64 / (rows - 1) as f64;
                 let base = map.to_object(&Point2::new(x0, y)).coords;
-                for (p, off) in rp.paths.iter_mut().zip(&offsets) {
-                    *p = Path::new(lattice(base + off), 1.0, half, h)?;
+                if !points {
+                    for (p, off) in rp.paths.iter_mut().zip(&offsets) {
+                        *p = Path::new(lattice(base + off), 1.0, half, h)?;
+                    }
                 }
                 (rp.from, rp.to) = (0, wide);
                 let (s, cs) = (two_k * y).sin_cos();
                 rp.phase = (cs as f32, s as f32);
             }
-            if let Region::Body(body) = region {
+            if let (Region::Body(body), false) = (region, points) {
                 let (y0, y1) = o.y_range;
                 let layout = region::Rows::Linear {
                     y: (y0, (y1 - y0) / (rows - 1) as f64),
@@ -503,8 +578,51 @@ impl BMode {
                 region::fill_spans(body, s_m_o, elevation, &mut self.plan, layout)?;
             }
         }
+        if let Some(pb) = self.points.as_mut() {
+            let grid = match o.convex {
+                Some(c) => points::Grid::Convex {
+                    radius: c.radius,
+                    d_rho: (o.y_range.1 - o.y_range.0).abs() / (rows - 1) as f64,
+                    theta0: -0.5 * c.sector - margin as f64 * c.sector / (cols - 1) as f64,
+                    d_theta: c.sector / (cols - 1) as f64,
+                },
+                None => {
+                    let dx = (o.x_range.1 - o.x_range.0) / (cols - 1) as f64;
+                    points::Grid::Linear {
+                        x0: o.x_range.0 - margin as f64 * dx,
+                        dx,
+                        y0: o.y_range.0,
+                        dy: (o.y_range.1 - o.y_range.0) / (rows - 1) as f64,
+                    }
+                }
+            };
+            let cloud = points::Cloud {
+                phases: &pb.phases,
+                spacing: pb.spacing,
+                seed: o.seed,
+                sigma: o.elevation_sigma,
+                two_k,
+                inside: o.inside_echogenicity,
+                grid,
+                rows,
+                cols: wide,
+            };
+            points::splat(
+                &cloud,
+                &region,
+                &map,
+                self.stride,
+                &mut pb.parts,
+                self.parallel,
+            )?;
+        }
         let gain = o.depth_gain_db as f32;
         let plan = Plan {
+            source: self
+                .points
+                .as_ref()
+                .and_then(|p| p.parts.first())
+                .map(|(re, im)| (&re[..], &im[..])),
             phantom: &phantom,
             rows: &self.plan,
             dirs: &self.dirs,
@@ -633,6 +751,7 @@ mod expected;
 mod kernels;
 mod lattice;
 mod pipeline;
+mod points;
 mod region;
 #[cfg(test)]
 mod tests;
@@ -640,6 +759,7 @@ mod tests;
 use self::kernels::*;
 use self::lattice::{Dirs, ELEVATION_SAMPLES, MAX_ROW_EXTENT, Path, Phantom};
 use self::pipeline::{Isa, Plan, RowPlan, ScanTable, Scratch, run_band, scan_convert};
+use self::points::splat_energy;
 
 /// What a frame shows: an egg (its equation in the lattice's inner loop)
 /// or another object (the rows' spans).
@@ -650,6 +770,15 @@ enum Region<'a> {
 }
 
 impl Region<'_> {
+    /// A box about the object frame's origin that holds the object.
+    fn bounds(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let half = match self {
+            Region::Egg(egg) => egg.half_extents(),
+            Region::Body(body) => Vector3::repeat(body.bounding_radius()),
+        };
+        (-half, half)
+    }
+
     fn contains(&self, p: &Point3<f64>) -> bool {
         match self {
             Region::Egg(egg) => egg.contains(p),

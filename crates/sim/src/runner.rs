@@ -9,7 +9,7 @@ use sonoservo_geometry::{Egg, pose::se3_exp, section_coefficients};
 use sonoservo_interaction::Conditioning;
 
 use crate::SimError;
-use crate::bmode::{BMode, BModeOptions};
+use crate::bmode::{BMode, BModeOptions, Scatterers};
 use crate::measure::Measurement;
 use crate::scenario::{MeasurementSpec, Scenario};
 use sonoservo_features::image::ExtractOptions;
@@ -266,6 +266,7 @@ pub fn measurement(scenario: &Scenario) -> Result<Measurement, SimError> {
             depth_gain_db,
             psf,
             inside_echogenicity,
+            point_scatterers,
         } => {
             let k = scenario.units.length.metres();
             let default = BModeOptions::default();
@@ -280,6 +281,9 @@ pub fn measurement(scenario: &Scenario) -> Result<Measurement, SimError> {
                 lateral_sigma_growth: psf.map_or(0.0, |p| p.lateral_growth),
                 inside_echogenicity: inside_echogenicity
                     .map_or(default.inside_echogenicity, |e| e.0),
+                scatterers: point_scatterers.map_or(Scatterers::Lattice, |s| Scatterers::Points {
+                    spacing: s.0 * k,
+                }),
                 ..default
             })?
             .with_all_cores();

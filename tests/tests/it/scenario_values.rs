@@ -283,6 +283,9 @@ fn the_bmode_keys_refuse_values_out_of_their_ranges() {
         ("inside_echogenicity", "0".into()),
         ("inside_echogenicity", "1.5".into()),
         ("inside_echogenicity", "nan".into()),
+        ("point_scatterers", "0.001".into()),
+        ("point_scatterers", "0.2".into()),
+        ("point_scatterers", "nan".into()),
         ("depth_gain_db", "101".into()),
         ("depth_gain_db", "nan".into()),
     ];

@@ -24,6 +24,9 @@ pub(super) struct RowPlan {
 
 /// What every band reads.
 pub(super) struct Plan<'a> {
+    /// The rows already scattered (the points model's splat, `stride`
+    /// apart), or none: the rows' lattice paths.
+    pub source: Option<(&'a [f32], &'a [f32])>,
     pub phantom: &'a Phantom,
     pub rows: &'a [RowPlan],
     pub dirs: &'a Dirs,
@@ -220,15 +223,21 @@ fn band(
                 &mut s.ring_re[slot..slot + stride],
                 &mut s.ring_im[slot..slot + stride],
             );
-            scatter_row(
-                plan.phantom,
-                &rp.paths,
-                plan.dirs,
-                (rp.from, rp.to),
-                rp.phase,
-                re,
-                im,
-            );
+            match plan.source {
+                Some((sr, si)) => {
+                    re.copy_from_slice(&sr[next * stride..(next + 1) * stride]);
+                    im.copy_from_slice(&si[next * stride..(next + 1) * stride]);
+                }
+                None => scatter_row(
+                    plan.phantom,
+                    &rp.paths,
+                    plan.dirs,
+                    (rp.from, rp.to),
+                    rp.phase,
+                    re,
+                    im,
+                ),
+            }
             re[..rp.from].fill(0.0);
             im[..rp.from].fill(0.0);
             re[rp.to..].fill(0.0);

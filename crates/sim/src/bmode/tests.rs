@@ -187,12 +187,21 @@ mod bodies {
         let k: [f64; HARMONIC_TERMS] = std::array::from_fn(|i| 0.06 * (1.3 * i as f64).sin());
         let lesion = Shape::Harmonic(Harmonic::new(0.011, k).unwrap());
         let s_m_o = view();
-        let opts = small();
+        for scatterers in [Scatterers::Lattice, Scatterers::Points { spacing: 0.3e-3 }] {
+            let opts = BModeOptions {
+                scatterers,
+                ..small()
+            };
+            lesion_is_dark(&lesion, &s_m_o, opts);
+        }
+    }
+
+    fn lesion_is_dark(lesion: &Shape, s_m_o: &Isometry3<f64>, opts: BModeOptions) {
         let mut bm = BMode::new(opts).unwrap();
         let mut f = bm.frame();
-        bm.render_body(&Body::Shape(lesion.clone()), &s_m_o, &mut f)
+        bm.render_body(&Body::Shape(lesion.clone()), s_m_o, &mut f)
             .unwrap();
-        let map = PlaneMap::new(&s_m_o).unwrap();
+        let map = PlaneMap::new(s_m_o).unwrap();
         // Inside (or outside) with a 1.5 mm margin: the PSF's reach.
         let side = |p: Point2<f64>| {
             let m = 0.0015;
@@ -219,8 +228,8 @@ mod bodies {
         assert!(inside.1 > 1000, "{} pixels inside", inside.1);
         let ratio = (inside.0 / inside.1 as f64) / (outside.0 / outside.1 as f64);
         println!(
-            "inside/outside envelope: {ratio:.3} ({} and {} pixels)",
-            inside.1, outside.1
+            "{:?}: inside/outside envelope: {ratio:.3} ({} and {} pixels)",
+            opts.scatterers, inside.1, outside.1
         );
         let want = opts.inside_echogenicity;
         assert!(
@@ -329,5 +338,90 @@ fn a_lateral_growth_out_of_range_is_refused() {
             ..frames_200x260(None)
         };
         assert!(BMode::new(opts).is_err(), "{g}");
+    }
+}
+
+mod points {
+    use super::*;
+    use nalgebra::Translation3;
+
+    fn points(convex: Option<ConvexArray>) -> BModeOptions {
+        BModeOptions {
+            scatterers: Scatterers::Points { spacing: 0.3e-3 },
+            ..frames_200x260(convex)
+        }
+    }
+
+    /// The splat's parts are summed in one order whatever the cores.
+    #[test]
+    fn a_frame_is_the_same_on_one_core_or_all() {
+        let (egg, s_m_o) = (Egg::paper(), egg_view());
+        for convex in [None, Some(ConvexArray::default())] {
+            let mut one = BMode::new(points(convex)).unwrap();
+            let mut all = BMode::new(points(convex)).unwrap().with_all_cores();
+            let (mut a, mut b) = (one.frame(), all.frame());
+            one.render(&egg, &s_m_o, &mut a).unwrap();
+            all.render(&egg, &s_m_o, &mut b).unwrap();
+            assert!(a.data.iter().any(|v| *v != a.data[0]));
+            assert_eq!(a, b, "convex: {}", convex.is_some());
+        }
+    }
+
+    /// The display's calibration holds: the RMS envelope of homogeneous
+    /// speckle (the plane 10 cm from the egg) is the background level the
+    /// synthesiser computes from its kernels, to 3 %, as the lattice's is.
+    #[test]
+    fn the_background_sits_where_the_display_expects_it() {
+        let far = Isometry3::from(Translation3::new(0.0, 0.0, 0.1)) * egg_view();
+        for convex in [None, Some(ConvexArray::default())] {
+            let ratio = |opts: BModeOptions| {
+                let mut b = BMode::new(opts).unwrap();
+                let mut f = b.frame();
+                b.render(&Egg::paper(), &far, &mut f).unwrap();
+                let e = b.envelope();
+                let (rows, cols) = (opts.rows, opts.cols);
+                // Away from the first and last rows and beams, where the
+                // PSF reaches past the scattered samples.
+                let inner: Vec<f64> = (10..rows - 10)
+                    .flat_map(|r| (20..cols - 20).map(move |c| e[r * cols + c] as f64))
+                    .collect();
+                let rms = (inner.iter().map(|v| v * v).sum::<f64>() / inner.len() as f64).sqrt();
+                rms / b.background_rms as f64
+            };
+            let (p, l) = (ratio(points(convex)), ratio(frames_200x260(convex)));
+            println!(
+                "convex {}: RMS envelope / expected: points {p:.4}, lattice {l:.4}",
+                convex.is_some()
+            );
+            assert!((p - 1.0).abs() < 0.03, "points {p}, lattice {l}");
+        }
+    }
+
+    #[test]
+    fn what_the_points_cannot_render_is_refused() {
+        for spacing in [0.0, -1e-4, f64::NAN, f64::INFINITY] {
+            let opts = BModeOptions {
+                scatterers: Scatterers::Points { spacing },
+                ..frames_200x260(None)
+            };
+            assert!(BMode::new(opts).is_err(), "spacing {spacing}");
+        }
+        // A spacing so fine that a frame would visit 10¹³ cells.
+        let opts = BModeOptions {
+            scatterers: Scatterers::Points { spacing: 1e-7 },
+            ..frames_200x260(None)
+        };
+        let mut b = BMode::new(opts).unwrap();
+        let mut f = b.frame();
+        let e = b.render(&Egg::paper(), &egg_view(), &mut f).unwrap_err();
+        assert!(e.to_string().contains("too fine"), "{e}");
+        // Meshes: a winding number per scatterer would take seconds.
+        let mesh =
+            sonoservo_geometry::shape::Mesh::from_obj(crate::moments::BUILTIN_LESION).unwrap();
+        let mut b = BMode::new(points(None)).unwrap();
+        let e = b
+            .render_body(&Body::Mesh(mesh), &egg_view(), &mut f)
+            .unwrap_err();
+        assert!(e.to_string().contains("lattice"), "{e}");
     }
 }

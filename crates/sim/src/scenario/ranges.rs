@@ -212,6 +212,7 @@ impl Scenario {
             depth_gain_db,
             psf,
             inside_echogenicity,
+            point_scatterers,
             ..
         } = &self.measurement
         {
@@ -238,6 +239,12 @@ impl Scenario {
             }
             if let Some(e) = inside_echogenicity {
                 v.push(("measurement.inside_echogenicity", e.0, 0.0, 1.0, false));
+            }
+            // From 0.1 mm (a frame's cells grow as the spacing's −3rd
+            // power) to 1 mm (fewer than 4 scatterers in a resolution cell
+            // of the default PSF: no longer fully developed speckle).
+            if let Some(s) = point_scatterers {
+                v.push(("measurement.point_scatterers", s.0 * k, 1e-4, 1e-3, true));
             }
         }
         if let MeasurementSpec::NoisyContour {

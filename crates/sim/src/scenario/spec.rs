@@ -563,6 +563,12 @@ pub enum MeasurementSpec {
         /// in (0, 1] (`BModeOptions::inside_echogenicity`; default 0.3).
         #[serde(default)]
         inside_echogenicity: Option<Positive>,
+        /// Scatterers at random points, one per cube of this edge, in the
+        /// file's length unit (`BModeOptions::scatterers`): speckle that
+        /// stays correlated over the slice's thickness, as a scanner's.
+        /// Default none, the lattice.
+        #[serde(default)]
+        point_scatterers: Option<Positive>,
     },
 }
 

@@ -1,0 +1,99 @@
+//! The two scatterer models side by side on homogeneous speckle (the
+//! plane 10 cm from the egg): the envelope's statistics, the mean grey
+//! level, and the correlation after elevation and lateral shifts.
+//! `cargo run --release -p sonoservo-tests --example speckle_models [SPACING_M]`
+//! (default 0.3 mm cells for the points model).
+
+use nalgebra::{Isometry3, Translation3, Vector3};
+use sonoservo_geometry::Egg;
+use sonoservo_sim::bmode::{BMode, BModeOptions, ConvexArray, Scatterers};
+use sonoservo_tests::desired_pose;
+
+fn far() -> Isometry3<f64> {
+    Isometry3::from(Translation3::new(0.0, 0.0, 0.1)) * desired_pose()
+}
+
+/// The probe moved by `d` in its own frame.
+fn moved(d: Vector3<f64>) -> Isometry3<f64> {
+    Isometry3::from(Translation3::from(-d)) * far()
+}
+
+/// Pearson correlation of `a[r][c + dc]` and `b[r][c]` over the inner part.
+fn correlation(a: &[f32], b: &[f32], (rows, cols): (usize, usize), dc: usize) -> f64 {
+    let pairs: Vec<(f64, f64)> = (30..rows - 30)
+        .flat_map(|r| (60..cols - 60).map(move |c| (r, c)))
+        .map(|(r, c)| (a[r * cols + c + dc] as f64, b[r * cols + c] as f64))
+        .collect();
+    let n = pairs.len() as f64;
+    let (ma, mb) = pairs
+        .iter()
+        .fold((0.0, 0.0), |(x, y), (a, b)| (x + a / n, y + b / n));
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (a, b) in &pairs {
+        sab += (a - ma) * (b - mb);
+        saa += (a - ma).powi(2);
+        sbb += (b - mb).powi(2);
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let spacing: f64 = match std::env::args().nth(1) {
+        Some(s) => s.parse()?,
+        None => 0.3e-3,
+    };
+    let egg = Egg::paper();
+    for convex in [None, Some(ConvexArray::default())] {
+        for scatterers in [Scatterers::Lattice, Scatterers::Points { spacing }] {
+            let opts = BModeOptions {
+                scatterers,
+                convex,
+                ..BModeOptions::default()
+            };
+            let dims = (opts.rows, opts.cols);
+            let mut b = BMode::new(opts)?.with_all_cores();
+            let mut f = b.frame();
+            b.render(&egg, &far(), &mut f)?;
+            let a = b.envelope().to_vec();
+            let grey = f.data.iter().map(|v| *v as f64).sum::<f64>() / f.data.len() as f64;
+            let inner: Vec<f64> = (30..dims.0 - 30)
+                .flat_map(|r| (60..dims.1 - 60).map(move |c| (r, c)))
+                .map(|(r, c)| a[r * dims.1 + c] as f64)
+                .collect();
+            let n = inner.len() as f64;
+            let m1 = inner.iter().sum::<f64>() / n;
+            let m2 = inner.iter().map(|v| v * v).sum::<f64>() / n;
+            let db: Vec<f64> = inner.iter().map(|v| 20.0 * v.max(1e-12).log10()).collect();
+            let mdb = db.iter().sum::<f64>() / n;
+            let sdb = (db.iter().map(|v| (v - mdb).powi(2)).sum::<f64>() / n).sqrt();
+            println!(
+                "{} array, {scatterers:?}: mean grey {grey:.1}, envelope mean/std {:.3} \
+                 (Rayleigh 1.913), log std {sdb:.2} dB (5.57)",
+                if convex.is_some() { "convex" } else { "linear" },
+                m1 / (m2 - m1 * m1).sqrt()
+            );
+            let mut curve = Vec::new();
+            for mm in [0.01, 0.05, 0.2, 0.4, 0.8, 1.6, 3.0] {
+                b.render(&egg, &moved(Vector3::new(0.0, 0.0, mm * 1e-3)), &mut f)?;
+                curve.push(format!(
+                    "{mm} mm {:.3}",
+                    correlation(&a, b.envelope(), dims, 0)
+                ));
+            }
+            println!("  elevation shift: {}", curve.join(", "));
+            if convex.is_none() {
+                let sx = b.mapping().sx();
+                let mut lateral = Vec::new();
+                for k in [1usize, 5, 20] {
+                    b.render(&egg, &moved(Vector3::new(k as f64 * sx, 0.0, 0.0)), &mut f)?;
+                    lateral.push(format!(
+                        "{k} px {:.4}",
+                        correlation(&a, b.envelope(), dims, k)
+                    ));
+                }
+                println!("  lateral shift, aligned: {}", lateral.join(", "));
+            }
+        }
+    }
+    Ok(())
+}
