@@ -340,6 +340,36 @@ impl<'a> Slab<'a> {
         (g * g * g / (area * profile_power(cloud.sigma))).sqrt()
     }
 
+    /// How far the plane's point `(x, y)` lies outside a convex array's
+    /// sector, m (a lower bound: 0 inside it, and for the linear array).
+    fn off_sector(&self, x: f64, y: f64) -> f64 {
+        let Grid::Convex {
+            radius,
+            d_rho,
+            theta0,
+            d_theta,
+        } = self.cloud.grid
+        else {
+            return 0.0;
+        };
+        let (ox, oy) = (x, radius - y);
+        let rho = ox.hypot(oy);
+        let outer = radius + d_rho * (self.cloud.rows as f64 - 1.0);
+        let t = ox.atan2(oy);
+        let t1 = theta0 + d_theta * (self.cloud.cols as f64 - 1.0);
+        // Beyond an edge beam by less than a right angle, the distance to
+        // its line; the annulus's radial distance.
+        let beyond = (theta0 - t).max(t - t1);
+        let lateral = if beyond <= 0.0 {
+            0.0
+        } else if beyond < std::f64::consts::FRAC_PI_2 {
+            rho * beyond.sin()
+        } else {
+            rho
+        };
+        lateral.max(radius - rho).max(rho - outer)
+    }
+
     /// Splats the cells whose first index is in `i_lo..=i_hi`.
     fn part(&self, i_lo: i64, i_hi: i64, re: &mut [f32], im: &mut [f32]) {
         let (c, map, n, g) = (self.cloud, self.map, self.n, self.cloud.spacing);
@@ -370,6 +400,7 @@ impl<'a> Slab<'a> {
                     || cx > xs.1 + spread
                     || cy < ys.0 - spread
                     || cy > ys.1 + spread
+                    || self.off_sector(cx, cy) > spread
                 {
                     continue;
                 }
