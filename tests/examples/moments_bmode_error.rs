@@ -10,14 +10,16 @@
 //! the pose that change reports, `(W·L_m)⁺·(r − r(view))`. A calibration
 //! row gives the same for the exact contour with ±0.1 mm of uniform noise.
 //!
-//! `cargo run --release -p sonoservo-tests --example moments_bmode_error [DRAWS]`
-//! (default 24 draws, about 20 s)
+//! `cargo run --release -p sonoservo-tests --example moments_bmode_error [DRAWS] [points]`
+//! (default 24 draws, about 20 s; `points`: the frames of scatterers at
+//! points, 0.3 mm cells, whose speckle stays correlated over the slice's
+//! thickness, about 12 times slower).
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
 use nalgebra::{Isometry3, SVector, Translation3};
 use sonoservo_features::moments::N_MOMENTS;
 use sonoservo_interaction::moments::WeightedMoments;
-use sonoservo_sim::bmode::{BMode, BModeOptions};
+use sonoservo_sim::bmode::{BMode, BModeOptions, Scatterers};
 use sonoservo_tests::Rng;
 use sonoservo_tests::moments_bmode::settled;
 use sonoservo_tests::moments_loop::{Kind, RAYS, draw, start};
@@ -29,8 +31,18 @@ fn main() {
         .nth(1)
         .map_or(Ok(24), |s| s.parse())
         .expect("DRAWS: an integer");
+    let scatterers = match std::env::args().nth(2).as_deref() {
+        Some("points") => Scatterers::Points { spacing: 0.3e-3 },
+        None => Scatterers::Lattice,
+        Some(other) => panic!("{other}: the second argument is `points` or nothing"),
+    };
     let mut rng = Rng::new(2010);
-    let mut bm = BMode::new(BModeOptions::default()).unwrap();
+    let mut bm = BMode::new(BModeOptions {
+        scatterers,
+        ..BModeOptions::default()
+    })
+    .unwrap()
+    .with_all_cores();
     // Offsets of the probe (m) in its own frame: out of the plane, across it.
     let offsets: Vec<(&str, f64)> = [0.0, 0.1, 0.2, 0.4, 0.8, 1.6, 3.2]
         .iter()

@@ -9,6 +9,7 @@ use sonoservo_estimation::registration::{RegistrationParams, registration_proble
 use sonoservo_estimation::{Registration, RegistrationOptions, RegistrationView, register};
 use sonoservo_geometry::{Egg, Section};
 use sonoservo_sim::Rng;
+use sonoservo_sim::bmode::Scatterers;
 use sonoservo_tests::{desired_pose, o_m_b};
 
 proptest! {
@@ -326,13 +327,26 @@ pub(crate) fn bmode_views(
     s_m_o: &Isometry3<f64>,
     seed: u64,
 ) -> Vec<RegistrationView> {
+    bmode_views_of(egg, b_m_o, s_m_o, seed, Scatterers::Lattice)
+}
+
+/// [`bmode_views`] on frames of the given scatterers.
+fn bmode_views_of(
+    egg: &Egg,
+    b_m_o: &Isometry3<f64>,
+    s_m_o: &Isometry3<f64>,
+    seed: u64,
+    scatterers: Scatterers,
+) -> Vec<RegistrationView> {
     use sonoservo_features::image::{ContourTracker, ExtractOptions, GrayImage};
     use sonoservo_sim::bmode::{BMode, BModeOptions};
     let mut synth = BMode::new(BModeOptions {
         seed,
+        scatterers,
         ..BModeOptions::default()
     })
-    .unwrap();
+    .unwrap()
+    .with_all_cores();
     let mut frame = synth.frame();
     // 40 rays, as `sonoservo register` extracts them.
     let mut tracker = ContourTracker::new(ExtractOptions {
@@ -364,7 +378,7 @@ pub(crate) fn bmode_views(
 }
 
 /// From B-mode frames ([`bmode_views`]), registered with no prior.
-fn bmode_study(seeds: std::ops::Range<u64>) -> Study {
+fn bmode_study(seeds: std::ops::Range<u64>, scatterers: Scatterers) -> Study {
     let mut study = Study::default();
     for seed in seeds {
         let mut rng = Rng::new(seed);
@@ -373,7 +387,7 @@ fn bmode_study(seeds: std::ops::Range<u64>) -> Study {
         } else {
             random_case(&mut rng)
         };
-        let views = bmode_views(&egg, &b_m_o, &s_m_o, seed);
+        let views = bmode_views_of(&egg, &b_m_o, &s_m_o, seed, scatterers);
         if views.len() < 8 {
             continue;
         }
@@ -403,7 +417,7 @@ fn bmode_study(seeds: std::ops::Range<u64>) -> Study {
 
 #[test]
 fn a_bmode_sweep_registers_the_paper_egg() {
-    let s = bmode_study(0..1);
+    let s = bmode_study(0..1, Scatterers::Lattice);
     assert_eq!((s.samples, s.within_goals), (1, 1), "{s:?}");
 }
 
@@ -414,7 +428,7 @@ fn a_bmode_sweep_registers_the_paper_egg() {
 #[test]
 #[ignore]
 fn bmode_sweeps_register_random_eggs() {
-    let s = bmode_study(1..41);
+    let s = bmode_study(1..41, Scatterers::Lattice);
     assert!(s.samples >= 30, "{s:?}");
     assert!(s.translation_within * 100 >= 95 * s.samples, "{s:?}");
     assert!(s.shape_within * 100 >= 70 * s.samples, "{s:?}");
@@ -425,6 +439,22 @@ fn bmode_sweeps_register_random_eggs() {
     let (rotation, translation, of) = s.past_95;
     assert!(rotation * 100 <= 12 * of, "{s:?}");
     assert!(translation * 100 <= 12 * of, "{s:?}");
+}
+
+/// The same 40 sweeps on frames of scatterers at points, whose speckle
+/// stays correlated over the slice's thickness (`docs/registration.md`):
+/// the translation holds its goal (39 of 40 measured) and the shape its
+/// 70 % (31), while the rotation is within 0.5° in 14 and the reported
+/// covariance is narrower than the errors more often than on the lattice
+/// (8 rotations and 9 translations of 40 past the 95 % point, so not
+/// asserted here). About 30 s.
+#[test]
+#[ignore]
+fn bmode_sweeps_on_point_scatterers_register_random_eggs() {
+    let s = bmode_study(1..41, Scatterers::Points { spacing: 0.3e-3 });
+    assert!(s.samples >= 30, "{s:?}");
+    assert!(s.translation_within * 100 >= 95 * s.samples, "{s:?}");
+    assert!(s.shape_within * 100 >= 70 * s.samples, "{s:?}");
 }
 
 /// From registration to servo: the paper's egg registered from a B-mode
