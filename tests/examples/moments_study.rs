@@ -12,6 +12,7 @@
 use sonoservo_control::InteractionChoice;
 use sonoservo_control::moments::MomentServoOptions;
 use sonoservo_estimation::normals::NormalOptions;
+use sonoservo_sim::bmode::Scatterers;
 use sonoservo_tests::moments_loop::{
     Config, DesiredSweep, Kind, ModelFree, Noisy, Tally, basin, basin_of, model_free,
     random_view_cases,
@@ -429,10 +430,27 @@ fn main() {
     // B-mode frames: 24 draws of each kind (about 20 whose start plane
     // cuts), the contour tracked by 60 rays, exact normals.
     for kind in [Kind::Harmonic, Kind::Superellipsoid, Kind::Mesh] {
+        let points = Scatterers::Points { spacing: 0.3e-3 };
         for (name, config) in [
-            ("B-mode, default", Config::Bmode(d, 60)),
-            ("B-mode, invariants only", Config::Bmode(invariants, 60)),
-            ("B-mode, model-free", Config::BmodeModelFree(d, 60)),
+            ("B-mode, default", Config::Bmode(d, 60, Scatterers::Lattice)),
+            (
+                "B-mode, invariants only",
+                Config::Bmode(invariants, 60, Scatterers::Lattice),
+            ),
+            (
+                "B-mode, model-free",
+                Config::BmodeModelFree(d, 60, Scatterers::Lattice),
+            ),
+            // Scatterers at points: speckle correlated over the slice's
+            // thickness, as a scanner's (`docs/bmode.md`).
+            (
+                "B-mode on point scatterers, default",
+                Config::Bmode(d, 60, points),
+            ),
+            (
+                "B-mode on point scatterers, model-free",
+                Config::BmodeModelFree(d, 60, points),
+            ),
         ] {
             let name = format!("{kind:?}, {name}");
             if wanted(&name) {
@@ -443,7 +461,10 @@ fn main() {
     let name = "random-view eggs, B-mode (the first 24 samples)";
     if wanted(name) {
         let cases = cases.get_or_insert_with(|| random_view_cases(200, 1));
-        print(name, &basin_of(&cases[..24], Config::Bmode(d, 60)));
+        print(
+            name,
+            &basin_of(&cases[..24], Config::Bmode(d, 60, Scatterers::Lattice)),
+        );
     }
     for kind in [Kind::Superellipsoid, Kind::Mesh] {
         let runs = [

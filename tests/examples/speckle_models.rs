@@ -92,6 +92,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     ));
                 }
                 println!("  lateral shift, aligned: {}", lateral.join(", "));
+                // Shifts of a fraction of a pixel, compared as they are:
+                // the PSF (σ 3.8 px laterally) barely moves, so physical
+                // speckle barely changes.
+                let mut sub = Vec::new();
+                for k in [0.1, 0.25, 0.5] {
+                    b.render(&egg, &moved(Vector3::new(k * sx, 0.0, 0.0)), &mut f)?;
+                    sub.push(format!(
+                        "{k} px {:.3}",
+                        correlation(&a, b.envelope(), dims, 0)
+                    ));
+                }
+                println!(
+                    "  lateral shift by a fraction of a pixel: {}",
+                    sub.join(", ")
+                );
             }
         }
     }

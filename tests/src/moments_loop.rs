@@ -13,6 +13,7 @@ use sonoservo_features::moments::Moments;
 use sonoservo_geometry::pose::{rotation_from_theta_u, se3_exp};
 use sonoservo_geometry::shape::{Mesh, Shape};
 use sonoservo_interaction::moments::MomentInteraction;
+use sonoservo_sim::bmode::Scatterers;
 use sonoservo_sim::moments::{
     Body, Contour, measure_exact, moment_servo, ray_contour, section_exact,
 };
@@ -400,11 +401,11 @@ pub enum Config {
     /// The model-free run.
     ModelFree(ModelFree),
     /// B-mode frames of the object (linear probe, the synthesiser's
-    /// defaults), the contour tracked with this many rays, `L_m` from the
-    /// true section's normals (`crate::moments_bmode`).
-    Bmode(MomentServoOptions, usize),
+    /// defaults but these scatterers), the contour tracked with this many
+    /// rays, `L_m` from the true section's normals (`crate::moments_bmode`).
+    Bmode(MomentServoOptions, usize, Scatterers),
     /// The same frames, model-free (`crate::moments_bmode::run_bmode_model_free`).
-    BmodeModelFree(MomentServoOptions, usize),
+    BmodeModelFree(MomentServoOptions, usize, Scatterers),
 }
 
 /// `runs` random objects of `kind`, views and starts within 2 cm / 20°
@@ -459,10 +460,19 @@ pub fn basin_of(cases: &[(Body, Isometry3<f64>, Isometry3<f64>)], config: Config
             (Config::Exact(opts), _) => run(body, view, d, opts, 750),
             (Config::Noisy(opts, how), _) => run_noisy(body, view, d, opts, how, 750),
             (Config::ModelFree(how), _) => run_model_free(body, view, d, how, 780),
-            (Config::Bmode(opts, rays) | Config::BmodeModelFree(opts, rays), _) => {
+            (
+                Config::Bmode(opts, rays, scatterers)
+                | Config::BmodeModelFree(opts, rays, scatterers),
+                _,
+            ) => {
                 if bm.is_none() {
-                    let defaults = sonoservo_sim::bmode::BModeOptions::default();
-                    bm = sonoservo_sim::bmode::BMode::new(defaults).ok();
+                    let options = sonoservo_sim::bmode::BModeOptions {
+                        scatterers,
+                        ..Default::default()
+                    };
+                    bm = sonoservo_sim::bmode::BMode::new(options)
+                        .ok()
+                        .map(|b| b.with_all_cores());
                 }
                 let model_free = matches!(config, Config::BmodeModelFree(..));
                 bm.as_mut().and_then(|bm| {

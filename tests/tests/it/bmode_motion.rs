@@ -162,6 +162,15 @@ fn point_speckle_moves_with_the_tissue_in_the_plane() {
             assert!(unaligned.abs() < 0.3, "{unaligned}");
         }
     }
+    // A fraction of a pixel moves the scatterers within the PSF (σ 3.8
+    // px laterally): the speckle barely changes (measured 0.998 and
+    // 0.990), where the lattice's nearest nodes change (0.10 and 0.01).
+    for k in [0.25, 0.5] {
+        let moved = envelope(&mut b, &moved(Vector3::new(k * sx, 0.0, 0.0)));
+        let rho = correlation(&a, &moved, dims, 0);
+        println!("lateral {k} px, as it is: {rho:.3}");
+        assert!(rho >= 0.98, "{k} px: {rho}");
+    }
 }
 
 /// A convex array turned about its centre of curvature by whole beams sees
