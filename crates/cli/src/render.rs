@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use sonoservo_geometry::{Egg, pose::pose_from_rpy};
-use sonoservo_sim::bmode::{BMode, BModeOptions, pgm, png_bytes};
+use sonoservo_sim::bmode::{BMode, BModeOptions, Scatterers, pgm, png_bytes};
 use sonoservo_sim::moments::{Body, MomentsScenario};
 use sonoservo_sim::report::write_atomic;
 
@@ -25,6 +25,12 @@ pub(crate) struct RenderArgs {
     /// linear one.
     #[arg(long)]
     convex: bool,
+    /// Scatterers at points, one per cube of this edge (mm, 0.1 to 1),
+    /// whose speckle stays correlated over the slice's thickness as a
+    /// scanner's does, instead of the lattice (docs/bmode.md, "Scatterers
+    /// at points"). Not with a mesh --object.
+    #[arg(long, value_name = "MM", value_parser = crate::args::positive)]
+    point_scatterers: Option<f64>,
     /// Render the object of this moments scenario (a harmonic lesion, a
     /// superellipsoid, a mesh or an egg: `scenarios/moments-*.toml`)
     /// instead of the paper's egg.
@@ -54,12 +60,18 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
         pose,
         seed,
         convex,
+        point_scatterers,
         object,
         out,
         sweep,
         step,
         igtl,
     } = args;
+    let scatterers = match point_scatterers {
+        None => Scatterers::Lattice,
+        Some(mm) if (0.1..=1.0).contains(&mm) => Scatterers::Points { spacing: mm * 1e-3 },
+        Some(mm) => return Err(format!("--point-scatterers {mm}: from 0.1 to 1 mm")),
+    };
     let pose = pose.map(|v| pose_from_rpy(&cm([v[0], v[1], v[2]]), &deg([v[3], v[4], v[5]])));
     let convex = convex.then(sonoservo_sim::bmode::ConvexArray::default);
     let object = object.map(|f| load_object(&f)).transpose()?;
@@ -71,9 +83,11 @@ pub(crate) fn run(args: RenderArgs) -> Result<(), String> {
     let mut b = BMode::new(BModeOptions {
         seed,
         convex,
+        scatterers,
         ..BModeOptions::default()
     })
-    .map_err(|e| e.to_string())?;
+    .map_err(|e| e.to_string())?
+    .with_all_cores();
     let mut frame = b.frame();
     if let Some(n) = sweep {
         return render_sweep(&mut b, &s_m_o, (usize::from(n), step * 1e-3), &out, igtl);

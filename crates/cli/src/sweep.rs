@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use sonoservo_sim::Scenario;
 use sonoservo_sim::report::{Series, line_plot_svg, write_atomic};
-use sonoservo_sim::scenario::Law;
+use sonoservo_sim::scenario::{Law, MeasurementSpec, Positive};
 use sonoservo_sim::sweep::shard::{Manifest, Shard, Table};
 use sonoservo_sim::sweep::{Class, SweepSpec, csv, starts, sweep_with_progress};
 
@@ -68,6 +68,14 @@ pub(crate) struct SweepArgs {
     /// its name. Absent: each configuration's own (on when it explores).
     #[arg(long, value_enum, conflicts_with = "moments")]
     linearised: Option<Switch>,
+    /// With --measurement bmode: frames of scatterers at points, one per
+    /// cube of this edge (mm, 0.1 to 1), whose speckle stays correlated
+    /// over the slice's thickness and under sub-pixel motion as a
+    /// scanner's does (docs/bmode.md, "Scatterers at points"); about 12
+    /// times the lattice's (the default) cost. Configurations gain
+    /// `-points`.
+    #[arg(long, value_name = "MM", value_parser = positive, conflicts_with = "moments")]
+    point_scatterers: Option<f64>,
     #[command(subcommand)]
     command: Option<SweepCommand>,
 }
@@ -102,13 +110,34 @@ pub(crate) type Configs = Vec<(String, Scenario)>;
 pub(crate) fn chosen(
     measurement: Measurement,
     iterations: Option<usize>,
-    linearised: Option<Switch>,
+    (linearised, point_scatterers): (Option<Switch>, Option<f64>),
     contours: impl FnOnce(usize) -> Result<Configs, String>,
 ) -> Result<(Configs, usize), String> {
     let mut configs = match measurement {
         Measurement::Contours => contours(iterations.unwrap_or(DEFAULT_ITERATIONS))?,
         Measurement::Bmode => bmode_configs(iterations)?,
     };
+    if let Some(mm) = point_scatterers {
+        if measurement != Measurement::Bmode {
+            return Err("--point-scatterers needs --measurement bmode".into());
+        }
+        if !(0.1..=1.0).contains(&mm) {
+            return Err(format!(
+                "--point-scatterers {mm}: from 0.1 mm (a frame's cells grow as the \
+                 spacing's -3rd power) to 1 mm (no longer fully developed speckle)"
+            ));
+        }
+        for (name, s) in &mut configs {
+            if let MeasurementSpec::Bmode {
+                point_scatterers, ..
+            } = &mut s.measurement
+            {
+                let unit = s.units.length.metres();
+                *point_scatterers = Some(Positive(mm * 1e-3 / unit));
+                name.push_str("-points");
+            }
+        }
+    }
     if let Some(switch) = linearised {
         for (name, s) in &mut configs {
             let before = s.linearised().is_some();
@@ -248,8 +277,12 @@ pub(crate) fn run(args: SweepArgs) -> Result<(), String> {
     if let Some(file) = &args.moments {
         return moments(file, &spec, args.iterations, shard, &out);
     }
-    let (configs, iterations) =
-        chosen(args.measurement, args.iterations, args.linearised, configs)?;
+    let (configs, iterations) = chosen(
+        args.measurement,
+        args.iterations,
+        (args.linearised, args.point_scatterers),
+        configs,
+    )?;
     let dir = out.join("sweep");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let starts: Vec<_> = starts(&spec)
@@ -461,6 +494,7 @@ impl From<SweepArgs> for crate::sweep_views::ViewArgs {
             iterations: a.iterations,
             measurement: a.measurement,
             linearised: a.linearised,
+            point_scatterers: a.point_scatterers,
             out: a.out,
             study: a.study,
             shard: a.shard.unwrap_or(Shard::ALL),
@@ -478,7 +512,8 @@ mod tests {
     #[test]
     fn the_linearised_switch_names_what_it_changes() {
         let names = |switch| {
-            let (configs, _) = chosen(Measurement::Bmode, Some(1), switch, configs).unwrap();
+            let (configs, _) =
+                chosen(Measurement::Bmode, Some(1), (switch, None), configs).unwrap();
             let on: Vec<_> = configs
                 .iter()
                 .map(|(_, s)| s.linearised().is_some())

@@ -23,6 +23,8 @@ pub(crate) struct ViewArgs {
     pub(crate) iterations: Option<usize>,
     pub(crate) measurement: crate::sweep::Measurement,
     pub(crate) linearised: Option<crate::sweep::Switch>,
+    /// Frames of scatterers at points of this cell edge, mm.
+    pub(crate) point_scatterers: Option<f64>,
     pub(crate) out: PathBuf,
     pub(crate) study: Option<PathBuf>,
     pub(crate) shard: Shard,
@@ -158,8 +160,12 @@ pub(crate) fn run(args: ViewArgs) -> Result<(), String> {
     let dir = args.out.join("sweep-views");
     std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     let mut tables = Vec::new();
-    let (configs, iterations) =
-        crate::sweep::chosen(args.measurement, iterations, args.linearised, configs)?;
+    let (configs, iterations) = crate::sweep::chosen(
+        args.measurement,
+        iterations,
+        (args.linearised, args.point_scatterers),
+        configs,
+    )?;
     for (name, sc) in configs {
         let t = std::time::Instant::now();
         let progress = Progress::new(&name, views.len() as u64, u64::MAX);

@@ -199,6 +199,50 @@ fn render_writes_a_png_frame() {
     let _ = std::fs::remove_file(&file);
 }
 
+/// `--point-scatterers`: a frame on point scatterers in which the
+/// extraction finds the egg; a size out of range, a mesh object and a
+/// contour sweep are refused in one line.
+#[test]
+fn point_scatterers_render_and_are_refused_where_they_cannot_serve() {
+    let dir = std::env::temp_dir().join(format!("sonoservo-points-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let frame = dir.join("points.png");
+    let (ok, _, err) = run(&[
+        "render",
+        "--point-scatterers",
+        "0.3",
+        "--out",
+        frame.to_str().unwrap(),
+    ]);
+    assert!(ok, "{err}");
+    let v = extract_json(&frame, &dir.join("overlay.png"));
+    let found = v["found"].as_u64().unwrap();
+    assert!(found >= 18, "{found} of 20 rays");
+    let mesh = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/moments-mesh.toml"
+    );
+    for args in [
+        vec!["render", "--point-scatterers", "3"],
+        vec!["render", "--point-scatterers", "0.3", "--object", mesh],
+        vec!["sweep", "--point-scatterers", "0.3", "--starts", "1"],
+        vec![
+            "sweep",
+            "--measurement",
+            "bmode",
+            "--point-scatterers",
+            "0.01",
+        ],
+    ] {
+        let (ok, _, err) = run(&args);
+        assert!(
+            !ok && err.trim_end().lines().count() == 1,
+            "{args:?}: {err}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// `extract FRAME --json --overlay OVERLAY`, which must succeed: its JSON.
 fn extract_json(frame: &std::path::Path, overlay: &std::path::Path) -> serde_json::Value {
     let (ok, out, err) = run(&[
