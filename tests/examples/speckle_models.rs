@@ -8,6 +8,7 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use sonoservo_geometry::Egg;
 use sonoservo_sim::bmode::{BMode, BModeOptions, ConvexArray, Scatterers};
 use sonoservo_tests::desired_pose;
+use sonoservo_tests::speckle::shifted_correlation;
 
 fn far() -> Isometry3<f64> {
     Isometry3::from(Translation3::new(0.0, 0.0, 0.1)) * desired_pose()
@@ -16,25 +17,6 @@ fn far() -> Isometry3<f64> {
 /// The probe moved by `d` in its own frame.
 fn moved(d: Vector3<f64>) -> Isometry3<f64> {
     Isometry3::from(Translation3::from(-d)) * far()
-}
-
-/// Pearson correlation of `a[r][c + dc]` and `b[r][c]` over the inner part.
-fn correlation(a: &[f32], b: &[f32], (rows, cols): (usize, usize), dc: usize) -> f64 {
-    let pairs: Vec<(f64, f64)> = (30..rows - 30)
-        .flat_map(|r| (60..cols - 60).map(move |c| (r, c)))
-        .map(|(r, c)| (a[r * cols + c + dc] as f64, b[r * cols + c] as f64))
-        .collect();
-    let n = pairs.len() as f64;
-    let (ma, mb) = pairs
-        .iter()
-        .fold((0.0, 0.0), |(x, y), (a, b)| (x + a / n, y + b / n));
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (a, b) in &pairs {
-        sab += (a - ma) * (b - mb);
-        saa += (a - ma).powi(2);
-        sbb += (b - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -77,7 +59,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 b.render(&egg, &moved(Vector3::new(0.0, 0.0, mm * 1e-3)), &mut f)?;
                 curve.push(format!(
                     "{mm} mm {:.3}",
-                    correlation(&a, b.envelope(), dims, 0)
+                    shifted_correlation(&a[..], b.envelope(), dims, 0)
                 ));
             }
             println!("  elevation shift: {}", curve.join(", "));
@@ -88,7 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     b.render(&egg, &moved(Vector3::new(k as f64 * sx, 0.0, 0.0)), &mut f)?;
                     lateral.push(format!(
                         "{k} px {:.4}",
-                        correlation(&a, b.envelope(), dims, k)
+                        shifted_correlation(&a[..], b.envelope(), dims, k as isize)
                     ));
                 }
                 println!("  lateral shift, aligned: {}", lateral.join(", "));
@@ -100,7 +82,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     b.render(&egg, &moved(Vector3::new(k * sx, 0.0, 0.0)), &mut f)?;
                     sub.push(format!(
                         "{k} px {:.3}",
-                        correlation(&a, b.envelope(), dims, 0)
+                        shifted_correlation(&a[..], b.envelope(), dims, 0)
                     ));
                 }
                 println!(

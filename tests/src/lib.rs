@@ -9,6 +9,7 @@ pub mod moments_loop;
 pub mod nist;
 pub mod problems;
 pub mod shapes;
+pub mod speckle;
 
 use nalgebra::{Isometry3, Point3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use proptest::prelude::*;

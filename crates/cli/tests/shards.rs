@@ -5,17 +5,13 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
+mod common;
+
+/// `sonoservo ARGS`: whether it succeeded, and its stderr.
 fn sonoservo(args: &[&str]) -> (bool, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_sonoservo"))
-        .args(args)
-        .output()
-        .expect("the binary runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let (ok, _, err) = common::run(args);
+    (ok, err)
 }
 
 fn temp(name: &str) -> PathBuf {

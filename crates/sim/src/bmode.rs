@@ -450,12 +450,12 @@ impl BMode {
         }
         if let Some(pb) = self.points.as_mut() {
             let grid = match o.convex {
-                Some(c) => points::Grid::Convex {
+                Some(c) => points::Grid::Convex(points::Fan {
                     radius: c.radius,
                     d_rho: (o.y_range.1 - o.y_range.0).abs() / (rows - 1) as f64,
                     theta0: -0.5 * c.sector - margin as f64 * c.sector / (cols - 1) as f64,
                     d_theta: c.sector / (cols - 1) as f64,
-                },
+                }),
                 None => {
                     let dx = (o.x_range.1 - o.x_range.0) / (cols - 1) as f64;
                     points::Grid::Linear {

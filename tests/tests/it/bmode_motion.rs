@@ -12,6 +12,7 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use sonoservo_geometry::Egg;
 use sonoservo_sim::bmode::{BMode, BModeOptions, Scatterers};
 use sonoservo_tests::desired_pose;
+use sonoservo_tests::speckle::shifted_correlation as correlation;
 
 fn far() -> Isometry3<f64> {
     Isometry3::from(Translation3::new(0.0, 0.0, 0.1)) * desired_pose()
@@ -21,28 +22,6 @@ fn envelope(b: &mut BMode, s_m_o: &Isometry3<f64>) -> Vec<f64> {
     let mut f = b.frame();
     b.render(&Egg::paper(), s_m_o, &mut f).unwrap();
     b.envelope().iter().map(|v| *v as f64).collect()
-}
-
-/// Pearson correlation of `a[r][c + dc]` with `b[r][c]` over the frame's
-/// inner part.
-fn correlation(a: &[f64], b: &[f64], (rows, cols): (usize, usize), dc: isize) -> f64 {
-    let (mut pairs, margin) = (Vec::new(), 60isize);
-    for r in 30..rows - 30 {
-        for c in margin..cols as isize - margin {
-            pairs.push((a[r * cols + (c + dc) as usize], b[r * cols + c as usize]));
-        }
-    }
-    let n = pairs.len() as f64;
-    let (ma, mb) = pairs
-        .iter()
-        .fold((0.0, 0.0), |(x, y), (a, b)| (x + a / n, y + b / n));
-    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
-    for (a, b) in &pairs {
-        sab += (a - ma) * (b - mb);
-        saa += (a - ma).powi(2);
-        sbb += (b - mb).powi(2);
-    }
-    sab / (saa * sbb).sqrt()
 }
 
 /// The probe moved by `d` in its own frame: `s'Mo = T(−d)·sMo`.

@@ -41,14 +41,18 @@ pub(super) enum Grid {
     /// Rows along image y from `y0` by `dy`, columns along x from `x0`
     /// by `dx` (m).
     Linear { x0: f64, dx: f64, y0: f64, dy: f64 },
-    /// Depth samples from the face (radius `radius` about `(0, radius)`)
-    /// by `d_rho`, beams from angle `theta0` by `d_theta` (rad).
-    Convex {
-        radius: f64,
-        d_rho: f64,
-        theta0: f64,
-        d_theta: f64,
-    },
+    /// A convex array's depth samples and beams.
+    Convex(Fan),
+}
+
+/// Depth samples from the face (radius `radius` about `(0, radius)`) by
+/// `d_rho`, beams from angle `theta0` by `d_theta` (rad).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Fan {
+    pub radius: f64,
+    pub d_rho: f64,
+    pub theta0: f64,
+    pub d_theta: f64,
 }
 
 /// `(cos, sin)` of the phase table's entries, a turn in [`PHASES`] steps.
@@ -249,12 +253,12 @@ impl<'a> Slab<'a> {
                 let (x1, y1) = (x0 + dx * (cols - 1.0), y0 + dy * (rows - 1.0));
                 ((x0.min(x1), x0.max(x1)), (y0.min(y1), y0.max(y1)))
             }
-            Grid::Convex {
+            Grid::Convex(Fan {
                 radius,
                 d_rho,
                 theta0,
                 d_theta,
-            } => {
+            }) => {
                 let outer = radius + d_rho * (rows - 1.0);
                 let t1 = theta0 + d_theta * (cols - 1.0);
                 let mut x = (0f64, 0f64);
@@ -303,7 +307,7 @@ impl<'a> Slab<'a> {
         }
         let linear_scale = match cloud.grid {
             Grid::Linear { dx, dy, .. } => Self::scale_of(cloud, (dx * dy).abs()),
-            Grid::Convex { .. } => 0.0,
+            Grid::Convex(_) => 0.0,
         };
         let per_z2 = WEIGHTS as f64 / (reach * reach);
         Ok(Self {
@@ -343,15 +347,10 @@ impl<'a> Slab<'a> {
     /// How far the plane's point `(x, y)` lies outside a convex array's
     /// sector, m (a lower bound: 0 inside it, and for the linear array).
     fn off_sector(&self, x: f64, y: f64) -> f64 {
-        let Grid::Convex {
-            radius,
-            d_rho,
-            theta0,
-            d_theta,
-        } = self.cloud.grid
-        else {
+        let Grid::Convex(f) = self.cloud.grid else {
             return 0.0;
         };
+        let (radius, theta0, d_rho, d_theta) = (f.radius, f.theta0, f.d_rho, f.d_theta);
         let (ox, oy) = (x, radius - y);
         let rho = ox.hypot(oy);
         let outer = radius + d_rho * (self.cloud.rows as f64 - 1.0);
@@ -382,7 +381,7 @@ impl<'a> Slab<'a> {
         axis[ka] = 1.0;
         // The convex array's per-scatterer scale is this over √ρ.
         let convex_scale = match c.grid {
-            Grid::Convex { d_rho, d_theta, .. } => Self::scale_of(c, d_theta * d_rho),
+            Grid::Convex(f) => Self::scale_of(c, f.d_theta * f.d_rho),
             Grid::Linear { .. } => 0.0,
         };
         const UNIT: f64 = 1.0 / (1u64 << 21) as f64;
@@ -443,22 +442,17 @@ impl<'a> Slab<'a> {
                             y,
                             self.linear_scale,
                         ),
-                        Grid::Convex {
-                            radius,
-                            d_rho,
-                            theta0,
-                            d_theta,
-                        } => {
-                            let (ox, oy) = (x, radius - y);
+                        Grid::Convex(f) => {
+                            let (ox, oy) = (x, f.radius - y);
                             if oy <= 0.0 {
                                 continue;
                             }
                             let rho = (ox * ox + oy * oy).sqrt();
                             let t = self.asin.angle(ox, oy, rho);
                             (
-                                (rho - radius) / d_rho,
-                                (t - theta0) / d_theta,
-                                rho - radius,
+                                (rho - f.radius) / f.d_rho,
+                                (t - f.theta0) / f.d_theta,
+                                rho - f.radius,
                                 convex_scale / rho.sqrt(),
                             )
                         }
