@@ -450,8 +450,8 @@ impl<'a> Slab<'a> {
                             let rho = (ox * ox + oy * oy).sqrt();
                             let t = self.asin.angle(ox, oy, rho);
                             (
-                                (rho - f.radius) / f.d_rho,
-                                (t - f.theta0) / f.d_theta,
+                                (rho - f.radius) * (1.0 / f.d_rho),
+                                (t - f.theta0) * (1.0 / f.d_theta),
                                 rho - f.radius,
                                 convex_scale / rho.sqrt(),
                             )
