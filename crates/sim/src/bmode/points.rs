@@ -8,8 +8,8 @@
 //!
 //! Why: a scatterer keeps its weight as the plane moves off it, so the
 //! speckle stays correlated over the slice's thickness, as a scanner's
-//! does (`docs/bmode.md`, "Scatterers"); the lattice's nearest-node
-//! samples decorrelate within one spacing.
+//! does (`docs/bmode.md`, "Scatterers at points"); the lattice's
+//! nearest-node samples decorrelate within one spacing.
 
 use nalgebra::{Point3, Vector3};
 use sonoservo_geometry::PlaneMap;
@@ -21,7 +21,8 @@ use crate::SimError;
 /// scatterer's power weight `exp(−z²/σ²)` is below 0.2 %.
 pub(super) const REACH_SIGMAS: f64 = 2.5;
 
-/// Entries of the phase table (a turn): the phase is rounded to 0.09°.
+/// Entries of the phase table (a turn): the phase is taken down to a
+/// step of 0.35°.
 const PHASES: usize = 1024;
 
 /// Entries of the elevation weight's table.
