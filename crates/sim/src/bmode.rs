@@ -78,7 +78,7 @@ struct PointBuffers {
     spacing: f64,
     /// The splat's parts; the first ends with their sum.
     parts: Vec<(Vec<f32>, Vec<f32>)>,
-    phases: Vec<(f32, f32)>,
+    tables: Box<points::Tables>,
 }
 
 #[derive(Debug, Clone)]
@@ -250,7 +250,7 @@ impl BMode {
                         (vec![0.0; opts.rows * stride], vec![0.0; opts.rows * stride]);
                         points::PARTS
                     ],
-                    phases: points::phase_table(),
+                    tables: Box::new(points::Tables::new(opts.elevation_sigma)),
                 };
                 (Some(buffers), rms as f32)
             }
@@ -467,7 +467,7 @@ impl BMode {
                 }
             };
             let cloud = points::Cloud {
-                phases: &pb.phases,
+                tables: &pb.tables,
                 spacing: pb.spacing,
                 seed: o.seed,
                 sigma: o.elevation_sigma,

@@ -56,21 +56,44 @@ pub(super) struct Fan {
     pub d_theta: f64,
 }
 
-/// `(cos, sin)` of the phase table's entries, a turn in [`PHASES`] steps.
-pub(super) fn phase_table() -> Vec<(f32, f32)> {
-    (0..PHASES)
-        .map(|i| {
-            let (s, c) = (std::f64::consts::TAU * i as f64 / PHASES as f64).sin_cos();
-            (c as f32, s as f32)
-        })
-        .collect()
+/// The splat's tables, made once per synthesiser: the two-way phase's
+/// `(cos, sin)` over a turn in [`PHASES`] steps, the elevation weight
+/// `exp(−z²/2σ²)` by z² in [`WEIGHTS`] steps to the slab's reach (0.3 % at
+/// most off), and the convex array's beam angles.
+#[derive(Debug, Clone)]
+pub(super) struct Tables {
+    phases: [(f32, f32); PHASES],
+    weights: [f32; WEIGHTS],
+    /// Weight entries per m² of z².
+    per_z2: f64,
+    asin: Asin,
+}
+
+impl Tables {
+    /// The tables for elevation σ `sigma` (m).
+    pub(super) fn new(sigma: f64) -> Self {
+        let reach = REACH_SIGMAS * sigma;
+        let per_z2 = WEIGHTS as f64 / (reach * reach);
+        Self {
+            phases: std::array::from_fn(|i| {
+                let (s, c) = (std::f64::consts::TAU * i as f64 / PHASES as f64).sin_cos();
+                (c as f32, s as f32)
+            }),
+            weights: std::array::from_fn(|i| {
+                let z2 = (i as f64 + 0.5) / per_z2;
+                (-0.5 * z2 / (sigma * sigma)).exp() as f32
+            }),
+            per_z2,
+            asin: Asin::new(),
+        }
+    }
 }
 
 /// What the splat needs besides the plane.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct Cloud<'a> {
-    /// [`phase_table`].
-    pub phases: &'a [(f32, f32)],
+    /// [`Tables::new`] of `sigma`.
+    pub tables: &'a Tables,
     /// Cell edge, m.
     pub spacing: f64,
     pub seed: u64,
@@ -232,9 +255,6 @@ struct Slab<'a> {
     spread: f64,
     turns: f64,
     linear_scale: f64,
-    per_z2: f64,
-    weights: [f32; WEIGHTS],
-    asin: Asin,
     bounds: (Vector3<f64>, Vector3<f64>),
 }
 
@@ -310,7 +330,6 @@ impl<'a> Slab<'a> {
             Grid::Linear { dx, dy, .. } => Self::scale_of(cloud, (dx * dy).abs()),
             Grid::Convex(_) => 0.0,
         };
-        let per_z2 = WEIGHTS as f64 / (reach * reach);
         Ok(Self {
             cloud,
             region,
@@ -326,14 +345,6 @@ impl<'a> Slab<'a> {
             spread: reach * (1.0 - n[k] * n[k]).sqrt() / n[k].abs() + 2.0 * g,
             turns: cloud.two_k / std::f64::consts::TAU * PHASES as f64,
             linear_scale,
-            per_z2,
-            // The elevation weight `exp(−z²/2σ²)` by z², in WEIGHTS steps
-            // to the slab's reach (0.3 % at most off).
-            weights: std::array::from_fn(|i| {
-                let z2 = (i as f64 + 0.5) / per_z2;
-                (-0.5 * z2 / (cloud.sigma * cloud.sigma)).exp() as f32
-            }),
-            asin: Asin::new(),
             bounds: region.bounds(),
         })
     }
@@ -449,7 +460,7 @@ impl<'a> Slab<'a> {
                                 continue;
                             }
                             let rho = (ox * ox + oy * oy).sqrt();
-                            let t = self.asin.angle(ox, oy, rho);
+                            let t = c.tables.asin.angle(ox, oy, rho);
                             (
                                 (rho - f.radius) * (1.0 / f.d_rho),
                                 (t - f.theta0) * (1.0 / f.d_theta),
@@ -467,14 +478,15 @@ impl<'a> Slab<'a> {
                     let (lo, hi) = &self.bounds;
                     let in_box = (0..3).all(|a| p[a] > lo[a] && p[a] < hi[a]);
                     let inside = in_box && self.region.contains(&Point3::from(p));
-                    let at = ((z * z * self.per_z2) as usize).min(WEIGHTS - 1);
-                    let w =
-                        f64::from(self.weights[at]) * scale * if inside { c.inside } else { 1.0 };
+                    let at = ((z * z * c.tables.per_z2) as usize).min(WEIGHTS - 1);
+                    let w = f64::from(c.tables.weights[at])
+                        * scale
+                        * if inside { c.inside } else { 1.0 };
                     // Two's complement: the mask is the remainder mod
                     // PHASES for negative depths too.
                     let t = depth * self.turns;
                     let ph = ((t as i64 - i64::from(t < 0.0)) & (PHASES as i64 - 1)) as usize;
-                    let (pc, ps) = c.phases[ph % c.phases.len()];
+                    let (pc, ps) = c.tables.phases[ph];
                     let (ar, ai) = ((u * w) as f32, (v * w) as f32);
                     let (sr, si) = (ar * pc - ai * ps, ar * ps + ai * pc);
                     let (r0, c0) = (fr as usize, fc as usize);
