@@ -365,15 +365,10 @@ impl BMode {
             std::array::from_fn(|k| elevation_offset(k) * o.elevation_sigma);
         let offsets = elevation.map(|e| n * e);
         let weights = std::array::from_fn(elevation_weight);
-        let (half, phantom) = match region {
-            Region::Egg(egg) => (
-                egg.half_extents(),
-                Phantom::new(egg, o.seed, o.inside_echogenicity, h, weights),
-            ),
-            Region::Body(body) => (
-                Vector3::repeat(body.bounding_radius()),
-                Phantom::with_spans(o.seed, o.inside_echogenicity, h, weights),
-            ),
+        let half = region.bounds().1;
+        let phantom = match region {
+            Region::Egg(egg) => Phantom::new(egg, o.seed, o.inside_echogenicity, h, weights),
+            Region::Body(_) => Phantom::with_spans(o.seed, o.inside_echogenicity, h, weights),
         };
         let (margin, wide) = (self.margin, cols + 2 * self.margin);
         let points = self.points.is_some();

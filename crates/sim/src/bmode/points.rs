@@ -66,6 +66,8 @@ pub(super) struct Tables {
     weights: [f32; WEIGHTS],
     /// Weight entries per m² of z².
     per_z2: f64,
+    /// [`profile_power`] of the σ.
+    power: f64,
     asin: Asin,
 }
 
@@ -84,6 +86,7 @@ impl Tables {
                 (-0.5 * z2 / (sigma * sigma)).exp() as f32
             }),
             per_z2,
+            power: profile_power(sigma),
             asin: Asin::new(),
         }
     }
@@ -353,7 +356,7 @@ impl<'a> Slab<'a> {
     /// scaled by `√(g³ / (area · ∫w²))`, `area` the sample's in the plane.
     fn scale_of(cloud: &Cloud<'_>, area: f64) -> f64 {
         let g = cloud.spacing;
-        (g * g * g / (area * profile_power(cloud.sigma))).sqrt()
+        (g * g * g / (area * cloud.tables.power)).sqrt()
     }
 
     /// How far the plane's point `(x, y)` lies outside a convex array's
